@@ -1,0 +1,203 @@
+"""The Phong lighting model: the one place the formula lives.
+
+    I = Σ_l c_l · a_l · ( k_a + k_d · max(n·L_l, 0) + k_s · max(R_l·e, 0)^p )
+
+with c_l the light's colour × intensity, a_l its optional attenuation 1/(k_c + k_l d + k_q d²)
+(and spot cone factor), n the unit surface normal, L_l the unit vector to the light, R_l = 2(n·L_l)n
+− L_l the mirror direction, e the unit vector towards the viewer and p the exponent. With the Blinn
+model the specular base is max(n·h, 0), h = normalise(L_l + e).
+
+Stability rules (each tested in tests/test_lighting.py):
+1. clamp before pow: the base is max(·, 0), so a fractional p never meets a negative base;
+2. no specular where n·L ≤ 0 (no highlight leaks onto the unlit side);
+3. x⁰ = 1, so p = 0 gives k_s on the whole lit side (including base 0: numpy's 0.0**0 is 1);
+4. a light closer than ``LIGHT_AT_POINT`` to the shading point contributes ambient only;
+5. every normalisation is safe: a zero vector stays zero, huge vectors are pre-scaled;
+6. a zero normal gets no diffuse or specular (the shading modes fall back to the face normal
+   before calling this);
+7. the result is finite for every finite input of sane magnitude (|x| < 1e150).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .tolerances import LIGHT_AT_POINT, ZERO_LENGTH
+
+POINT, SUN, SPOT = 0, 1, 2
+_KIND = {"POINT": POINT, "SUN": SUN, "SPOT": SPOT}
+
+
+@dataclass
+class Terms:
+    """The three terms, summed over lights, each (..., 3) float64 linear RGB."""
+
+    ambient: np.ndarray
+    diffuse: np.ndarray
+    specular: np.ndarray
+
+    @property
+    def total(self):
+        return self.ambient + self.diffuse + self.specular
+
+
+@dataclass
+class LightArrays:
+    """Lights packed as arrays (k = number of lights).
+
+    kind : (k,) int (POINT, SUN, SPOT)
+    position : (k, 3) float64, world space (POINT, SPOT)
+    direction : (k, 3) float64, unit, world space: towards a SUN; for a SPOT, opposite to the
+        direction it shines (both are the light's world +Z axis)
+    radiance : (k, 3) float64, c_l = colour × intensity
+    attenuation : (k, 3) float64, (k_c, k_l, k_q); (1, 0, 0) means none
+    spot_cos : (k,) float64, cos(spot_size / 2)
+    spot_smooth : (k,) float64, (1 − spot_cos) × spot_blend
+    """
+
+    kind: np.ndarray
+    position: np.ndarray
+    direction: np.ndarray
+    radiance: np.ndarray
+    attenuation: np.ndarray
+    spot_cos: np.ndarray
+    spot_smooth: np.ndarray
+
+    def __len__(self):
+        return len(self.kind)
+
+
+def pack_lights(lights):
+    """Pack :class:`blender_phong.scene.Light` objects into :class:`LightArrays`."""
+    k = len(lights)
+    out = LightArrays(
+        kind=np.zeros(k, dtype=np.int64),
+        position=np.zeros((k, 3)),
+        direction=np.zeros((k, 3)),
+        radiance=np.zeros((k, 3)),
+        attenuation=np.tile([1.0, 0.0, 0.0], (k, 1)),
+        spot_cos=np.zeros(k),
+        spot_smooth=np.zeros(k),
+    )
+    for i, light in enumerate(lights):
+        out.kind[i] = _KIND[light.type]
+        out.position[i] = light.position
+        out.direction[i] = light.direction
+        out.radiance[i] = light.radiance
+        if light.attenuation is not None:
+            out.attenuation[i] = light.attenuation
+        out.spot_cos[i] = np.cos(light.spot_size / 2.0)
+        out.spot_smooth[i] = (1.0 - out.spot_cos[i]) * light.spot_blend
+    return out
+
+
+def normalize(v):
+    """Unit vectors along ``v`` (..., 3); a zero (or sub-``ZERO_LENGTH``) vector stays zero.
+
+    Pre-scaling by the largest component keeps the squares from overflowing for huge vectors and
+    from underflowing for tiny ones.
+    """
+    v = np.asarray(v, dtype=np.float64)
+    scale = np.max(np.abs(v), axis=-1, keepdims=True)
+    safe = scale > ZERO_LENGTH
+    w = np.divide(v, scale, out=np.zeros_like(v), where=safe)
+    length = np.sqrt(np.sum(w * w, axis=-1, keepdims=True))
+    ok = length > 0
+    return np.divide(w, length, out=np.zeros_like(w), where=ok)
+
+
+def length(v):
+    """Euclidean length over the last axis, (..., 3) → (...), without overflow or underflow."""
+    v = np.asarray(v, dtype=np.float64)
+    scale = np.max(np.abs(v), axis=-1)
+    w = np.divide(v, scale[..., None], out=np.zeros_like(v), where=scale[..., None] > 0)
+    return np.sqrt(np.sum(w * w, axis=-1)) * scale
+
+
+def _dot(a, b):
+    return np.sum(a * b, axis=-1)
+
+
+def _smoothstep(x):
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights):
+    """Evaluate the Phong model at shading points.
+
+    points : (..., 3) float64, world space
+    normals : (..., 3) float64, world space; normalised here (zero stays zero)
+    eye : (..., 3) float64, towards the viewer; normalised here
+    k_a, k_d, k_s : (..., 3) or (3,) float64, linear RGB
+    exponent : (...) or scalar float64, p ≥ 0
+    blinn : (...) or scalar bool, True for the Blinn specular model
+    lights : LightArrays or a list of scene.Light
+    returns : Terms, each (..., 3) float64
+    """
+    if not isinstance(lights, LightArrays):
+        lights = pack_lights(lights)
+    points = np.asarray(points, dtype=np.float64)
+    if points.shape[-1:] != (3,):
+        raise ValueError(f"points: expected shape (..., 3), got {points.shape}")
+    shape = points.shape[:-1]
+    n = normalize(np.broadcast_to(np.asarray(normals, dtype=np.float64), points.shape))
+    e = normalize(np.broadcast_to(np.asarray(eye, dtype=np.float64), points.shape))
+    k_a = np.broadcast_to(np.asarray(k_a, dtype=np.float64), points.shape)
+    k_d = np.broadcast_to(np.asarray(k_d, dtype=np.float64), points.shape)
+    k_s = np.broadcast_to(np.asarray(k_s, dtype=np.float64), points.shape)
+    p = np.broadcast_to(np.asarray(exponent, dtype=np.float64), shape)
+    blinn = np.broadcast_to(np.asarray(blinn, dtype=bool), shape)
+    if np.any(p < 0) or not np.all(np.isfinite(p)):
+        raise ValueError("exponent: expected finite values >= 0")
+
+    ambient = np.zeros(points.shape)
+    diffuse = np.zeros(points.shape)
+    specular = np.zeros(points.shape)
+    for i in range(len(lights)):
+        kind = lights.kind[i]
+        if kind == SUN:
+            L = np.broadcast_to(lights.direction[i], points.shape)
+            dist = np.full(shape, np.inf)
+            weight = np.ones(shape)
+        else:
+            to_light = lights.position[i] - points
+            dist = length(to_light)
+            L = normalize(to_light)
+            kc, kl, kq = lights.attenuation[i]
+            # k_c > 0 is validated in scene.Light, so the denominator never reaches zero
+            weight = 1.0 / (kc + kl * dist + kq * dist * dist)
+            if kind == SPOT:
+                # cosine between the spot's axis (it shines along −direction) and light → point
+                cos_t = _dot(-L, -lights.direction[i])
+                edge = cos_t - lights.spot_cos[i]
+                smooth = lights.spot_smooth[i]
+                cone = np.where(edge > 0, 1.0, 0.0)
+                if smooth > 0:
+                    cone = cone * _smoothstep(edge / smooth)
+                weight = weight * cone
+        c = lights.radiance[i] * weight[..., None]
+        ambient += c * k_a
+
+        at_point = dist < LIGHT_AT_POINT
+        ndl = np.where(at_point, 0.0, _dot(n, L))
+        lit = ndl > 0
+        diffuse += c * k_d * np.maximum(ndl, 0.0)[..., None]
+
+        R = 2.0 * ndl[..., None] * n - L
+        h = normalize(L + e)
+        base = np.where(blinn, _dot(n, h), _dot(normalize(R), e))
+        base = np.clip(base, 0.0, 1.0)           # rule 1: clamp before pow
+        with np.errstate(under="ignore"):
+            spec = np.power(base, p)             # rule 3: 0**0 == 1
+        spec = np.where(lit, spec, 0.0)          # rule 2: nothing on the unlit side
+        specular += c * k_s * spec[..., None]
+    return Terms(ambient=ambient, diffuse=diffuse, specular=specular)
+
+
+def shade_material(points, normals, eye, material, lights):
+    """:func:`shade` for one :class:`blender_phong.scene.Material` at every point."""
+    return shade(points, normals, eye, material.ambient, material.diffuse, material.specular,
+                 material.exponent, material.specular_model == "blinn", lights)

@@ -1,0 +1,39 @@
+"""Every numeric tolerance of the project, in one place.
+
+Why each value is what it is is said beside it; tests and the comparison import these names
+rather than writing literals.
+"""
+
+#: Below this length a vector is treated as zero (normals, L, R, e). Far below float64 noise for
+#: unit-scale scenes, far above denormals, so 1/len never overflows.
+ZERO_LENGTH = 1e-300
+
+#: Square length under which an interpolated/corner normal counts as degenerate and falls back
+#: to the face normal. Corner normals are stored as float32 in Blender, so anything below
+#: (1e-7)² carries no direction.
+DEGENERATE_NORMAL_SQ = 1e-14
+
+#: Distance (BU) under which a light counts as sitting on the shading point: it then contributes
+#: ambient only, since L is undefined.
+LIGHT_AT_POINT = 1e-12
+
+#: A pixel centre within this many pixels of a triangle edge or silhouette is an "edge pixel":
+#: Cycles' float32 ray/triangle test may legitimately pick the neighbour there. Cycles samples
+#: centres to within 4e-6 px (measured), so 0.01 px is a wide margin that still masks <1% of a
+#: typical object.
+EDGE_PIXELS = 0.01
+
+#: Barycentric coordinates may go this far below zero at a covered pixel centre (rasteriser).
+RASTER_EPS = 1e-12
+
+#: Max abs error allowed between a Cycles study render (float32 shading) and the evaluator.
+CYCLES_MAX_ABS = 1e-4
+
+#: EEVEE's film accumulates in half float: about 1e-3 relative, so 2e-3 absolute for values ≤ 1.
+EEVEE_MAX_ABS = 2e-3
+
+#: Share of non-edge object pixels that must be within tolerance for a render to pass.
+MIN_WITHIN_SHARE = 0.99
+
+#: Agreement between the evaluator (float64) and an independent high-precision computation.
+HIGH_PRECISION_AGREEMENT = 1e-9
