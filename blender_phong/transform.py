@@ -93,8 +93,14 @@ def face_normals(M, positions, triangles):
 
 
 def camera_inverse(C):
-    """C⁻¹: world → camera coordinates (camera looks down −Z, +Y up)."""
-    return np.linalg.inv(_as_matrix(C, "C"))
+    """C⁻¹: world → camera coordinates (camera looks down −Z, +Y up).
+
+    The camera object's scale is dropped (each axis normalised), as Blender and Cycles do when
+    they build the camera: scaling a camera does not zoom it.
+    """
+    C = _as_matrix(C, "C").copy()
+    C[:3, :3] /= np.linalg.norm(C[:3, :3], axis=0)
+    return np.linalg.inv(C)
 
 
 def image_size(camera):
