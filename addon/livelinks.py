@@ -5,7 +5,6 @@ Why drivers of type SUM with one variable: they are evaluated by Blender's C cod
 measured to update between two headless renders as a light moved.
 """
 
-import bpy
 
 #: Light types the add-on lights with. AREA has no single point or direction for the formula;
 #: SPOT is evaluated by blender_phong but not built into materials yet.

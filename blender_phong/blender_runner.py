@@ -20,7 +20,8 @@ import glob, importlib.util, os, sys
 _spec = importlib.util.find_spec("bpy")
 if _spec is not None and _spec.submodule_search_locations:
     _root = list(_spec.submodule_search_locations)[0]
-    for _sp in sorted(glob.glob(os.path.join(_root, "*", "python", "lib", "python3*", "site-packages"))):
+    _pattern = os.path.join(_root, "*", "python", "lib", "python3*", "site-packages")
+    for _sp in sorted(glob.glob(_pattern)):
         if _sp not in sys.path:
             sys.path.insert(0, _sp)
 """

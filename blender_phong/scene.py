@@ -113,7 +113,8 @@ def _fields(data, name, required, optional=()):
         raise SceneError(f"{name}: missing field(s) {', '.join(missing)}")
     unknown = [k for k in data if k not in required and k not in optional]
     if unknown:
-        raise SceneError(f"{name}: unknown field(s) {', '.join(unknown)} (see docs/scene-format.md)")
+        raise SceneError(f"{name}: unknown field(s) {', '.join(unknown)} "
+                         f"(see docs/scene-format.md)")
 
 
 def _vec_list(arr):

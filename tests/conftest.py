@@ -1,0 +1,96 @@
+"""Suite-wide options: whether Blender tests run, and a one-line summary of what did run.
+
+``--blender=auto`` (default) skips ``@pytest.mark.blender`` tests when this Python has no bpy,
+``require`` makes a missing bpy a usage error (``make test`` and CI use it, so a broken venv can
+never pass by skipping), ``off`` skips them always. ``--summary-json PATH`` writes the counts for
+``.ci/summary.py`` to add up over both venvs.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+import os
+import platform
+from pathlib import Path
+
+import pytest
+
+from blender_phong.blender_runner import BlenderNotFound, bpy_python
+
+#: What `_bpy_description` found, computed once per session.
+BPY = pytest.StashKey["str | None"]()
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    group = parser.getgroup("phong-study")
+    group.addoption("--blender", choices=("auto", "require", "off"), default="auto",
+                    help="run tests marked `blender`: auto = if bpy is installed (default), "
+                         "require = fail when it is not, off = skip them")
+    group.addoption("--summary-json", metavar="PATH", default=None,
+                    help="write this run's counts (passed, failed, ...) as JSON to PATH")
+
+
+def _bpy_description() -> str | None:
+    """Which bpy the Blender tests would run, without importing it; None when there is none."""
+    try:
+        python = bpy_python()
+    except BlenderNotFound:
+        return None
+    if os.environ.get("PHONG_STUDY_BPY_PYTHON"):
+        return f"bpy in {python}"
+    return f"bpy {importlib.metadata.version('bpy')}"
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.stash[BPY] = _bpy_description()
+    if config.getoption("--blender") == "require" and config.stash[BPY] is None:
+        raise pytest.UsageError(
+            "--blender=require but this Python has no bpy: run `make test` (it builds .venv311 "
+            "and .venv313), or `pip install -e .[blender]` on Python 3.11 / 3.13")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    mode = config.getoption("--blender")
+    if mode == "off":
+        reason = "Blender tests switched off (--blender=off)"
+    elif config.stash[BPY] is None:
+        reason = "no bpy in this Python: `pip install -e .[blender]` or run `make test`"
+    else:
+        return
+    skip = pytest.mark.skip(reason=reason)
+    for item in items:
+        if "blender" in item.keywords:
+            item.add_marker(skip)
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Config) -> None:
+    stats = terminalreporter.stats
+
+    def count(key: str) -> int:
+        # Only test reports: collection errors are CollectReports without a `when`.
+        return sum(1 for r in stats.get(key, []) if getattr(r, "when", None) is not None)
+
+    blender_ran = sum(1 for key in ("passed", "failed") for r in stats.get(key, [])
+                      if getattr(r, "when", None) == "call" and "blender" in r.keywords)
+    counts = {
+        "passed": count("passed"),
+        "failed": count("failed"),
+        "skipped": count("skipped"),
+        "errors": len(stats.get("error", [])),
+        "xfailed": count("xfailed"),
+        "xpassed": count("xpassed"),
+        "blender_ran": blender_ran,
+    }
+    bpy = config.stash[BPY] or "no bpy"
+    head = f"Python {platform.python_version()}, {bpy}"
+    terminalreporter.write_line(
+        f"phong-study: {head}: {counts['passed']} passed, {counts['failed']} failed, "
+        f"{counts['skipped']} skipped, {counts['errors']} errors "
+        f"({blender_ran} Blender tests ran, exit status {int(exitstatus)})")
+
+    path = config.getoption("--summary-json")
+    if path:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(json.dumps({"environment": head, "exitstatus": int(exitstatus),
+                                          **counts}, indent=1) + "\n")
