@@ -1,0 +1,21 @@
+"""Small scenes shared by the evaluator-side tests (imported by name: tests/ is on sys.path)."""
+
+import numpy as np
+
+from blender_phong import meshgen
+from blender_phong.scene import Camera, Light, Material, MeshObject, RenderInfo, Scene
+
+
+def study_scene(width=160, height=120, engine="cycles"):
+    """A smooth UV sphere seen from +Z by a 50 mm camera, one point light up and right.
+
+    The camera is a little off the axis: looking straight down it, the 45° meridians would run
+    through rows of pixel centres and make a large share of them edge pixels."""
+    m = meshgen.uv_sphere(16, 8)
+    cam = Camera(matrix_world=[[1, 0, 0, 0.0137], [0, 1, 0, 0.0071], [0, 0, 1, 5], [0, 0, 0, 1]],
+                 resolution_x=width, resolution_y=height)
+    light = Light(matrix_world=[[1, 0, 0, 2], [0, 1, 0, 2], [0, 0, 1, 4], [0, 0, 0, 1]])
+    ob = MeshObject(name="Sphere", matrix_world=np.eye(4), positions=m.positions,
+                    triangles=m.triangles, corner_normals=m.corner_normals)
+    return Scene(camera=cam, lights=[light], materials=[Material()], objects=[ob],
+                 render=RenderInfo(engine=engine))

@@ -1,0 +1,434 @@
+"""The ``blender-phong`` CLI: exit codes 0 / 1 / 2, and one stderr line for every bad input.
+
+The CLI runs in-process (``main(argv)`` with stdout/stderr captured), except for the tests that
+run the installed console script in a subprocess, which also see anything written to the file
+descriptors by C libraries (OpenEXR).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from study_scenes import study_scene
+
+from blender_phong import cli, compare, imageio
+from blender_phong.tolerances import CYCLES_MAX_ABS, EEVEE_MAX_ABS
+
+pytest.importorskip("OpenImageIO")
+
+
+def run(capsys, *argv):
+    """(exit code, stdout, stderr) of ``blender-phong argv`` run in this process."""
+    code = cli.main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_bad_input(result, *fragments):
+    """Exit 2 and exactly one stderr line ``blender-phong: error: ...`` naming the fragments."""
+    code, _out, err = result
+    assert code == 2, err
+    assert "Traceback" not in err
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("blender-phong: error: "), err
+    for fragment in fragments:
+        assert fragment in lines[0], lines[0]
+    return lines[0]
+
+
+@pytest.fixture
+def study(tmp_path):
+    """A study folder as `render` leaves it: scene.json + scene.npz and render.exr (here the
+    evaluator's own image, so it must verify)."""
+    from blender_phong.evaluate import evaluate
+
+    out = tmp_path / "study"
+    scene = study_scene()
+    scene.save(out / "scene.json")
+    ev = evaluate(scene)
+    imageio.write_exr(out / "render.exr", ev.image, compare.evaluation_aovs(ev))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# evaluate and compare: the good paths
+
+
+def test_evaluate_then_compare_passes(capsys, tmp_path):
+    study_scene().save(tmp_path / "scene.json")
+    code, out, err = run(capsys, "evaluate", tmp_path / "scene.json", "-o", tmp_path / "ref.exr")
+    assert code == 0, err
+    assert err == ""  # no progress bar when stderr is not a terminal
+    assert "wrote" in out and "160x120" in out
+    ref = imageio.read_render(tmp_path / "ref.exr")
+    assert set(ref.aovs) == {"ambient", "diffuse", "specular"}
+    code, out, err = run(capsys, "compare", tmp_path / "ref.exr", tmp_path / "scene.json")
+    assert code == 0, err
+    assert out.startswith("PASS")
+
+
+def test_evaluate_png_preview(capsys, tmp_path):
+    study_scene().save(tmp_path / "scene.json")
+    code, _, err = run(capsys, "evaluate", tmp_path / "scene.json", "-o", tmp_path / "a.png")
+    assert code == 0, err
+    assert imageio.read_render(tmp_path / "a.png").srgb_decoded
+
+
+def test_compare_outside_tolerance_exits_1_and_writes_the_report(capsys, study, tmp_path):
+    render = imageio.read_render(study / "render.exr")
+    worse = render.rgb + 5e-4  # everywhere, background included
+    imageio.write_exr(tmp_path / "worse.exr", worse)
+    report = tmp_path / "report"
+    code, out, err = run(capsys, "compare", tmp_path / "worse.exr", study / "scene.json",
+                         "--report", report)
+    assert code == 1, err
+    assert out.startswith("FAIL")
+    assert sorted(p.name for p in report.iterdir()) == [
+        "diff.png", "reference.exr", "reference.png", "render.png", "report.json"]
+    doc = json.loads((report / "report.json").read_text())
+    assert doc["passed"] is False
+    assert doc["max_abs"] == pytest.approx(5e-4, rel=1e-3)
+    # a wider tolerance passes the same render
+    code, _, _ = run(capsys, "compare", tmp_path / "worse.exr", study / "scene.json",
+                     "--tol", "1e-3")
+    assert code == 0
+
+
+def test_compare_json_is_one_line_with_the_keys_the_addon_reads(capsys, study, tmp_path):
+    code, out, err = run(capsys, "compare", study / "render.exr", study / "scene.json", "--json",
+                         "--report", tmp_path / "r")
+    assert code == 0, err
+    lines = out.strip().splitlines()
+    assert len(lines) == 1
+    doc = json.loads(lines[0])
+    assert doc["passed"] is True and doc["tolerance"] == CYCLES_MAX_ABS
+    assert {"max_abs", "share_within", "report_path"} <= set(doc)
+    assert Path(doc["report_path"]).is_file()
+
+
+def test_compare_tolerance_defaults_from_the_engine(capsys, tmp_path):
+    from blender_phong.evaluate import evaluate
+
+    scene = study_scene(engine="eevee")
+    scene.save(tmp_path / "scene.json")
+    ev = evaluate(scene)
+    imageio.write_exr(tmp_path / "r.exr", ev.image + 1e-3)  # inside EEVEE's, outside Cycles'
+    code, out, _ = run(capsys, "compare", tmp_path / "r.exr", tmp_path / "scene.json", "--json")
+    assert code == 0
+    assert json.loads(out)["tolerance"] == EEVEE_MAX_ABS
+
+
+def test_forced_progress_bar_goes_to_stderr(capsys, tmp_path):
+    study_scene().save(tmp_path / "scene.json")
+    code, out, err = run(capsys, "--progress", "evaluate", tmp_path / "scene.json", "-o",
+                         tmp_path / "ref.exr")
+    assert code == 0
+    assert "evaluating [" in err and "100%" in err and err.endswith("\n")
+    assert "[" not in out
+
+
+# ---------------------------------------------------------------------------------------------
+# verify
+
+
+def test_verify_passes_and_writes_its_report(capsys, study):
+    code, out, err = run(capsys, "verify", study)
+    assert code == 0, err
+    assert out.startswith("PASS")
+    assert sorted(p.name for p in (study / "verify").iterdir()) == ["diff.png", "report.json"]
+    doc = json.loads((study / "verify" / "report.json").read_text())
+    assert doc["engine"] == "cycles" and doc["tolerance"] == CYCLES_MAX_ABS
+
+
+def test_verify_includes_render_json(capsys, study):
+    (study / "render.json").write_text(json.dumps({"seconds": 0.5, "engine": "CYCLES"}))
+    code, out, _ = run(capsys, "verify", study, "--json")
+    assert code == 0
+    assert json.loads(out)["render_info"] == {"seconds": 0.5, "engine": "CYCLES"}
+
+
+def test_verify_fails_with_exit_1(capsys, study):
+    render = imageio.read_render(study / "render.exr")
+    imageio.write_exr(study / "render.exr", render.rgb * 1.01)
+    code, out, _ = run(capsys, "verify", study)
+    assert code == 1
+    assert (study / "verify" / "render.png").is_file()
+
+
+# ---------------------------------------------------------------------------------------------
+# bad input: exit 2, one line, no traceback
+
+
+def test_missing_scene_file(capsys, tmp_path):
+    line = assert_bad_input(run(capsys, "evaluate", tmp_path / "none.json", "-o",
+                                tmp_path / "r.exr"), "none.json")
+    assert "no such scene file" in line
+    assert not (tmp_path / "r.exr").exists()
+
+
+def test_missing_render_file(capsys, study):
+    assert_bad_input(run(capsys, "compare", study / "nope.exr", study / "scene.json"),
+                     "nope.exr", "no such image file")
+
+
+def test_bad_json(capsys, study):
+    (study / "scene.json").write_text('{"schema": "phong-study-scene",')
+    assert_bad_input(run(capsys, "compare", study / "render.exr", study / "scene.json"),
+                     "scene.json", "not valid JSON")
+
+
+def test_newer_schema(capsys, study):
+    doc = json.loads((study / "scene.json").read_text())
+    doc["schema_version"] = 99
+    (study / "scene.json").write_text(json.dumps(doc))
+    assert_bad_input(run(capsys, "verify", study), "version 99", "reads version 1")
+
+
+def test_npz_that_needs_pickle(capsys, study):
+    with np.load(study / "scene.npz") as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    arrays["objects.0.positions"] = np.array([object()] * 3, dtype=object)
+    np.savez(study / "scene.npz", **arrays)
+    assert_bad_input(run(capsys, "compare", study / "render.exr", study / "scene.json"),
+                     "scene.npz", "pickle")
+
+
+@pytest.mark.parametrize("keep", [0.5, 200])
+def test_truncated_exr(capsys, study, keep):
+    data = (study / "render.exr").read_bytes()
+    (study / "render.exr").write_bytes(data[:int(len(data) * keep) if keep < 1 else keep])
+    assert_bad_input(run(capsys, "verify", study), "render.exr")
+
+
+def test_non_image_render(capsys, study):
+    (study / "render.exr").write_text("not an image")
+    assert_bad_input(run(capsys, "compare", study / "render.exr", study / "scene.json"),
+                     "render.exr", "cannot read as an image")
+
+
+def test_size_mismatch(capsys, study, tmp_path):
+    imageio.write_exr(tmp_path / "small.exr", np.zeros((12, 16, 3)))
+    assert_bad_input(run(capsys, "compare", tmp_path / "small.exr", study / "scene.json"),
+                     "16x12", "160x120", "do not belong together")
+
+
+def test_unwritable_output_folder(capsys, study, tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    assert_bad_input(run(capsys, "evaluate", study / "scene.json", "-o", blocker / "ref.exr"),
+                     "a_file")
+    assert_bad_input(run(capsys, "compare", study / "render.exr", study / "scene.json",
+                         "--report", blocker / "rep"), "a_file")
+    assert_bad_input(run(capsys, "verify", study, "--report", blocker), "a_file",
+                     "is a file, not a folder")
+    assert_bad_input(run(capsys, "render", "--demo", "x", "-o", blocker / "out"), "a_file")
+    assert blocker.read_text() == "x"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write into any folder")
+def test_read_only_output_folder(capsys, study, tmp_path):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        assert_bad_input(run(capsys, "evaluate", study / "scene.json", "-o", ro / "r.exr"),
+                         "not writable")
+    finally:
+        ro.chmod(0o700)
+
+
+def test_memory_refusal(capsys, tmp_path):
+    from blender_phong.evaluate import available_bytes
+
+    if available_bytes() is None:
+        pytest.skip("no /proc/meminfo: the evaluator cannot know the available memory")
+    study_scene(width=200_000, height=200_000).save(tmp_path / "scene.json")
+    assert_bad_input(run(capsys, "evaluate", tmp_path / "scene.json", "-o",
+                         tmp_path / "r.exr"), "200000x200000", "GiB")
+    assert not (tmp_path / "r.exr").exists()
+
+
+def test_verify_missing_folder_and_files(capsys, tmp_path):
+    assert_bad_input(run(capsys, "verify", tmp_path / "nowhere"), "no such study folder")
+    assert_bad_input(run(capsys, "verify", tmp_path), "scene.json")
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    ([], "choose a command"),
+    (["paint"], "invalid choice"),
+    (["evaluate", "scene.json"], "-o/--output"),
+    (["compare", "r.exr"], "required"),
+    (["compare", "r.exr", "s.json", "--tol", "abc"], "expected a number"),
+    (["compare", "r.exr", "s.json", "--tol", "-1"], ">= 0"),
+    (["render", "--demo", "x", "-o", "o", "--mode", "wire"], "invalid choice"),
+    (["render", "--demo", "x", "-o", "o", "--resolution", "0", "10"], ">= 1"),
+])
+def test_bad_arguments(capsys, argv, fragment):
+    assert_bad_input(run(capsys, *argv), fragment)
+
+
+def test_help_exits_0(capsys):
+    code, out, _ = run(capsys, "--help")
+    assert code == 0 and "evaluate" in out and "verify" in out
+
+
+def test_render_without_scene_or_demo(capsys, tmp_path):
+    assert_bad_input(run(capsys, "render", "-o", tmp_path / "o"), "SCENE.blend", "--demo")
+
+
+def test_render_missing_blend(capsys, tmp_path):
+    assert_bad_input(run(capsys, "render", tmp_path / "x.blend", "-o", tmp_path / "o"),
+                     "x.blend", "no such .blend file")
+
+
+def test_render_osl_with_eevee(capsys, tmp_path):
+    assert_bad_input(run(capsys, "render", "--demo", "sphere", "--backend", "osl", "--engine",
+                         "eevee", "-o", tmp_path / "o"), "Cycles only")
+
+
+def test_render_without_bpy(capsys, tmp_path, monkeypatch):
+    # No Blender in this Python: find_spec("bpy") is None when sys.modules holds None for it.
+    monkeypatch.delenv("PHONG_STUDY_BPY_PYTHON", raising=False)
+    monkeypatch.setitem(sys.modules, "bpy", None)
+    assert_bad_input(run(capsys, "render", "--demo", "sphere", "-o", tmp_path / "o"),
+                     "no Blender (bpy)")
+
+
+def test_render_with_a_missing_bpy_interpreter(capsys, tmp_path, monkeypatch):
+    monkeypatch.setenv("PHONG_STUDY_BPY_PYTHON", str(tmp_path / "no-python"))
+    assert_bad_input(run(capsys, "render", "--demo", "sphere", "-o", tmp_path / "o"),
+                     "no-python")
+
+
+def test_bench_absent_is_a_clear_error(capsys):
+    import importlib.util
+
+    if importlib.util.find_spec("blender_phong.bench") is not None:
+        pytest.skip("blender_phong.bench exists in this version")
+    assert_bad_input(run(capsys, "bench"), "bench is not available in this version")
+
+
+def test_demo_unknown_name(capsys, tmp_path):
+    pytest.importorskip("blender_phong.demo")
+    assert_bad_input(run(capsys, "demo", "no-such-demo", "-o", tmp_path), "no-such-demo",
+                     "choose one of")
+
+
+def test_demo_writes_its_image(capsys, tmp_path):
+    demo = pytest.importorskip("blender_phong.demo")
+    name = demo.NAMES[0]
+    code, out, err = run(capsys, "demo", name, "-o", tmp_path, "--resolution", "40", "30")
+    assert code == 0, err
+    img = imageio.read_render(tmp_path / f"{name}.exr")
+    assert img.size == (40, 30)
+    assert img.rgb.max() > 0  # something is lit
+    assert (tmp_path / f"{name}.png").is_file()
+
+
+def test_programming_errors_keep_their_traceback(capsys, monkeypatch):
+    # Only bad input becomes the one-line message: a bug must not be disguised as one.
+    def broken(args):
+        raise KeyError("bug")
+
+    monkeypatch.setattr(cli, "cmd_bench", broken)
+    with pytest.raises(KeyError):
+        cli.main(["bench"])
+
+
+# ---------------------------------------------------------------------------------------------
+# the installed console script, in a subprocess
+
+
+def console_script():
+    exe = Path(sys.executable).with_name("blender-phong")
+    if not exe.exists():
+        found = shutil.which("blender-phong")
+        if found is None:
+            pytest.skip("the blender-phong console script is not installed: pip install -e .")
+        exe = Path(found)
+    return str(exe)
+
+
+def test_console_script_good_and_bad(study):
+    proc = subprocess.run([console_script(), "verify", str(study)], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("PASS") and proc.stderr == ""
+    # A truncated EXR: one line on stderr at the file-descriptor level too (OpenEXR's C++
+    # reader would print its own message there).
+    data = (study / "render.exr").read_bytes()
+    (study / "render.exr").write_bytes(data[:len(data) // 2])
+    proc = subprocess.run([console_script(), "verify", str(study)], capture_output=True,
+                          text=True, timeout=120)
+    assert_bad_input((proc.returncode, proc.stdout, proc.stderr), "render.exr", "truncated")
+
+
+def test_python_m_entry_point(study):
+    # addon/verify.py runs `python -m blender_phong.cli verify OUT_DIR --json --tol T`.
+    proc = subprocess.run([sys.executable, "-m", "blender_phong.cli", "verify", str(study),
+                           "--json", "--tol", "0.0001"], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout.strip().splitlines()[-1])["passed"] is True
+
+
+@pytest.mark.slow
+@pytest.mark.blender
+def test_render_then_verify_with_real_blender(capsys, tmp_path):
+    import importlib.util
+
+    if importlib.util.find_spec("phong_study.headless") is None:
+        pytest.skip("phong_study.headless (the add-on's headless entry) is not there yet")
+    demo = pytest.importorskip("blender_phong.demo")
+    out = tmp_path / "out"
+    proc = subprocess.run([console_script(), "render", "--demo", demo.NAMES[0], "--mode",
+                           "phong", "--backend", "nodes", "--engine", "cycles", "-o", str(out),
+                           "--resolution", "48", "36"], capture_output=True, text=True,
+                          timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert (out / "render.exr").is_file() and (out / "scene.json").is_file()
+    code, stdout, err = run(capsys, "verify", out)
+    assert code == 0, stdout + err
+
+
+def test_render_without_the_headless_entry(capsys, tmp_path):
+    import importlib.util
+
+    spec = importlib.util.find_spec("phong_study")
+    if spec is not None and any((Path(f) / "headless.py").is_file()
+                                for f in spec.submodule_search_locations or []):
+        pytest.skip("phong_study.headless is installed")
+    assert_bad_input(run(capsys, "render", "--demo", "sphere", "-o", tmp_path / "o"),
+                     "phong_study.headless")
+
+
+def test_progress_bar_is_quiet_off_a_terminal_and_draws_when_forced():
+    import io
+
+    from blender_phong.progress import Progress
+
+    quiet = io.StringIO()  # not a TTY
+    with Progress("work", stream=quiet) as bar:
+        bar(5, 10)
+    assert quiet.getvalue() == ""
+
+    forced = io.StringIO()
+    with Progress("work", stream=forced, enabled=True, width=10, min_interval=0) as bar:
+        bar(5, 10)
+        assert bar.fraction == 0.5
+        bar(0.25)  # a bare fraction
+        assert bar.fraction == 0.25
+        bar("shading", 0.75)  # a stage name and a fraction
+    text = forced.getvalue()
+    assert "work [#####.....]  50%" in text
+    assert "work shading [########..]  75%" in text
+    assert re.search(r"\[##########\] 100%  \d+\.\d s\x1b\[K\n$", text)
