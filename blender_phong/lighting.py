@@ -27,6 +27,9 @@ import numpy as np
 from .tolerances import LIGHT_AT_POINT, ZERO_LENGTH
 
 POINT, SUN, SPOT = 0, 1, 2
+
+#: Shading points per chunk: (k, 3) float64 temporaries of 64k points are 1.5 MB, cache-sized.
+_CHUNK = 1 << 16
 _KIND = {"POINT": POINT, "SUN": SUN, "SPOT": SPOT}
 
 
@@ -93,6 +96,15 @@ def pack_lights(lights):
     return out
 
 
+def _max_abs(v):
+    """max(|x|, |y|, |z|) over the last axis, written out: far faster than np.max on axis 3."""
+    return np.maximum(np.abs(v[..., 0]), np.maximum(np.abs(v[..., 1]), np.abs(v[..., 2])))
+
+
+def _dot(a, b):
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+
+
 def normalize(v):
     """Unit vectors along ``v`` (..., 3); a zero (or sub-``ZERO_LENGTH``) vector stays zero.
 
@@ -100,24 +112,20 @@ def normalize(v):
     from underflowing for tiny ones.
     """
     v = np.asarray(v, dtype=np.float64)
-    scale = np.max(np.abs(v), axis=-1, keepdims=True)
+    scale = _max_abs(v)
     safe = scale > ZERO_LENGTH
-    w = np.divide(v, scale, out=np.zeros_like(v), where=safe)
-    length = np.sqrt(np.sum(w * w, axis=-1, keepdims=True))
-    ok = length > 0
-    return np.divide(w, length, out=np.zeros_like(w), where=ok)
+    w = v / np.where(safe, scale, 1.0)[..., None]
+    # after pre-scaling the largest component is ±1, so the length is in [1, √3]
+    inv = np.where(safe, 1.0 / np.sqrt(_dot(w, w)), 0.0)
+    return w * inv[..., None]
 
 
 def length(v):
     """Euclidean length over the last axis, (..., 3) → (...), without overflow or underflow."""
     v = np.asarray(v, dtype=np.float64)
-    scale = np.max(np.abs(v), axis=-1)
-    w = np.divide(v, scale[..., None], out=np.zeros_like(v), where=scale[..., None] > 0)
-    return np.sqrt(np.sum(w * w, axis=-1)) * scale
-
-
-def _dot(a, b):
-    return np.sum(a * b, axis=-1)
+    scale = _max_abs(v)
+    w = v / np.where(scale > 0, scale, 1.0)[..., None]
+    return np.sqrt(_dot(w, w)) * scale
 
 
 def _smoothstep(x):
@@ -143,8 +151,8 @@ def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights):
     if points.shape[-1:] != (3,):
         raise ValueError(f"points: expected shape (..., 3), got {points.shape}")
     shape = points.shape[:-1]
-    n = normalize(np.broadcast_to(np.asarray(normals, dtype=np.float64), points.shape))
-    e = normalize(np.broadcast_to(np.asarray(eye, dtype=np.float64), points.shape))
+    n = np.broadcast_to(np.asarray(normals, dtype=np.float64), points.shape)
+    e = np.broadcast_to(np.asarray(eye, dtype=np.float64), points.shape)
     k_a = np.broadcast_to(np.asarray(k_a, dtype=np.float64), points.shape)
     k_d = np.broadcast_to(np.asarray(k_d, dtype=np.float64), points.shape)
     k_s = np.broadcast_to(np.asarray(k_s, dtype=np.float64), points.shape)
@@ -153,9 +161,23 @@ def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights):
     if np.any(p < 0) or not np.all(np.isfinite(p)):
         raise ValueError("exponent: expected finite values >= 0")
 
-    ambient = np.zeros(points.shape)
-    diffuse = np.zeros(points.shape)
-    specular = np.zeros(points.shape)
+    # Work in chunks that stay in cache: the arithmetic is memory-bound on large arrays.
+    count = int(np.prod(shape, dtype=np.int64))
+    flat = [x.reshape(count, 3) for x in (points, n, e, k_a, k_d, k_s)]
+    p, blinn = p.reshape(count), blinn.reshape(count)
+    ambient, diffuse, specular = (np.zeros((count, 3)) for _ in range(3))
+    for start in range(0, count, _CHUNK):
+        sl = slice(start, start + _CHUNK)
+        _shade_chunk(*(x[sl] for x in flat), p[sl], blinn[sl], lights,
+                     ambient[sl], diffuse[sl], specular[sl])
+    return Terms(ambient=ambient.reshape(points.shape), diffuse=diffuse.reshape(points.shape),
+                 specular=specular.reshape(points.shape))
+
+
+def _shade_chunk(points, n, e, k_a, k_d, k_s, p, blinn, lights, ambient, diffuse, specular):
+    """The formula on flat (k, 3) arrays, accumulated into ambient/diffuse/specular in place."""
+    shape = points.shape[:-1]
+    n, e = normalize(n), normalize(e)
     for i in range(len(lights)):
         kind = lights.kind[i]
         if kind == SUN:
@@ -186,15 +208,20 @@ def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights):
         lit = ndl > 0
         diffuse += c * k_d * np.maximum(ndl, 0.0)[..., None]
 
-        R = 2.0 * ndl[..., None] * n - L
-        h = normalize(L + e)
-        base = np.where(blinn, _dot(n, h), _dot(normalize(R), e))
+        # Only the model(s) in use are computed. R = 2(n·L)n − L is unit for unit n and L (and
+        # −L for a zero n), so it needs no renormalisation.
+        if not blinn.any():
+            base = _dot(2.0 * ndl[..., None] * n - L, e)
+        elif blinn.all():
+            base = _dot(n, normalize(L + e))
+        else:
+            base = np.where(blinn, _dot(n, normalize(L + e)),
+                            _dot(2.0 * ndl[..., None] * n - L, e))
         base = np.clip(base, 0.0, 1.0)           # rule 1: clamp before pow
         with np.errstate(under="ignore"):
             spec = np.power(base, p)             # rule 3: 0**0 == 1
         spec = np.where(lit, spec, 0.0)          # rule 2: nothing on the unlit side
         specular += c * k_s * spec[..., None]
-    return Terms(ambient=ambient, diffuse=diffuse, specular=specular)
 
 
 def shade_material(points, normals, eye, material, lights):

@@ -1,0 +1,154 @@
+"""Benchmark of the evaluator (blender_phong.evaluate) on a UV sphere.
+
+Each case runs in its own child process so its peak memory (ru_maxrss of that child) is the
+case's own. Prints one line per case and a summary; figures are recorded in docs/performance.md.
+
+    python benchmarks/bench_evaluator.py            # the full table (a few minutes on 2 cores)
+    python benchmarks/bench_evaluator.py --quick    # the headline case only
+
+Cases: 1920×1080 with ~20k and ~100k triangles, 1 and 4 lights, each shading mode; then linear
+growth with pixels (three resolutions, 100k triangles) and with triangles (three counts at
+1920×1080), both per-pixel Phong with 4 lights.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+
+def sphere_scene(triangles, width, height, lights, mode):
+    """A smooth UV sphere of about ``triangles`` triangles filling ~90 % of the frame height."""
+    from blender_phong import demo, meshgen
+    from blender_phong.scene import Light, Material, MeshObject, Scene
+
+    rings = max(3, round(math.sqrt(triangles / 4.0)))      # 2·seg·(rings−1), seg = 2·rings
+    mesh = meshgen.uv_sphere(2 * rings, rings)
+    ob = MeshObject(name="Sphere", matrix_world=np.eye(4), positions=mesh.positions,
+                    triangles=mesh.triangles, corner_normals=mesh.corner_normals)
+    mat = Material(name="m", shading=mode, exponent=32.0)
+    # sensor 24 mm high over a 50 mm lens: at distance d the view is 0.48 d high
+    cam = demo._camera((width, height), demo.look_at((0.0, -4.6, 0.0), (0.0, 0.0, 0.0)),
+                       lens=50.0, sensor_fit="VERTICAL", sensor_height=24.0)
+    kinds = [("POINT", (2.0, -4.0, 3.0)), ("SUN", (-0.4, -1.0, 0.6)),
+             ("POINT", (-3.0, -2.0, -1.0)), ("SUN", (0.7, -0.5, -0.5))][:lights]
+    ls = []
+    for i, (kind, v) in enumerate(kinds):
+        M = demo._sun_matrix(v) if kind == "SUN" else demo.trs(v)
+        ls.append(Light(name=f"L{i}", type=kind, matrix_world=M, intensity=0.5))
+    return Scene(camera=cam, lights=ls, materials=[mat], objects=[ob])
+
+
+def run_case(case):
+    """In the child: build, evaluate (best of ``repeat``), report JSON on stdout."""
+    from blender_phong import evaluate
+
+    sc = sphere_scene(case["triangles"], case["width"], case["height"], case["lights"],
+                      case["mode"])
+    best, ev = math.inf, None
+    for _ in range(case.get("repeat", 2)):
+        t0 = time.perf_counter()
+        run = evaluate.evaluate(sc)
+        took = time.perf_counter() - t0
+        if took < best:
+            best, ev = took, run            # report the stage timings of the best run
+    out = dict(case, seconds=best, triangles_actual=int(len(sc.objects[0].triangles)),
+               covered=int(ev.coverage.sum()), raster=ev.timings["raster"],
+               shading=ev.timings["shading"],
+               peak_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+    print(json.dumps(out))
+
+
+def spawn(case):
+    proc = subprocess.run([sys.executable, os.path.abspath(__file__), "--child",
+                           json.dumps(case)], capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise SystemExit(f"case {case} failed:\n{proc.stderr}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def machine():
+    cpu = "unknown"
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith(
+                "model name"))
+    except (OSError, StopIteration):
+        pass
+    mem = "unknown"
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            kb = int(next(line.split()[1] for line in f if line.startswith("MemTotal")))
+        mem = f"{kb / 2**20:.1f} GiB"
+    except (OSError, StopIteration):
+        pass
+    return (f"nproc {os.cpu_count()}, CPU {cpu}, RAM {mem}, Python {platform.python_version()}, "
+            f"numpy {np.__version__}")
+
+
+def line(r):
+    px = r["width"] * r["height"]
+    return (f"{r['width']:>5}x{r['height']:<5} {r['triangles_actual']:>7} tris "
+            f"{r['lights']} light(s) {r['mode']:<8} {r['seconds']:7.3f} s  "
+            f"(raster {r['raster']:.3f}, shading {r['shading']:.3f})  "
+            f"{px / r['seconds'] / 1e6:6.2f} Mpixel/s  peak {r['peak_mb']:7.0f} MB")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="only 1920x1080, 100k, phong, 4 lights")
+    ap.add_argument("--child", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child:
+        run_case(json.loads(args.child))
+        return 0
+
+    print(machine())
+    headline = dict(width=1920, height=1080, triangles=100_000, lights=4, mode="phong")
+    cases = [headline]
+    if not args.quick:
+        cases = [dict(width=1920, height=1080, triangles=t, lights=k, mode=m)
+                 for t in (20_000, 100_000) for k in (1, 4) for m in ("flat", "gouraud", "phong")]
+    print("-- 1920x1080, each mode" if not args.quick else "-- headline")
+    results = []
+    for c in cases:
+        r = spawn(c)
+        results.append(r)
+        print(line(r), flush=True)
+    if not args.quick:
+        print("-- growth with pixels (100k triangles, phong, 4 lights)")
+        pix = [spawn(dict(headline, width=w, height=h)) for w, h in
+               ((480, 270), (960, 540), (1920, 1080))]
+        for r in pix:
+            print(line(r), flush=True)
+        print("-- growth with triangles (1920x1080, phong, 4 lights)")
+        tri = [spawn(dict(headline, triangles=t)) for t in (25_000, 50_000, 100_000)]
+        for r in tri:
+            print(line(r), flush=True)
+        for name, rs, key in (("pixels", pix, lambda r: r["width"] * r["height"]),
+                              ("triangles", tri, lambda r: r["triangles_actual"])):
+            x = np.array([key(r) for r in rs], dtype=float)
+            y = np.array([r["seconds"] for r in rs])
+            slope, icpt = np.polyfit(x, y, 1)
+            resid = np.max(np.abs(y - (slope * x + icpt)) / y)
+            print(f"linear fit in {name}: t = {icpt:.3f} s + {slope:.3e} s × {name}; "
+                  f"worst relative residual {resid:.1%}")
+    h = [r for r in results if r["triangles"] == 100_000 and r["lights"] == 4
+         and r["mode"] == "phong"][0]
+    verdict = "meets" if h["seconds"] < 1.5 and h["peak_mb"] < 2048 else "misses"
+    print(f"goal (1920x1080, 100k triangles, phong, 4 lights: < 1.5 s, < 2 GB): {verdict} "
+          f"({h['seconds']:.3f} s, {h['peak_mb']:.0f} MB)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,396 @@
+"""A vectorised numpy rasteriser that samples pixel centres the way a ray tracer does.
+
+Every pixel sample (window coordinates (i + ox, j + oy), origin bottom-left; (ox, oy) = (0.5,
+0.5) is the pixel centre) is a ray from the camera. A triangle covers a sample when the ray hits
+it, decided in camera space rather than with projected vertices, so a triangle crossing the near
+plane (or reaching behind the camera) is still covered exactly where its visible part is:
+
+- perspective: with camera-space vertices v0, v1, v2 and the pixel's ray direction d (d_z = −1),
+  w_i = d · (v_j × v_k) (i, j, k cyclic) are the signed volumes of the tetrahedra (camera, edge jk,
+  hit); b_i = w_i / Σ w is the exact 3D barycentric coordinate of the ray's hit with the triangle's
+  plane, and depth = (N · v0) / Σ w with N = (v1 − v0) × (v2 − v0);
+- orthographic: w_i are the 2D edge functions of the ray's origin in the camera's XY plane.
+
+Either way w_i is an affine function of the window coordinates (x, y), and w_i = 0 is the
+projected edge as a line on screen, so w_i / |∇w_i| is the signed screen distance to it in
+pixels. The rasteriser stores those normalised edge functions per triangle (with the sign chosen
+so the inside is positive and the hit is in front of the camera), enumerates each triangle's
+candidate pixels inside its screen bounding box (the box of the triangle clipped to the near and
+far planes), and keeps the nearest hit per pixel whose depth (planar, camera-space −z, as Cycles
+clips) lies in [clip_start, clip_end].
+
+Work is chunked over candidate (pixel, triangle) pairs, so memory stays bounded whatever the
+triangle sizes; the only Python loop is over those chunks.
+
+Output images are stored top row first: window row j is image row ``height − 1 − j``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import transform
+from .tolerances import EDGE_PIXELS, RASTER_EPS
+
+#: Grid cells (pixel × triangle candidates) tested per batch: ~ 100 bytes of temporaries each,
+#: so ~ 50 MB per batch, large enough that numpy's per-call overhead is negligible.
+CHUNK = 1 << 19
+
+#: Triangles whose projected edge has a screen gradient below this (per pixel) are edge-on
+#: slivers that cover no pixel centre; skipping them avoids dividing by ~0.
+_MIN_GRADIENT = 1e-300
+
+
+@dataclass
+class Soup:
+    """All triangles of a scene in world space, concatenated in object order.
+
+    world : (m, 3, 3) float64, world-space corner positions, [triangle, corner, xyz]
+    object : (m,) int64, index of the triangle's object in ``scene.objects``
+    offsets : (k + 1,) int64, object o owns global triangles offsets[o] : offsets[o + 1]
+    """
+
+    world: np.ndarray
+    object: np.ndarray
+    offsets: np.ndarray
+
+    def __len__(self):
+        return len(self.world)
+
+
+def soup(objects):
+    """Build a :class:`Soup` from :class:`blender_phong.scene.MeshObject` s (p_world = M p)."""
+    worlds, ids, offsets = [], [], [0]
+    for o, ob in enumerate(objects):
+        pw = transform.transform_points(ob.matrix_world, ob.positions)
+        worlds.append(pw[ob.triangles])
+        ids.append(np.full(len(ob.triangles), o, dtype=np.int64))
+        offsets.append(offsets[-1] + len(ob.triangles))
+    if not worlds:
+        return Soup(np.zeros((0, 3, 3)), np.zeros(0, dtype=np.int64), np.zeros(1, np.int64))
+    return Soup(np.concatenate(worlds), np.concatenate(ids), np.asarray(offsets, np.int64))
+
+
+@dataclass
+class Raster:
+    """Per-sample result, every array (H, W, ...) top row first.
+
+    triangle : (H, W) int64, global triangle id (index into the :class:`Soup`), −1 for none
+    object : (H, W) int64, object index, −1 for none
+    barycentric : (H, W, 3) float64, 3D barycentrics of the ray's hit (0 where none)
+    depth : (H, W) float64, camera-space depth of the hit (inf where none)
+    position : (H, W, 3) float64, world-space hit position (0 where none)
+    edge : (H, W) bool, the sample lies within ``EDGE_PIXELS`` pixels of the boundary of a
+        triangle that is not hidden there (an edge between triangles, or a silhouette)
+    candidates : int, (pixel, triangle) pairs tested (for the benchmark)
+    """
+
+    triangle: np.ndarray
+    object: np.ndarray
+    barycentric: np.ndarray
+    depth: np.ndarray
+    position: np.ndarray
+    edge: np.ndarray
+    candidates: int = 0
+
+    @property
+    def coverage(self):
+        return self.triangle >= 0
+
+
+def pixel_rays(camera):
+    """Affine map from window coordinates to the camera-space ray, from P and D.
+
+    Returns (perspective, ux, u0, uy, v0): the ray through window (x, y) has direction
+    (ux x + u0, uy y + v0, −1) for a perspective camera, or origin (ux x + u0, uy y + v0, 0) and
+    direction (0, 0, −1) for an orthographic one.
+    """
+    w, h = transform.image_size(camera)
+    P = transform.P_matrix(camera)
+    persp = camera.type == "PERSP"
+    # window → NDC: ndc = 2 x / w − 1; NDC → camera: invert P's x row at z = −1 (persp) or for
+    # any z (ortho)
+    ux, uy = 2.0 / (w * P[0, 0]), 2.0 / (h * P[1, 1])
+    if persp:
+        u0, v0 = (P[0, 2] - 1.0) / P[0, 0], (P[1, 2] - 1.0) / P[1, 1]
+    else:
+        u0, v0 = (-1.0 - P[0, 3]) / P[0, 0], (-1.0 - P[1, 3]) / P[1, 1]
+    return persp, ux, u0, uy, v0
+
+
+def _setup(camera, cam):
+    """Per-triangle coefficients from camera-space corners cam (m, 3, 3).
+
+    Returns (coef (m, 12), grad (m, 3), ok (m,)):
+    coef[:, 3i:3i+3] = (a, b, c) of the normalised edge function, signed pixel distance
+        a x + b y + c ≥ 0 inside; coef[:, 9:12] the depth key k(x, y), affine, smaller = nearer
+        (perspective: −1/depth, orthographic: depth);
+    grad: |∇w_i| per edge, to recover barycentrics b_i ∝ grad_i · distance_i.
+    """
+    persp, ux, u0, uy, v0 = pixel_rays(camera)
+    v = [cam[:, k] for k in range(3)]
+    A, B, C = np.empty((3, len(cam))), np.empty((3, len(cam))), np.empty((3, len(cam)))
+    for i in range(3):
+        vj, vk = v[(i + 1) % 3], v[(i + 2) % 3]
+        if persp:
+            E = np.cross(vj, vk)
+            A[i], B[i] = E[:, 0] * ux, E[:, 1] * uy
+            C[i] = E[:, 0] * u0 + E[:, 1] * v0 - E[:, 2]
+        else:
+            e = vk - vj
+            A[i], B[i] = -ux * e[:, 1], uy * e[:, 0]
+            C[i] = vj[:, 0] * vk[:, 1] - vj[:, 1] * vk[:, 0] - u0 * e[:, 1] + v0 * e[:, 0]
+    if persp:
+        N = np.cross(v[1] - v[0], v[2] - v[0])
+        nd0 = np.sum(N * v[0], axis=1)       # N·v0: which side of the plane the camera is on
+        sign = np.sign(nd0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # Σw / (N·v0) = 1 / depth; the key −1/depth is smaller for nearer hits
+            key = -np.stack([A.sum(0), B.sum(0), C.sum(0)], axis=1) / nd0[:, None]
+    else:
+        S = C.sum(0)                          # Σw is constant: twice the signed screen area
+        sign = np.sign(S)
+        z = -cam[:, :, 2]                     # depth of each corner
+        with np.errstate(divide="ignore", invalid="ignore"):
+            key = np.stack([(A * z.T).sum(0), (B * z.T).sum(0), (C * z.T).sum(0)],
+                           axis=1) / S[:, None]
+    grad = np.hypot(A, B)                     # (3, m)
+    ok = (sign != 0) & np.all(grad > _MIN_GRADIENT, axis=0) & np.all(np.isfinite(key), axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(ok, sign, 0.0) / np.where(ok, grad, 1.0)
+    coef = np.empty((len(cam), 12))
+    for i in range(3):
+        coef[:, 3 * i] = A[i] * scale[i]
+        coef[:, 3 * i + 1] = B[i] * scale[i]
+        coef[:, 3 * i + 2] = C[i] * scale[i]
+    coef[:, 9:] = np.where(ok[:, None], key, 0.0)
+    return coef, grad.T.copy(), ok
+
+
+def _key_to_depth(key, persp):
+    if persp:
+        with np.errstate(divide="ignore"):
+            return -1.0 / key
+    return key
+
+
+def _bounds(camera, cam):
+    """Screen bounding boxes (xmin, xmax, ymin, ymax), each (m,), of the triangles clipped to
+    clip_start ≤ depth ≤ clip_end, and a mask of triangles with anything left after clipping.
+
+    The clipped polygon's vertices are the corners inside the slab plus the points where edges
+    cross either plane; the box of their projections bounds every ray hit in the slab.
+    """
+    persp, ux, u0, uy, v0 = pixel_rays(camera)
+    near, far = camera.clip_start, camera.clip_end
+    depth = -cam[:, :, 2]                                    # (m, 3)
+    pts, valid = [cam], [(depth >= near) & (depth <= far)]
+    for plane in (near, far):
+        for i in range(3):
+            a, b = cam[:, i], cam[:, (i + 1) % 3]
+            da, db = depth[:, i], depth[:, (i + 1) % 3]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = (plane - da) / (db - da)
+            crosses = (da - plane) * (db - plane) < 0
+            t = np.where(crosses, t, 0.0)
+            pts.append((a + t[:, None] * (b - a))[:, None, :])
+            valid.append(crosses[:, None])
+    pts = np.concatenate(pts, axis=1)                        # (m, 9, 3)
+    valid = np.concatenate(valid, axis=1)                    # (m, 9)
+    if persp:
+        d = np.maximum(-pts[..., 2], near * 0.5)             # valid points have depth ≥ near
+        x = (pts[..., 0] / d - u0) / ux
+        y = (pts[..., 1] / d - v0) / uy
+    else:
+        x = (pts[..., 0] - u0) / ux
+        y = (pts[..., 1] - v0) / uy
+    big = np.inf
+    xmin = np.where(valid, x, big).min(1)
+    xmax = np.where(valid, x, -big).max(1)
+    ymin = np.where(valid, y, big).min(1)
+    ymax = np.where(valid, y, -big).max(1)
+    return xmin, xmax, ymin, ymax, valid.any(1)
+
+
+def _grid_sizes(limit):
+    """Grid sizes 1, 2, 3, 4, 5, 6, 7, 8, 10, 12, 14, 16, 20, ... (≤ 25 % padding) up to limit."""
+    sizes = {1, 2, 3}
+    k = 1
+    while (1 << k) < limit:
+        sizes.update(((1 << k) * q) // 4 for q in (4, 5, 6, 7))
+        k += 1
+    sizes.add(1 << k)
+    return np.array(sorted(sizes), dtype=np.int64)
+
+
+_SIZES = _grid_sizes(1 << 16)
+
+
+def _grid_size(n):
+    """Round box sizes n (array) up to the nearest grid size (n itself above the table)."""
+    idx = np.searchsorted(_SIZES, n)
+    return np.where(idx < len(_SIZES), _SIZES[np.minimum(idx, len(_SIZES) - 1)], n)
+
+
+@dataclass
+class _State:
+    zkey: np.ndarray
+    winner: np.ndarray
+    near_pix: list = field(default_factory=list)
+    near_key: list = field(default_factory=list)
+
+
+class _Tiler:
+    """Tests a batch of triangles against the pixel grid of their boxes, by broadcasting."""
+
+    def __init__(self, coef, state, width, height, ox, oy, key_lo, key_hi):
+        self.coef, self.state = coef, state
+        self.width, self.height, self.ox, self.oy = width, height, ox, oy
+        self.key_lo, self.key_hi = key_lo, key_hi
+        self.cells = 0
+
+    def tile(self, tri, i0, j0, bw, bh, gw, gh):
+        """tri (n,) global ids; boxes start at pixel (i0, j0) with bw × bh pixels; the grid is
+        gw × gh (≥ the box; cells outside the box are ignored)."""
+        c = self.coef[tri]
+        cols = np.arange(gw)
+        rows = np.arange(gh)
+        x = (i0[:, None] + cols) + self.ox                    # (n, gw)
+        y = (j0[:, None] + rows) + self.oy                    # (n, gh)
+        self.cells += len(tri) * gw * gh
+
+        def plane(k):
+            return (c[:, k, None] * x)[:, None, :] + (c[:, k + 1, None] * y
+                                                       + c[:, k + 2, None])[:, :, None]
+
+        dmin = np.minimum(np.minimum(plane(0), plane(3)), plane(6))    # (n, gh, gw)
+        key = plane(9)
+        ok = (key >= self.key_lo) & (key <= self.key_hi)
+        ok &= (cols < bw[:, None])[:, None, :]
+        ok &= (rows < bh[:, None])[:, :, None]
+        hit = ok & (dmin >= -RASTER_EPS)
+        near = ok & (np.abs(dmin) <= EDGE_PIXELS)
+
+        def pixels(mask):
+            t, r, q = np.nonzero(mask)
+            pix = (self.height - 1 - (j0[t] + r)) * self.width + (i0[t] + q)
+            return t, pix
+
+        t, hp = pixels(hit)
+        hk = key[hit]
+        st = self.state
+        np.minimum.at(st.zkey, hp, hk)
+        won = hk <= st.zkey[hp]
+        st.winner[hp[won]] = tri[t[won]]
+        if near.any():
+            _, npx = pixels(near)
+            st.near_pix.append(npx)
+            st.near_key.append(key[near])
+
+
+def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
+    """Rasterise a :class:`Soup` as seen by ``camera``.
+
+    offset : (ox, oy), where inside each pixel the sample lies (window units; (0.5, 0.5) is the
+        centre, as Cycles samples with a 0.01-wide filter)
+    progress : optional callable(done, total) over candidate pairs
+    returns : :class:`Raster`
+    """
+    width, height = transform.image_size(camera)
+    ox, oy = float(offset[0]), float(offset[1])
+    persp = camera.type == "PERSP"
+    m = len(tris)
+    C_inv = transform.camera_inverse(camera.matrix_world)
+    cam = transform.transform_points(C_inv, tris.world.reshape(-1, 3)).reshape(m, 3, 3)
+
+    coef, grad, ok = _setup(camera, cam)
+    xmin, xmax, ymin, ymax, inside_slab = _bounds(camera, cam)
+    pad = EDGE_PIXELS + 1e-9
+    with np.errstate(invalid="ignore"):
+        i0 = np.ceil(np.clip(xmin - ox - pad, -1, width)).astype(np.int64)
+        i1 = np.floor(np.clip(xmax - ox + pad, -1, width)).astype(np.int64)
+        j0 = np.ceil(np.clip(ymin - oy - pad, -1, height)).astype(np.int64)
+        j1 = np.floor(np.clip(ymax - oy + pad, -1, height)).astype(np.int64)
+    i0, j0 = np.maximum(i0, 0), np.maximum(j0, 0)
+    i1, j1 = np.minimum(i1, width - 1), np.minimum(j1, height - 1)
+    bw, bh = i1 - i0 + 1, j1 - j0 + 1
+    live = ok & inside_slab & (bw > 0) & (bh > 0)
+    ids = np.flatnonzero(live)
+    bw, bh, i0, j0 = bw[ids], bh[ids], i0[ids], j0[ids]
+
+    npix = width * height
+    state = _State(zkey=np.full(npix, np.inf), winner=np.full(npix, -1, dtype=np.int64))
+    if persp:      # key = −1/depth grows with depth, so the slab is a key interval
+        key_lo, key_hi = -1.0 / camera.clip_start, -1.0 / camera.clip_end
+    else:
+        key_lo, key_hi = camera.clip_start, camera.clip_end
+    tiler = _Tiler(coef, state, width, height, ox, oy, key_lo, key_hi)
+
+    # Group triangles by bounding-box size, rounded up to a few grid sizes, so each group is one
+    # broadcast (triangles × rows × columns) with no per-candidate gathers.
+    gw, gh = _grid_size(bw), _grid_size(bh)
+    groups, inverse = np.unique(gw * (max(width, height) + 1) + gh, return_inverse=True)
+    order = np.argsort(inverse, kind="stable")
+    bounds = np.searchsorted(inverse[order], np.arange(len(groups) + 1))
+    total_cells = int(np.sum(gw * gh))
+    done = 0
+    for g in range(len(groups)):
+        sel = order[bounds[g]:bounds[g + 1]]
+        cw, ch = int(gw[sel[0]]), int(gh[sel[0]])
+        if cw * ch <= CHUNK:
+            step = max(1, CHUNK // (cw * ch))
+            for a in range(0, len(sel), step):
+                part = sel[a:a + step]
+                tiler.tile(ids[part], i0[part], j0[part], bw[part], bh[part], cw, ch)
+                done += len(part) * cw * ch
+                if progress is not None:
+                    progress(done, total_cells)
+        else:
+            # a huge triangle: sweep its box in bands of rows
+            band = max(1, CHUNK // cw)
+            for k in sel:
+                for r in range(0, int(bh[k]), band):
+                    rows = min(band, int(bh[k]) - r)
+                    tiler.tile(ids[k:k + 1], i0[k:k + 1], j0[k:k + 1] + r, bw[k:k + 1],
+                               np.array([rows]), cw, rows)
+                done += cw * ch
+                if progress is not None:
+                    progress(done, total_cells)
+    zkey, winner = state.zkey, state.winner
+    near_pix, near_key = state.near_pix, state.near_key
+    total = tiler.cells
+
+    edge = np.zeros(npix, dtype=bool)
+    if near_pix:
+        npx, nk = np.concatenate(near_pix), np.concatenate(near_key)
+        # a boundary sample counts where that triangle is not hidden behind the nearest hit
+        # (ties up to rounding count: a mesh's neighbours meet at equal depth)
+        zk = zkey[npx]
+        visible = nk <= zk + 1e-9 * np.abs(np.where(np.isfinite(zk), zk, 0.0))
+        edge[npx[visible]] = True
+
+    covered = np.flatnonzero(winner >= 0)
+    tri = winner[covered]
+    bary = np.zeros((npix, 3))
+    position = np.zeros((npix, 3))
+    depth_img = np.full(npix, np.inf)
+    if len(covered):
+        px = covered % width
+        py = height - 1 - covered // width
+        x, y = px + ox, py + oy
+        c = coef[tri]
+        dist = c[:, 0:9:3] * x[:, None] + c[:, 1:9:3] * y[:, None] + c[:, 2:9:3]   # (n, 3)
+        wts = dist * grad[tri]
+        b = wts / wts.sum(axis=1, keepdims=True)
+        bary[covered] = b
+        position[covered] = np.sum(b[:, :, None] * tris.world[tri], axis=1)
+        depth_img[covered] = _key_to_depth(zkey[covered], persp)
+    obj = np.full(npix, -1, dtype=np.int64)
+    obj[covered] = tris.object[tri]
+    shape = (height, width)
+    return Raster(triangle=winner.reshape(shape), object=obj.reshape(shape),
+                  barycentric=bary.reshape(shape + (3,)), depth=depth_img.reshape(shape),
+                  position=position.reshape(shape + (3,)), edge=edge.reshape(shape),
+                  candidates=total)

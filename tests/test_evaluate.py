@@ -1,0 +1,133 @@
+"""Whole-image evaluation: composition of the terms, supersampling, memory refusal, demos."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from blender_phong import demo, evaluate, meshgen
+from blender_phong.scene import Camera, Light, Material, MeshObject, RenderInfo, Scene
+
+
+def down_ortho(n=10, scale=10.0):
+    C = np.eye(4)
+    C[2, 3] = 5.0
+    return Camera(matrix_world=C, type="ORTHO", ortho_scale=scale, resolution_x=n,
+                  resolution_y=n)
+
+
+def ambient_quad(x0, x1, y0=-3.0, y1=3.0, aa=1, colour=(0.2, 0.4, 0.6), bg=(0.0, 0.1, 0.0)):
+    ob = MeshObject(name="q", matrix_world=np.eye(4),
+                    positions=[[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]],
+                    triangles=[[0, 1, 2], [0, 2, 3]],
+                    corner_normals=np.tile([0.0, 0, 1], (2, 3, 1)))
+    mat = Material(ambient=colour, diffuse=[0] * 3, specular=[0] * 3)
+    return Scene(camera=down_ortho(), lights=[Light(name="s", type="SUN",
+                                                    matrix_world=np.eye(4))],
+                 materials=[mat], objects=[ob],
+                 render=RenderInfo(aa_samples=aa, background=bg))
+
+
+@pytest.mark.parametrize("name", demo.NAMES)
+def test_demo_scenes_evaluate(name):
+    sc = demo.build(name, resolution=(96, 54))
+    ev = evaluate.evaluate(sc)
+    assert ev.image.shape == (54, 96, 3) and ev.image.dtype == np.float64
+    assert np.isfinite(ev.image).all() and ev.coverage.any() and (~ev.coverage).any()
+    cov = ev.coverage
+    np.testing.assert_allclose(ev.image[cov], (ev.ambient + ev.diffuse + ev.specular)[cov],
+                               rtol=1e-15)
+    np.testing.assert_array_equal(ev.image[~cov], np.broadcast_to(sc.render.background,
+                                                                  ev.image[~cov].shape))
+    assert (ev.triangle[cov] >= 0).all() and (ev.triangle[~cov] == -1).all()
+    assert (ev.object[~cov] == -1).all()
+    assert set(ev.timings) >= {"raster", "shading", "total"}
+    assert sum(ev.evaluations.values()) > 0
+
+
+def test_sphere_demo_has_the_promised_parts():
+    sc = demo.build("sphere", resolution=(64, 36))
+    assert {light.type for light in sc.lights} == {"POINT", "SUN"}
+    assert sc.camera.type == "PERSP" and sc.camera.size == (64, 36)
+    scales = [np.linalg.svd(ob.matrix_world[:3, :3], compute_uv=False) for ob in sc.objects]
+    assert any(np.ptp(s) > 0.1 for s in scales)            # a non-uniformly scaled mesh
+    with pytest.raises(ValueError, match="unknown scene"):
+        demo.build("nope")
+
+
+def test_evaluations_count_each_mode():
+    sc = demo.build("modes", resolution=(120, 60))
+    ev = evaluate.evaluate(sc)
+    # one evaluation per visible flat triangle, three per visible gouraud triangle, one per
+    # phong pixel
+    flat_obj, gouraud_obj, phong_obj = 0, 1, 2
+    assert ev.evaluations["triangles"] == len(np.unique(ev.triangle[ev.object == flat_obj]))
+    assert ev.evaluations["corners"] == 3 * len(np.unique(ev.triangle[ev.object == gouraud_obj]))
+    assert ev.evaluations["pixels"] == (ev.object == phong_obj).sum()
+
+
+def test_supersampling_averages_a_regular_grid():
+    """A quad edge through the pixel centres of column 5 (window x = 5.5): with 2×2 samples at
+    x = 5.25 and 5.75 exactly half of each pixel's samples hit, so the pixel is the mean of the
+    colour and the background; fully covered and empty pixels keep their values."""
+    colour, bg = np.array([0.2, 0.4, 0.6]), np.array([0.0, 0.1, 0.0])
+    ev1 = evaluate.evaluate(ambient_quad(-3.0, 0.5, aa=1, colour=colour, bg=bg))
+    ev4 = evaluate.evaluate(ambient_quad(-3.0, 0.5, aa=4, colour=colour, bg=bg))
+    rows = slice(3, 7)                                     # away from the horizontal edges
+    np.testing.assert_allclose(ev4.image[rows, 5], np.broadcast_to(0.5 * (colour + bg), (4, 3)),
+                               rtol=1e-15)
+    np.testing.assert_allclose(ev4.image[rows, 3], np.broadcast_to(colour, (4, 3)))
+    np.testing.assert_allclose(ev4.image[rows, 8], np.broadcast_to(bg, (4, 3)))
+    assert ev4.edge[rows, 5].all() and not ev4.edge[rows, 3].any()
+    np.testing.assert_allclose(ev1.image[rows, 3], ev4.image[rows, 3])
+    np.testing.assert_allclose(ev4.ambient[rows, 5], np.broadcast_to(0.5 * colour, (4, 3)))
+
+
+def test_sample_offsets_pattern():
+    assert evaluate.sample_offsets(1) == [(0.5, 0.5)]
+    offs = evaluate.sample_offsets(9)
+    assert offs[0] == (0.5, 0.5) and len(set(offs)) == 9
+    assert sorted(offs) == sorted(((k + 0.5) / 3, (q + 0.5) / 3)
+                                  for k in range(3) for q in range(3))
+
+
+def test_refuses_a_resolution_that_cannot_fit_before_allocating():
+    sc = ambient_quad(-3.0, 0.5)
+    sc.camera.resolution_x = sc.camera.resolution_y = 200_000
+    with pytest.raises(MemoryError) as info:
+        evaluate.evaluate(sc)
+    msg = str(info.value)
+    assert isinstance(info.value, evaluate.ResolutionTooLarge)
+    assert "200000x200000" in msg and "GiB" in msg
+
+
+def test_progress_is_reported_up_to_the_total():
+    calls = []
+    sc = ambient_quad(-3.0, 0.5, aa=4)
+    evaluate.evaluate(sc, progress=lambda done, total: calls.append((done, total)))
+    assert calls and calls[-1][0] == calls[-1][1]
+    assert all(b[0] >= a[0] for a, b in zip(calls, calls[1:]))
+
+
+def test_scene_without_objects_is_background():
+    sc = ambient_quad(-3.0, 0.5)
+    sc = Scene(camera=sc.camera, lights=[], materials=[], objects=[],
+               render=RenderInfo(background=[0.3, 0.2, 0.1]))
+    ev = evaluate.evaluate(sc)
+    assert not ev.coverage.any() and not ev.edge.any()
+    np.testing.assert_array_equal(ev.image, np.broadcast_to([0.3, 0.2, 0.1], (10, 10, 3)))
+
+
+def test_image_rows_are_top_first():
+    """A quad in the upper half of the view appears in the first rows of the image."""
+    ev = evaluate.evaluate(ambient_quad(-5.0, 5.0, y0=0.0, y1=5.0))
+    assert ev.coverage[:5].all() and not ev.coverage[5:].any()
+
+
+def test_lights_off_is_black():
+    mesh = meshgen.icosphere(1)
+    ob = MeshObject(name="s", matrix_world=np.eye(4), positions=mesh.positions,
+                    triangles=mesh.triangles, corner_normals=mesh.corner_normals)
+    sc = Scene(camera=down_ortho(16, 3.0), lights=[], materials=[Material()], objects=[ob])
+    ev = evaluate.evaluate(sc)
+    assert ev.coverage.any() and (ev.image == 0).all()
