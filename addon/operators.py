@@ -1,0 +1,287 @@
+"""Operators: apply / restore the study, switch modes, render, compare the three modes, verify.
+
+Each operator's docstring is its tooltip. Bad input is reported with ``self.report({'ERROR'},
+...)`` naming the object and what to do, and returns ``{'CANCELLED'}`` before anything changes.
+Heavy imports (numpy, subprocess, the render module) happen inside ``execute``.
+"""
+
+import bpy
+from bpy.props import EnumProperty
+from bpy.types import Operator
+
+from . import properties
+
+#: Folders inside the output folder, one per kind of result, so runs never overwrite each other.
+RENDER_SUBDIR = "render"
+VERIFY_SUBDIR = "verify"
+COMPARISON_SUBDIR = "comparison"
+COMPARISON_IMAGE = "comparison.png"
+
+_MODE_LABELS = {ident: name for ident, name, _ in properties.SHADING_MODES}
+
+
+def _report_all(op, messages):
+    for level, text in messages:
+        op.report({level}, text)
+
+
+def _render_function():
+    """``phong_study.render.render_study``, or StudyError naming what is missing."""
+    from .study import StudyError
+    try:
+        from .render import render_study
+    except ImportError as exc:
+        raise StudyError("The Phong Study render module (phong_study.render) is missing from "
+                         f"this installation: reinstall the extension ({exc})") from exc
+    return render_study
+
+
+def _modes_label(materials):
+    modes = sorted({m.phong_study.shading_mode for m in materials})
+    if len(modes) == 1:
+        return _MODE_LABELS[modes[0]]
+    return "mixed (" + ", ".join(_MODE_LABELS[m] for m in modes) + ")"
+
+
+def _prepare_render(op, context, subdir):
+    """Checks shared by the render operators. Returns (out_dir, render_study, materials) or
+    None after reporting the error; warnings are reported and do not stop the render."""
+    import os
+
+    from . import study
+    scene = context.scene
+    try:
+        warnings = study.check_render(scene, scene.phong_study.engine)
+        base = study.output_folder(scene)
+        render_study = _render_function()
+    except study.StudyError as exc:
+        op.report({"ERROR"}, str(exc))
+        return None
+    _report_all(op, [("WARNING", w) for w in warnings])
+    out_dir = os.path.join(base, subdir)
+    os.makedirs(out_dir, exist_ok=True)
+    materials = study.study_materials(study.study_objects(scene))
+    return out_dir, render_study, materials
+
+
+def _timed_render(render_study, scene, out_dir):
+    """Run one study render; returns (seconds, path of render.exr)."""
+    import os
+    import time
+    settings = scene.phong_study
+    t0 = time.perf_counter()
+    # restore=True: the user's own render settings come back after the study render.
+    result = render_study(scene, out_dir, settings.engine, settings.aa_samples, restore=True)
+    seconds = time.perf_counter() - t0
+    return seconds, os.fspath(result["render"])
+
+
+class PHONG_OT_apply_study(Operator):
+    """Give the selected mesh objects a Phong Study material; their own materials are
+    remembered and Restore puts them back"""
+
+    bl_idname = "phong.apply_study"
+    bl_label = "Apply Study"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        from . import study
+        try:
+            messages = study.apply_study(context.selected_objects, context.scene)
+        except study.StudyError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        except Exception as exc:  # a builder failed: apply_study undid its changes first
+            self.report({"ERROR"}, f"Building the study material failed, nothing was changed: "
+                                   f"{exc}")
+            return {"CANCELLED"}
+        _report_all(self, messages)
+        return {"FINISHED"}
+
+
+class PHONG_OT_restore(Operator):
+    """Put the selected objects' original materials back and remove the study material"""
+
+    bl_idname = "phong.restore"
+    bl_label = "Restore Originals"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        from . import study
+        try:
+            messages = study.restore_study(context.selected_objects)
+        except study.StudyError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        _report_all(self, messages)
+        return {"FINISHED"}
+
+
+class PHONG_OT_set_mode(Operator):
+    """Switch every study material on the selected objects to this shading mode"""
+
+    bl_idname = "phong.set_mode"
+    bl_label = "Set Shading Mode"
+    bl_options = {"REGISTER", "UNDO"}
+
+    mode: EnumProperty(name="Mode", items=properties.SHADING_MODES, default="PHONG")
+
+    def execute(self, context):
+        from . import study
+        materials = study.study_materials(context.selected_objects)
+        if not materials:
+            self.report({"ERROR"}, "No selected object shows a Phong Study material: select "
+                                   "objects and click Apply Study first")
+            return {"CANCELLED"}
+        for material in materials:
+            if material.phong_study.shading_mode != self.mode:
+                material.phong_study.shading_mode = self.mode  # its update rebuilds the tree
+        self.report({"INFO"}, f"{len(materials)} material(s) now {_MODE_LABELS[self.mode]}")
+        return {"FINISHED"}
+
+
+class PHONG_OT_render_study(Operator):
+    """Render the study objects in their current shading mode with the study's render
+    settings, and write the evaluator's scene files next to the render"""
+
+    bl_idname = "phong.render_study"
+    bl_label = "Render Study"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        prepared = _prepare_render(self, context, RENDER_SUBDIR)
+        if prepared is None:
+            return {"CANCELLED"}
+        out_dir, render_study, materials = prepared
+        scene = context.scene
+        wm = context.window_manager
+        wm.progress_begin(0, 1)
+        try:
+            seconds, path = _timed_render(render_study, scene, out_dir)
+        except Exception as exc:
+            self.report({"ERROR"}, f"The study render of scene '{scene.name}' failed: {exc}")
+            return {"CANCELLED"}
+        finally:
+            wm.progress_end()
+        scene.phong_study.render_time = seconds
+        self.report({"INFO"}, f"Rendered {_modes_label(materials)} in {seconds:.2f} s: {path}")
+        return {"FINISHED"}
+
+
+class PHONG_OT_render_comparison(Operator):
+    """Render the study in flat, Gouraud and Phong shading and put the three side by side
+    in one image, each labelled with its mode and its render time"""
+
+    bl_idname = "phong.render_comparison"
+    bl_label = "Render Comparison"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        import os
+
+        from . import comparison
+        prepared = _prepare_render(self, context, COMPARISON_SUBDIR)
+        if prepared is None:
+            return {"CANCELLED"}
+        out_dir, render_study, materials = prepared
+        scene = context.scene
+        wm = context.window_manager
+        modes = [ident for ident, _, _ in properties.SHADING_MODES]
+        saved = {m.name: m.phong_study.shading_mode for m in materials}
+        tiles = []
+        wm.progress_begin(0, len(modes) + 1)
+        try:
+            for k, mode in enumerate(modes):
+                for material in materials:
+                    if material.phong_study.shading_mode != mode:
+                        material.phong_study.shading_mode = mode
+                sub = os.path.join(out_dir, mode.lower())
+                os.makedirs(sub, exist_ok=True)
+                seconds, path = _timed_render(render_study, scene, sub)
+                tiles.append((comparison.load_linear_rgb(path),
+                              f"{_MODE_LABELS[mode]} · {seconds:.2f} s"))
+                wm.progress_update(k + 1)
+            target = os.path.join(os.path.dirname(out_dir), COMPARISON_IMAGE)
+            comparison.write_comparison(tiles, target)
+        except Exception as exc:
+            self.report({"ERROR"}, f"The comparison of scene '{scene.name}' failed: {exc}")
+            return {"CANCELLED"}
+        finally:
+            # The user's modes come back whatever happened.
+            for material in materials:
+                if material.phong_study.shading_mode != saved[material.name]:
+                    material.phong_study.shading_mode = saved[material.name]
+            wm.progress_end()
+        scene.phong_study.comparison_path = target
+        self.report({"INFO"}, "Comparison: " + "; ".join(label for _, label in tiles) +
+                    f": {target}")
+        return {"FINISHED"}
+
+
+class PHONG_OT_verify(Operator):
+    """Render the study, evaluate the formula without Blender and compare: shows the max
+    error, the share of pixels within tolerance and the render time, and writes a report with
+    a heat-map"""
+
+    bl_idname = "phong.verify"
+    bl_label = "Verify"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        from . import verify
+        prepared = _prepare_render(self, context, VERIFY_SUBDIR)
+        if prepared is None:
+            return {"CANCELLED"}
+        out_dir, render_study, materials = prepared
+        scene = context.scene
+        settings = scene.phong_study
+        wm = context.window_manager
+        wm.progress_begin(0, 2)
+        try:
+            try:
+                seconds, _ = _timed_render(render_study, scene, out_dir)
+            except Exception as exc:
+                self.report({"ERROR"}, f"The study render of scene '{scene.name}' failed: {exc}")
+                return {"CANCELLED"}
+            wm.progress_update(1)
+            try:
+                result = verify.run_verify(out_dir, properties.effective_tolerance(settings))
+            except verify.VerifyError as exc:
+                self.report({"ERROR"}, str(exc))
+                return {"CANCELLED"}
+            wm.progress_update(2)
+        finally:
+            wm.progress_end()
+        settings.has_result = True
+        settings.passed = result.passed
+        settings.max_error = result.max_error
+        settings.within_share = result.within_share
+        settings.render_time = seconds
+        settings.report_path = result.report_path
+        settings.last_mode = f"{_modes_label(materials)}, {settings.engine.title()}"
+        level = "INFO" if result.passed else "WARNING"
+        verdict = "passed" if result.passed else "FAILED"
+        self.report({level}, f"Verify {verdict}: max error {result.max_error:.3g}, "
+                             f"{result.within_share:.2%} of pixels within tolerance, render "
+                             f"{seconds:.2f} s")
+        return {"FINISHED"}
+
+
+classes = (
+    PHONG_OT_apply_study,
+    PHONG_OT_restore,
+    PHONG_OT_set_mode,
+    PHONG_OT_render_study,
+    PHONG_OT_render_comparison,
+    PHONG_OT_verify,
+)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,344 @@
+"""Study settings stored on Blender data, the Cycles add-on's way: one PropertyGroup per ID type,
+attached by a PointerProperty in the group's own ``register`` classmethod and removed in
+``unregister``.
+
+Names here are a contract (docs/architecture.md, "Add-on property contract"): the node and OSL
+builders, the exporter and the headless entry read them.
+
+Colours are linear RGB (subtype COLOR, no gamma), as the formula works in linear light.
+"""
+
+import bpy
+from bpy.props import (
+    BoolProperty,
+    CollectionProperty,
+    EnumProperty,
+    FloatProperty,
+    FloatVectorProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
+from bpy.types import PropertyGroup
+
+# --- enum items: (identifier, UI name, description) -------------------------------------------
+
+SHADING_MODES = (
+    ("FLAT", "Flat · per triangle",
+     "Evaluate the formula once per triangle, at its centroid with the face normal"),
+    ("GOURAUD", "Gouraud · per vertex",
+     "Evaluate the formula once per corner with its corner normal and interpolate the colours"),
+    ("PHONG", "Phong · per pixel",
+     "Interpolate the normals and evaluate the formula at every pixel"),
+)
+
+SPECULAR_MODELS = (
+    ("PHONG", "Phong", "Specular term k_s · max(R·e, 0)^p with R the light direction mirrored "
+     "about the normal"),
+    ("BLINN", "Blinn-Phong", "Specular term k_s · max(n·h, 0)^p with h the half vector of the "
+     "light and eye directions"),
+)
+
+BACKENDS = (
+    ("NODES", "Nodes", "Shader and Geometry nodes: Cycles and EEVEE, live in the viewport"),
+    ("OSL", "OSL", "The formula as an Open Shading Language script: Cycles on the CPU only"),
+)
+
+ENGINES = (
+    ("CYCLES", "Cycles", "Render studies with Cycles (CPU), verified within 1e-4"),
+    ("EEVEE", "EEVEE", "Render studies with EEVEE (half-float film), verified within 2e-3"),
+)
+
+SLOT_LINKS = (
+    ("OBJECT", "Object", "The slot's material was linked to the object"),
+    ("DATA", "Data", "The slot's material was linked to the mesh data"),
+)
+
+#: Default ambient coefficient k_a: a dim grey so unlit sides are not pitch black.
+DEFAULT_AMBIENT = (0.05, 0.05, 0.05)
+#: Default diffuse k_d when the original material has no colour to inherit.
+DEFAULT_DIFFUSE = (0.8, 0.8, 0.8)
+#: Default specular k_s.
+DEFAULT_SPECULAR = (0.5, 0.5, 0.5)
+#: Default Phong exponent p.
+DEFAULT_EXPONENT = 32.0
+
+
+# --- update callbacks ---------------------------------------------------------------------------
+
+def objects_using(material, scene):
+    """The scene's mesh objects with ``material`` in one of their slots, in name order."""
+    found = []
+    for ob in scene.objects:
+        if ob.type != "MESH":
+            continue
+        if any(slot.material == material for slot in ob.material_slots):
+            found.append(ob)
+    return sorted(found, key=lambda ob: ob.name)
+
+
+def rebuild_material(material, scene):
+    """Rebuild ``material``'s study node tree for every object of ``scene`` that uses it.
+
+    Returns the number of objects rebuilt. Raises ImportError with a clear message when the
+    builders are not installed, rather than leaving a stale tree behind without a word.
+    """
+    try:
+        from .builders import build_study
+    except ImportError as exc:
+        raise ImportError(
+            "Phong Study: the material builders (phong_study.builders.build_study) are missing "
+            f"from this installation, so '{material.name}' cannot be rebuilt: reinstall the "
+            "extension"
+        ) from exc
+    users = objects_using(material, scene)
+    for ob in users:
+        build_study(ob, material, scene)
+    return len(users)
+
+
+def _material_update(self, context):
+    material = self.id_data
+    if not self.is_study or context is None or context.scene is None:
+        return
+    rebuild_material(material, context.scene)
+
+
+def _light_structure_update(self, context):
+    # Attenuation changes the shader's structure (a term appears or goes), so the study materials
+    # lit by this light are rebuilt; intensity and colour reach the sockets through drivers.
+    if context is None or context.scene is None:
+        return
+    scene = context.scene
+    for material in {slot.material for ob in scene.objects if ob.type == "MESH"
+                     for slot in ob.material_slots}:
+        if material is not None and material.phong_study.is_study:
+            rebuild_material(material, scene)
+
+
+# --- material -----------------------------------------------------------------------------------
+
+class PHONG_MaterialSettings(PropertyGroup):
+    """The lecture's material: k_a, k_d, k_s (linear RGB), exponent p, and how to shade."""
+
+    is_study: BoolProperty(
+        name="Study Material",
+        description="This material is a Phong Study material built by the add-on",
+        default=False,
+    )
+    source: PointerProperty(
+        name="Source Material",
+        description="The user's material this study material stands in for (None: empty slot)",
+        type=bpy.types.Material,
+    )
+    ambient: FloatVectorProperty(
+        name="Ambient k_a",
+        description="Ambient coefficient k_a per light (linear RGB)",
+        subtype="COLOR", size=3, min=0.0, soft_max=1.0,
+        default=DEFAULT_AMBIENT, update=_material_update,
+    )
+    diffuse: FloatVectorProperty(
+        name="Diffuse k_d",
+        description="Diffuse coefficient k_d (linear RGB); taken from the original material's "
+                    "base colour when the study is applied",
+        subtype="COLOR", size=3, min=0.0, soft_max=1.0,
+        default=DEFAULT_DIFFUSE, update=_material_update,
+    )
+    specular: FloatVectorProperty(
+        name="Specular k_s",
+        description="Specular coefficient k_s (linear RGB)",
+        subtype="COLOR", size=3, min=0.0, soft_max=1.0,
+        default=DEFAULT_SPECULAR, update=_material_update,
+    )
+    exponent: FloatProperty(
+        name="Exponent p",
+        description="Phong exponent p: larger gives a smaller, sharper highlight",
+        min=0.0, max=1e6, soft_min=0.0, soft_max=1000.0,
+        default=DEFAULT_EXPONENT, update=_material_update,
+    )
+    specular_model: EnumProperty(
+        name="Specular Model",
+        description="How the specular term measures closeness to the mirror direction",
+        items=SPECULAR_MODELS, default="PHONG", update=_material_update,
+    )
+    shading_mode: EnumProperty(
+        name="Shading Mode",
+        description="Where the formula is evaluated",
+        items=SHADING_MODES, default="PHONG", update=_material_update,
+    )
+    backend: EnumProperty(
+        name="Backend",
+        description="How the formula is built into the material",
+        items=BACKENDS, default="NODES", update=_material_update,
+    )
+
+    @classmethod
+    def register(cls):
+        bpy.types.Material.phong_study = PointerProperty(
+            name="Phong Study", description="Phong Study material settings", type=cls)
+
+    @classmethod
+    def unregister(cls):
+        del bpy.types.Material.phong_study
+
+
+# --- light --------------------------------------------------------------------------------------
+
+class PHONG_LightSettings(PropertyGroup):
+    """The light's c_l is its colour times ``intensity``; attenuation is optional."""
+
+    intensity: FloatProperty(
+        name="Intensity",
+        description="Multiplies the light's colour to give c_l in the formula",
+        min=0.0, soft_max=10.0, default=1.0,
+    )
+    use_attenuation: BoolProperty(
+        name="Attenuation",
+        description="Divide the light by k_c + k_l·d + k_q·d² (d: distance to the light)",
+        default=False, update=_light_structure_update,
+    )
+    attenuation: FloatVectorProperty(
+        name="k_c, k_l, k_q",
+        description="Constant, linear and quadratic attenuation coefficients",
+        size=3, min=0.0, soft_max=10.0, default=(1.0, 0.0, 0.0),
+        update=_light_structure_update,
+    )
+
+    @classmethod
+    def register(cls):
+        bpy.types.Light.phong_study = PointerProperty(
+            name="Phong Study", description="Phong Study light settings", type=cls)
+
+    @classmethod
+    def unregister(cls):
+        del bpy.types.Light.phong_study
+
+
+# --- scene --------------------------------------------------------------------------------------
+
+class PHONG_SceneSettings(PropertyGroup):
+    """Study render settings and the result of the last Verify."""
+
+    engine: EnumProperty(
+        name="Engine", description="Render engine for study renders",
+        items=ENGINES, default="CYCLES",
+    )
+    aa_samples: IntProperty(
+        name="AA Samples",
+        description="Anti-aliasing samples per pixel; 1 samples exactly at pixel centres",
+        min=1, soft_max=64, default=1,
+    )
+    output_dir: StringProperty(
+        name="Output Folder",
+        description="Folder for study renders, scene files and reports ('//' is the .blend's "
+                    "folder)",
+        subtype="DIR_PATH", default="//phong_study/",
+    )
+    use_engine_tolerance: BoolProperty(
+        name="Engine Tolerance",
+        description="Use the engine's own tolerance (Cycles 1e-4, EEVEE 2e-3)",
+        default=True,
+    )
+    tolerance: FloatProperty(
+        name="Tolerance",
+        description="Max abs error per channel for a pixel to count as matching the formula",
+        min=0.0, soft_max=0.1, default=1e-4, precision=6,
+    )
+    # Last verify result, shown in the panels.
+    has_result: BoolProperty(name="Has Result", default=False,
+                             description="Verify has run at least once in this scene")
+    passed: BoolProperty(name="Passed", default=False,
+                         description="The last Verify was within tolerance")
+    max_error: FloatProperty(name="Max Error", default=0.0, precision=7,
+                             description="Max abs error of the last Verify (non-edge pixels)")
+    within_share: FloatProperty(name="Within Tolerance", default=0.0, min=0.0, max=1.0,
+                                subtype="FACTOR",
+                                description="Share of object pixels within tolerance")
+    render_time: FloatProperty(name="Render Time", default=0.0, min=0.0, unit="TIME_ABSOLUTE",
+                               description="Wall-clock time of the last study render (seconds)")
+    report_path: StringProperty(name="Report", default="", subtype="FILE_PATH",
+                                description="The last Verify's report")
+    last_mode: StringProperty(name="Mode", default="",
+                              description="Shading mode and backend of the last Verify")
+    comparison_path: StringProperty(name="Comparison", default="", subtype="FILE_PATH",
+                                    description="The last comparison image")
+
+    @classmethod
+    def register(cls):
+        bpy.types.Scene.phong_study = PointerProperty(
+            name="Phong Study", description="Phong Study scene settings", type=cls)
+
+    @classmethod
+    def unregister(cls):
+        del bpy.types.Scene.phong_study
+
+
+def effective_tolerance(settings):
+    """The max abs error Verify applies: the engine's own unless the user set one."""
+    if not settings.use_engine_tolerance:
+        return settings.tolerance
+    from blender_phong import tolerances
+    return tolerances.EEVEE_MAX_ABS if settings.engine == "EEVEE" else tolerances.CYCLES_MAX_ABS
+
+
+# --- object -------------------------------------------------------------------------------------
+
+class PHONG_OriginalSlot(PropertyGroup):
+    """One material slot as it was before Apply, so Restore can put it back exactly."""
+
+    slot_index: IntProperty(name="Slot", min=0)
+    link: EnumProperty(name="Link", items=SLOT_LINKS, default="DATA")
+    # Both materials of the slot: the object-level one and the mesh-level one. Apply only ever
+    # changes the object level (switching the link to OBJECT), so meshes shared by other objects
+    # are untouched; the data material is kept to tell whether the user changed it meanwhile.
+    object_material: PointerProperty(name="Object Material", type=bpy.types.Material)
+    data_material: PointerProperty(name="Data Material", type=bpy.types.Material)
+    # Names survive the material's deletion, for the message Restore gives then.
+    object_material_name: StringProperty(name="Object Material Name")
+    data_material_name: StringProperty(name="Data Material Name")
+    # A cheap fingerprint of the original material at Apply time, to say when it was edited.
+    fingerprint: StringProperty(name="Fingerprint")
+    study_material: PointerProperty(name="Study Material", type=bpy.types.Material)
+
+
+class PHONG_ObjectSettings(PropertyGroup):
+    """Whether the study is applied to this object, and what it replaced."""
+
+    applied: BoolProperty(name="Study Applied", default=False,
+                          description="The Phong Study material is applied to this object")
+    originals: CollectionProperty(type=PHONG_OriginalSlot, name="Original Slots")
+    #: Slots Apply had to add because the object had none (removed again by Restore).
+    added_slots: IntProperty(name="Added Slots", default=0, min=0)
+    #: Modifier names before Apply, one per line, so Restore removes only what Apply added.
+    modifier_names: StringProperty(name="Modifiers Before Apply", default="")
+    #: Whether the object had animation data before Apply (the builders' drivers may create it).
+    had_animation_data: BoolProperty(name="Had Animation Data", default=False)
+
+    @classmethod
+    def register(cls):
+        bpy.types.Object.phong_study = PointerProperty(
+            name="Phong Study", description="Phong Study object state", type=cls)
+
+    @classmethod
+    def unregister(cls):
+        del bpy.types.Object.phong_study
+
+
+# Registration order: nested groups before the groups that hold them.
+classes = (
+    PHONG_MaterialSettings,
+    PHONG_LightSettings,
+    PHONG_SceneSettings,
+    PHONG_OriginalSlot,
+    PHONG_ObjectSettings,
+)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

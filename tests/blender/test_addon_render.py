@@ -1,0 +1,54 @@
+"""The render operators end to end: Verify (render, evaluator in a subprocess, result in the
+scene) and Render Comparison (three modes side by side, labelled)."""
+
+import pytest
+from addon_harness import run
+
+pytestmark = [pytest.mark.blender, pytest.mark.slow]
+
+
+def test_verify_and_comparison_from_the_operators(tmp_path):
+    result, stdout = run(r'''
+        import numpy as np, os, sys
+        scene = standard_scene()
+        scene.render.resolution_x, scene.render.resolution_y = 160, 120
+        scene.phong_study.output_dir = os.path.join(sys.argv[1], "out")
+        for name in ("Box", "Bare", "Twin2"):
+            bpy.data.objects[name].hide_render = True
+        select("Sphere", "Twin1")
+        call(bpy.ops.phong.apply_study)
+        engine_before = scene.render.engine
+        res_v = call(bpy.ops.phong.verify)
+        st = scene.phong_study
+        verify = {"res": res_v, "has": st.has_result, "passed": st.passed,
+                  "max": st.max_error, "share": st.within_share, "time": st.render_time,
+                  "report": os.path.isfile(st.report_path)}
+        modes = [m.phong_study.shading_mode for m in bpy.data.materials
+                 if m.phong_study.is_study]
+        res_c = call(bpy.ops.phong.render_comparison)
+        img = bpy.data.images.load(st.comparison_path)
+        w, h = img.size
+        px = np.empty(w * h * 4, np.float32)
+        img.pixels.foreach_get(px)
+        px = px.reshape(h, w, 4)[::-1]
+        from phong_study import comparison
+        band = comparison.label_height(120)
+        label_rows = px[comparison.GAP:comparison.GAP + band, :, :3]
+        emit({"verify": verify, "compare": res_c, "size": [w, h],
+              "label_bright": int((label_rows > 0.9).any(axis=2).sum()),
+              "modes_kept": modes == [m.phong_study.shading_mode for m in bpy.data.materials
+                                      if m.phong_study.is_study],
+              "engine_kept": scene.render.engine == engine_before})
+        call(bpy.ops.phong.restore)
+    ''', tmp_path, args=[str(tmp_path)])
+    v = result["verify"]
+    assert v["res"] == [["FINISHED"], None], v
+    assert v["has"] and v["report"] and v["time"] > 0
+    assert v["passed"], v
+    assert v["max"] <= 1e-4 and v["share"] >= 0.99
+    assert result["compare"] == [["FINISHED"], None]
+    # Three 160-px tiles with 8-px gaps, one label band above them.
+    assert result["size"][0] == 8 + 3 * (160 + 8)
+    assert result["label_bright"] > 20  # white label text was drawn
+    assert result["modes_kept"] and result["engine_kept"]
+    assert "Flat · per triangle" in stdout and "Gouraud · per vertex" in stdout
