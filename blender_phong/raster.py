@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import transform
-from .tolerances import EDGE_PIXELS, RASTER_EPS
+from .tolerances import EDGE_PIXELS, FLOAT32_EDGE_ULPS, RASTER_EPS
 
 #: Grid cells (pixel × triangle candidates) tested per batch: ~ 100 bytes of temporaries each,
 #: so ~ 50 MB per batch, large enough that numpy's per-call overhead is negligible.
@@ -245,8 +245,8 @@ class _State:
 class _Tiler:
     """Tests a batch of triangles against the pixel grid of their boxes, by broadcasting."""
 
-    def __init__(self, coef, state, width, height, ox, oy, key_lo, key_hi):
-        self.coef, self.state = coef, state
+    def __init__(self, coef, state, width, height, ox, oy, key_lo, key_hi, edge_tol):
+        self.coef, self.state, self.edge_tol = coef, state, edge_tol
         self.width, self.height, self.ox, self.oy = width, height, ox, oy
         self.key_lo, self.key_hi = key_lo, key_hi
         self.cells = 0
@@ -271,7 +271,7 @@ class _Tiler:
         ok &= (cols < bw[:, None])[:, None, :]
         ok &= (rows < bh[:, None])[:, :, None]
         hit = ok & (dmin >= -RASTER_EPS)
-        near = ok & (np.abs(dmin) <= EDGE_PIXELS)
+        near = ok & (np.abs(dmin) <= self.edge_tol[tri][:, None, None])
 
         def pixels(mask):
             t, r, q = np.nonzero(mask)
@@ -288,6 +288,30 @@ class _Tiler:
             _, npx = pixels(near)
             st.near_pix.append(npx)
             st.near_key.append(key[near])
+
+
+def edge_tolerance(camera, world, cam):
+    """Per-triangle edge band in pixels: ``EDGE_PIXELS``, widened where float32 cannot place an
+    edge that precisely.
+
+    A renderer intersecting rays in float32 world space places a triangle's edges to within a few
+    ulps of its largest coordinate (camera or vertex). Far from the origin (1e5 BU: ulp 0.0078)
+    that is many pixels; near it, far below ``EDGE_PIXELS``.
+
+    world : (m, 3, 3) float64 world-space corners; cam : (m, 3, 3) camera-space corners
+    returns : (m,) float64, pixels
+    """
+    width, _ = transform.image_size(camera)
+    xmin, xmax, _, _ = transform.viewplane(camera)
+    magnitude = np.maximum(np.abs(world).max(axis=(1, 2)),
+                           np.abs(camera.matrix_world[:3, 3]).max())
+    uncertainty = FLOAT32_EDGE_ULPS * np.finfo(np.float32).eps * magnitude      # BU
+    if camera.type == "ORTHO":
+        pixel = (xmax - xmin) / width
+    else:  # a pixel's size at the triangle's nearest depth (never nearer than clip_start)
+        depth = np.maximum(-cam[:, :, 2].max(axis=1), camera.clip_start)
+        pixel = depth * (xmax - xmin) / (camera.clip_start * width)
+    return np.maximum(EDGE_PIXELS, uncertainty / pixel)
 
 
 def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
@@ -307,7 +331,8 @@ def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
 
     coef, grad, ok = _setup(camera, cam)
     xmin, xmax, ymin, ymax, inside_slab = _bounds(camera, cam)
-    pad = EDGE_PIXELS + 1e-9
+    edge_tol = edge_tolerance(camera, tris.world, cam)
+    pad = edge_tol + 1e-9
     with np.errstate(invalid="ignore"):
         i0 = np.ceil(np.clip(xmin - ox - pad, -1, width)).astype(np.int64)
         i1 = np.floor(np.clip(xmax - ox + pad, -1, width)).astype(np.int64)
@@ -326,7 +351,7 @@ def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
         key_lo, key_hi = -1.0 / camera.clip_start, -1.0 / camera.clip_end
     else:
         key_lo, key_hi = camera.clip_start, camera.clip_end
-    tiler = _Tiler(coef, state, width, height, ox, oy, key_lo, key_hi)
+    tiler = _Tiler(coef, state, width, height, ox, oy, key_lo, key_hi, edge_tol)
 
     # Group triangles by bounding-box size, rounded up to a few grid sizes, so each group is one
     # broadcast (triangles × rows × columns) with no per-candidate gathers.

@@ -23,6 +23,11 @@ LIGHT_AT_POINT = 1e-12
 #: typical object.
 EDGE_PIXELS = 0.01
 
+#: Where float32 cannot place an edge within EDGE_PIXELS (geometry far from the origin), the edge
+#: band widens to this many float32 ulps of the largest coordinate involved (camera or vertex):
+#: a watertight float32 ray/triangle test is good to a few ulps; 8 leaves a margin.
+FLOAT32_EDGE_ULPS = 8.0
+
 #: Barycentric coordinates may go this far below zero at a covered pixel centre (rasteriser).
 RASTER_EPS = 1e-12
 
