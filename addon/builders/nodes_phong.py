@@ -1,0 +1,138 @@
+"""Per-pixel (Phong) shading with nodes: the formula evaluated at every shading point.
+
+The material tree holds a Geometry node (world Position, Normal, Incoming = e) and one node
+group per light ("light block"). Cycles and EEVEE already flip Normal towards the viewer on back
+faces and give Incoming as the unit vector towards the camera (the camera's +Z for an
+orthographic camera), which is exactly what docs/scene-format.md asks of the phong mode.
+
+Live data: the light's world location, world rotation (Euler XYZ), colour, study intensity and
+spot cone reach the group node's inputs through SUM drivers (livelinks), so moving or recolouring
+a light needs no rebuild and works with Python auto-execution disabled. Material coefficients
+and attenuation are constants inside the group: changing them re-runs the builder (property
+update callbacks), which is how a zero coefficient drops its nodes.
+"""
+
+import bpy
+
+from .. import livelinks
+from . import common
+
+GROUP_PREFIX = "Phong Study Light"
+
+
+def group_name(material, light_obj):
+    return f"{GROUP_PREFIX} · {material.name} · {light_obj.name}"
+
+
+def _remove_old_groups(material):
+    prefix = f"{GROUP_PREFIX} · {material.name} · "
+    for ng in list(bpy.data.node_groups):
+        if ng.name.startswith(prefix) and ng.bl_idname == "ShaderNodeTree":
+            bpy.data.node_groups.remove(ng)
+
+
+def _interface_input(tree, name, socket_type, default=None):
+    sock = tree.interface.new_socket(name, in_out="INPUT", socket_type=socket_type)
+    if default is not None:
+        sock.default_value = default
+    return sock
+
+
+def build_light_group(material, light_obj, terms):
+    """The shader node group for one light: inputs Position, Normal, Incoming and the live light
+    data; outputs one colour per present term. Returns the group (a ShaderNodeTree)."""
+    settings = material.phong_study
+    ltype = light_obj.data.type
+    tree = bpy.data.node_groups.new(group_name(material, light_obj), "ShaderNodeTree")
+    _interface_input(tree, "Position", "NodeSocketVector")
+    _interface_input(tree, "Normal", "NodeSocketVector")
+    _interface_input(tree, "Incoming", "NodeSocketVector")
+    if ltype in ("POINT", "SPOT"):
+        _interface_input(tree, "Light Location", "NodeSocketVector")
+    if ltype in ("SUN", "SPOT"):
+        _interface_input(tree, "Light Rotation", "NodeSocketVector")
+    _interface_input(tree, "Light Color", "NodeSocketColor", (1.0, 1.0, 1.0, 1.0))
+    _interface_input(tree, "Intensity", "NodeSocketFloat", 1.0)
+    if ltype == "SPOT":
+        _interface_input(tree, "Spot Size", "NodeSocketFloat", light_obj.data.spot_size)
+        _interface_input(tree, "Spot Blend", "NodeSocketFloat", light_obj.data.spot_blend)
+    for term in terms:
+        tree.interface.new_socket(term.capitalize(), in_out="OUTPUT",
+                                  socket_type="NodeSocketColor")
+
+    g = common.Graph(tree)
+    gin = tree.nodes.new("NodeGroupInput")
+    g.place(gin, 0)
+    ins = gin.outputs
+    N = g.vmath("NORMALIZE", ins["Normal"], label="n")
+    radiance = g.vmath("SCALE", ins["Light Color"], scale=ins["Intensity"], label="c_l")
+    light = {"type": ltype, "radiance": radiance,
+             "attenuation": common.light_attenuation(light_obj.data)}
+    if ltype in ("POINT", "SPOT"):
+        light["position"] = ins["Light Location"]
+    if ltype in ("SUN", "SPOT"):
+        # The light's world +Z axis = its world rotation applied to (0, 0, 1).
+        rot = g.node("ShaderNodeVectorRotate", (ins["Light Rotation"],), label="+Z axis",
+                     rotation_type="EULER_XYZ")
+        rot.inputs["Vector"].default_value = (0.0, 0.0, 1.0)
+        rot.inputs["Center"].default_value = (0.0, 0.0, 0.0)
+        tree.links.new(ins["Light Rotation"], rot.inputs["Rotation"])
+        light["axis"] = rot.outputs["Vector"]
+    if ltype == "SPOT":
+        light["spot"] = (ins["Spot Size"], ins["Spot Blend"])
+    out = common.light_terms(g, ins["Position"], N, ins["Incoming"], light,
+                             common.material_coefficients(settings), terms,
+                             settings.specular_model, settings.exponent)
+    gout = tree.nodes.new("NodeGroupOutput")
+    g.place(gout, max(g._depth.values()) + 1)
+    for term in terms:
+        tree.links.new(out[term], gout.inputs[term.capitalize()])
+    return tree
+
+
+def _drive_group_inputs(node, light_obj):
+    ins = node.inputs
+    ltype = light_obj.data.type
+    if ltype in ("POINT", "SPOT"):
+        livelinks.drive_location(ins["Light Location"], "default_value", light_obj)
+    if ltype in ("SUN", "SPOT"):
+        livelinks.drive_rotation_euler(ins["Light Rotation"], "default_value", light_obj)
+    livelinks.drive_light_color(ins["Light Color"], "default_value", light_obj)
+    livelinks.drive_light_intensity(ins["Intensity"], "default_value", light_obj)
+    if ltype == "SPOT":
+        livelinks.drive_from_property(ins["Spot Size"], "default_value", -1, "LIGHT",
+                                      light_obj.data, "spot_size")
+        livelinks.drive_from_property(ins["Spot Blend"], "default_value", -1, "LIGHT",
+                                      light_obj.data, "spot_blend")
+
+
+def build(obj, material, scene, lights):
+    """(Re)build ``material`` as per-pixel Phong lit by ``lights`` (study light objects).
+
+    Removes the object's "Phong Study" modifier if a previous flat/Gouraud build left one, since
+    per-pixel shading needs no per-triangle data. Returns the material's node tree.
+    """
+    from . import geometry
+
+    geometry.remove_modifier(obj)
+    _remove_old_groups(material)
+    terms = common.present_terms(material.phong_study, len(lights))
+    tree = common.new_material_tree(material)
+    g = common.Graph(tree)
+    geo = g.node("ShaderNodeNewGeometry", label="world P, n, e")
+    per_term = {t: [] for t in terms}
+    if terms:
+        for light_obj in lights:
+            group = build_light_group(material, light_obj, terms)
+            node = g.node("ShaderNodeGroup", (geo.outputs[0],), label=light_obj.name)
+            node.node_tree = group
+            node.name = f"Light {light_obj.name}"
+            tree.links.new(geo.outputs["Position"], node.inputs["Position"])
+            tree.links.new(geo.outputs["Normal"], node.inputs["Normal"])
+            tree.links.new(geo.outputs["Incoming"], node.inputs["Incoming"])
+            _drive_group_inputs(node, light_obj)
+            for term in terms:
+                per_term[term].append(node.outputs[term.capitalize()])
+    sums = {t: g.add_all(per_term[t], label=f"Σ {t}") for t in terms}
+    common.shader_outputs(g, sums)
+    return tree

@@ -1,0 +1,161 @@
+"""Export a study scene for the evaluator: scene.json + scene.npz (docs/scene-format.md).
+
+Everything is read from the *evaluated* depsgraph — modifiers applied (the "Phong Study"
+modifier's triangulation included), world matrices after constraints and parenting — so the
+evaluator sees the triangles the renderer drew. Loop triangles give Blender's triangulation and
+corner order; ``mesh.corner_normals`` (Blender 4.1+) gives split/sharp/custom normals exactly.
+"""
+
+import numpy as np
+
+from blender_phong.scene import Camera, Light, Material, MeshObject, RenderInfo, Scene
+
+from .livelinks import study_lights
+
+
+class ExportError(ValueError):
+    """The scene cannot be exported faithfully; the message names the object and what to do."""
+
+
+def _matrix(m):
+    return np.array([list(row) for row in m], dtype=np.float64)
+
+
+def _visible(ob):
+    """Render visibility: the object's own flag and every collection it is in."""
+    if ob.hide_render:
+        return False
+    for coll in ob.users_collection:
+        if coll.hide_render:
+            return False
+    return True
+
+
+def _check_modifiers(ob):
+    """The viewport depsgraph is what Python can evaluate; refuse modifiers whose render result
+    differs from it, since the export would then describe other triangles than the render's."""
+    for mod in ob.modifiers:
+        if mod.show_render != mod.show_viewport:
+            raise ExportError(
+                f"object '{ob.name}': modifier '{mod.name}' is enabled differently for viewport "
+                "and render; enable or disable it for both so the export matches the render")
+        levels = getattr(mod, "levels", None)
+        render_levels = getattr(mod, "render_levels", None)
+        if levels is not None and render_levels is not None and levels != render_levels:
+            raise ExportError(
+                f"object '{ob.name}': modifier '{mod.name}' has {levels} viewport and "
+                f"{render_levels} render levels; set them equal so the export matches the render")
+
+
+def _camera(scene, depsgraph):
+    cam = scene.camera
+    if cam is None:
+        raise ExportError(f"scene '{scene.name}' has no active camera: add one and make it active")
+    data = cam.data
+    if data.type not in ("PERSP", "ORTHO"):
+        raise ExportError(f"camera '{cam.name}' is {data.type}: the study supports perspective "
+                          "and orthographic cameras")
+    r = scene.render
+    return Camera(
+        matrix_world=_matrix(cam.evaluated_get(depsgraph).matrix_world),
+        type=data.type, lens=data.lens, sensor_width=data.sensor_width,
+        sensor_height=data.sensor_height, sensor_fit=data.sensor_fit,
+        shift_x=data.shift_x, shift_y=data.shift_y, ortho_scale=data.ortho_scale,
+        clip_start=data.clip_start, clip_end=data.clip_end,
+        resolution_x=r.resolution_x, resolution_y=r.resolution_y,
+        resolution_percentage=r.resolution_percentage,
+        pixel_aspect_x=r.pixel_aspect_x, pixel_aspect_y=r.pixel_aspect_y)
+
+
+def _light(ob, depsgraph):
+    data = ob.data
+    st = getattr(data, "phong_study", None)
+    attenuation = None
+    if st is not None and st.use_attenuation and data.type != "SUN":
+        attenuation = np.array(st.attenuation, dtype=np.float64)
+    kwargs = {}
+    if data.type == "SPOT":
+        kwargs = {"spot_size": data.spot_size, "spot_blend": data.spot_blend}
+    return Light(matrix_world=_matrix(ob.evaluated_get(depsgraph).matrix_world), type=data.type,
+                 name=ob.name, color=np.array(data.color, dtype=np.float64),
+                 intensity=st.intensity if st is not None else 1.0,
+                 attenuation=attenuation, **kwargs)
+
+
+def _material(mat):
+    st = mat.phong_study
+    return Material(name=mat.name, ambient=np.array(st.ambient, dtype=np.float64),
+                    diffuse=np.array(st.diffuse, dtype=np.float64),
+                    specular=np.array(st.specular, dtype=np.float64),
+                    exponent=st.exponent, specular_model=st.specular_model.lower(),
+                    shading=st.shading_mode.lower(), flat_at="centroid")
+
+
+def _mesh_arrays(ob, depsgraph):
+    """(positions (n,3), triangles (m,3), corner_normals (m,3,3), material_index (m,)) of the
+    evaluated mesh, in object space."""
+    ob_eval = ob.evaluated_get(depsgraph)
+    mesh = ob_eval.to_mesh()
+    try:
+        mesh.calc_loop_triangles()
+        n = len(mesh.vertices)
+        positions = np.empty(n * 3, dtype=np.float32)
+        mesh.vertices.foreach_get("co", positions)
+        m = len(mesh.loop_triangles)
+        tri_verts = np.empty(m * 3, dtype=np.int32)
+        tri_loops = np.empty(m * 3, dtype=np.int32)
+        mat_index = np.empty(m, dtype=np.int32)
+        mesh.loop_triangles.foreach_get("vertices", tri_verts)
+        mesh.loop_triangles.foreach_get("loops", tri_loops)
+        mesh.loop_triangles.foreach_get("material_index", mat_index)
+        corner = np.empty(len(mesh.loops) * 3, dtype=np.float32)
+        mesh.corner_normals.foreach_get("vector", corner)
+    finally:
+        ob_eval.to_mesh_clear()
+    corner = corner.reshape(-1, 3).astype(np.float64)
+    return (positions.reshape(n, 3).astype(np.float64),
+            tri_verts.reshape(m, 3).astype(np.int64),
+            corner[tri_loops.reshape(m, 3)],
+            mat_index.astype(np.int64))
+
+
+def build_scene(depsgraph, scene, engine="cycles", aa_samples=1):
+    """The evaluator's :class:`blender_phong.scene.Scene` for ``scene`` as evaluated now."""
+    materials, mat_ids, objects = [], {}, []
+    for ob in sorted(scene.objects, key=lambda o: o.name):
+        if ob.type != "MESH" or not _visible(ob):
+            continue
+        _check_modifiers(ob)
+        slots = []
+        for i, slot in enumerate(ob.material_slots):
+            mat = slot.material
+            if mat is None or not mat.phong_study.is_study:
+                raise ExportError(
+                    f"object '{ob.name}' slot {i + 1} holds "
+                    f"{'no material' if mat is None else repr(mat.name)}, not a study "
+                    "material: apply the Phong Study to it or hide it from renders")
+            if mat.name not in mat_ids:
+                mat_ids[mat.name] = len(materials)
+                materials.append(_material(mat))
+            slots.append(mat_ids[mat.name])
+        if not slots:
+            raise ExportError(f"object '{ob.name}' has no material slot: apply the Phong Study "
+                              "to it or hide it from renders")
+        positions, triangles, normals, mat_index = _mesh_arrays(ob, depsgraph)
+        # Blender draws an index past the last slot with the last slot's material.
+        mat_index = np.clip(mat_index, 0, len(slots) - 1)
+        objects.append(MeshObject(name=ob.name,
+                                  matrix_world=_matrix(ob.evaluated_get(depsgraph).matrix_world),
+                                  positions=positions, triangles=triangles,
+                                  corner_normals=normals, material_index=mat_index,
+                                  materials=slots))
+    lights = [_light(ob, depsgraph) for ob in study_lights(scene)]
+    return Scene(camera=_camera(scene, depsgraph), lights=lights, materials=materials,
+                 objects=objects,
+                 render=RenderInfo(engine=engine.lower(), aa_samples=int(aa_samples),
+                                   background=np.zeros(3)))
+
+
+def export_scene(depsgraph, scene, json_path, engine="cycles", aa_samples=1):
+    """Write ``json_path`` (scene.json) and the NPZ beside it. Returns the json path."""
+    return build_scene(depsgraph, scene, engine, aa_samples).save(json_path)

@@ -1,0 +1,199 @@
+"""Headless study render: ``python -m phong_study.headless [SCENE.blend] --mode {flat,gouraud,
+phong} --backend {nodes,osl} --engine {cycles,eevee} -o OUT_DIR [--demo NAME] [--resolution W H]
+[--aa-samples N]``.
+
+Opens the .blend (or builds a built-in demo scene), applies the study material to every visible
+mesh object, renders ``OUT_DIR/render.exr`` and writes the evaluator's ``scene.json`` +
+``scene.npz`` and ``render.json`` beside it. The .blend itself is never saved.
+
+Bad input gives one line on stderr and exit status 2, never a traceback.
+"""
+
+import argparse
+import math
+import os
+import sys
+
+import bpy
+
+DEMOS = ("sphere",)
+
+
+class UsageError(Exception):
+    """Bad command line or input file; the message says what to change."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise UsageError(message)
+
+
+def parse_args(argv):
+    p = _Parser(prog="phong_study.headless", description=__doc__.split("\n\n")[0])
+    p.add_argument("blend", nargs="?", help="the .blend to render (omit with --demo)")
+    p.add_argument("--mode", choices=("flat", "gouraud", "phong"), default="phong")
+    p.add_argument("--backend", choices=("nodes", "osl"), default="nodes")
+    p.add_argument("--engine", choices=("cycles", "eevee"), default="cycles")
+    p.add_argument("-o", "--output", required=True, metavar="OUT_DIR")
+    p.add_argument("--demo", choices=DEMOS, help="use a built-in scene instead of a .blend")
+    p.add_argument("--resolution", nargs=2, type=int, metavar=("W", "H"))
+    p.add_argument("--aa-samples", type=int, default=1, metavar="N",
+                   help="samples per pixel (a square: 1, 4, 9, ...); 1 samples pixel centres")
+    args = p.parse_args(argv)
+    if (args.blend is None) == (args.demo is None):
+        raise UsageError("give either a SCENE.blend or --demo NAME (exactly one)")
+    if args.blend is not None:
+        if not args.blend.lower().endswith(".blend"):
+            raise UsageError(f"{args.blend}: expected a .blend file")
+        if not os.path.isfile(args.blend):
+            raise UsageError(f"{args.blend}: no such file")
+    if args.resolution is not None and min(args.resolution) < 1:
+        raise UsageError(f"--resolution: expected two integers >= 1, got {args.resolution}")
+    n = args.aa_samples
+    if n < 1 or math.isqrt(n) ** 2 != n:
+        raise UsageError(f"--aa-samples: expected a square number >= 1 (1, 4, 9, ...), got {n}")
+    if args.backend == "osl" and args.engine == "eevee":
+        raise UsageError("--backend osl runs in Cycles only: use --engine cycles")
+    return args
+
+
+# --- demo scenes --------------------------------------------------------------------------------
+
+def _look_at(obj, target):
+    from mathutils import Vector
+
+    direction = Vector(target) - obj.location
+    obj.rotation_euler = direction.to_track_quat("-Z", "Y").to_euler()
+
+
+def _smooth(obj):
+    obj.data.polygons.foreach_set("use_smooth", [True] * len(obj.data.polygons))
+    obj.data.update()
+
+
+def _demo_material(name, colour):
+    mat = bpy.data.materials.new(name)
+    mat.diffuse_color = (*colour, 1.0)
+    return mat
+
+
+def build_demo_sphere():
+    """A low-poly smooth UV sphere, a smooth ico sphere with non-uniform scale and rotation
+    (tests the normal matrix), one point and one sun light, a perspective camera."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=12, ring_count=6, radius=1.0,
+                                         location=(-1.25, 0.0, 0.0))
+    sphere = bpy.context.object
+    sphere.name = "Sphere"
+    _smooth(sphere)
+    sphere.data.materials.append(_demo_material("Clay", (0.8, 0.35, 0.2)))
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=2, radius=1.0, location=(1.3, 0.2, 0.0))
+    squashed = bpy.context.object
+    squashed.name = "Squashed"
+    squashed.scale = (0.55, 1.0, 1.35)
+    squashed.rotation_euler = (0.3, 0.2, 0.6)
+    _smooth(squashed)
+    squashed.data.materials.append(_demo_material("Teal", (0.15, 0.6, 0.55)))
+
+    point = bpy.data.objects.new("Point", bpy.data.lights.new("Point", "POINT"))
+    point.location = (2.0, -3.0, 3.0)
+    point.data.color = (1.0, 0.95, 0.9)
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    sun.rotation_euler = (0.7, -0.4, 0.3)
+    sun.data.color = (0.35, 0.4, 0.55)
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    cam.location = (0.3, -7.0, 2.2)
+    for ob in (point, sun, cam):
+        scene.collection.objects.link(ob)
+    _look_at(cam, (0.0, 0.0, 0.0))
+    scene.camera = cam
+    scene.render.resolution_x, scene.render.resolution_y = 320, 240
+    scene.render.resolution_percentage = 100
+    return scene
+
+
+# --- main ---------------------------------------------------------------------------------------
+
+def _register():
+    if hasattr(bpy.types.Material, "phong_study"):
+        return
+    from . import register
+
+    register()
+
+
+def _apply(scene, mode, backend):
+    from . import study
+    from .builders import build_study
+
+    objects = [ob for ob in scene.objects if ob.type == "MESH" and not ob.hide_render]
+    if not objects:
+        raise UsageError(f"scene '{scene.name}' has no visible mesh object to study")
+    for level, text in study.apply_study(objects, scene):
+        if level != "INFO":
+            print(f"{level.lower()}: {text}", file=sys.stderr)
+    materials = study.study_materials(objects)
+    for mat in materials:
+        s = mat.phong_study
+        # Setting a property runs the rebuild callback; build once more below so an error is
+        # raised here rather than printed by Blender's callback machinery.
+        s.shading_mode = mode.upper()
+        s.backend = backend.upper()
+    for ob in objects:
+        for mat in study.study_materials([ob]):
+            build_study(ob, mat, scene)
+    return objects, materials
+
+
+def run(argv):
+    args = parse_args(argv)
+    if args.demo == "sphere":
+        scene = build_demo_sphere()
+    else:
+        bpy.ops.wm.open_mainfile(filepath=os.path.abspath(args.blend))
+        scene = bpy.context.scene
+    _register()
+    if args.resolution is not None:
+        scene.render.resolution_x, scene.render.resolution_y = args.resolution
+        scene.render.resolution_percentage = 100
+
+    from . import render, study
+
+    engine = args.engine.upper()
+    objects, materials = _apply(scene, args.mode, args.backend)
+    for warning in study.check_render(scene, engine):
+        print(f"warning: {warning}", file=sys.stderr)
+    result = render.render_study(scene, args.output, engine, args.aa_samples)
+    print(f"Phong Study: {args.mode} / {args.backend} / {args.engine}, "
+          f"{len(objects)} object(s), {len(materials)} material(s)")
+    print("Render settings (what and why):")
+    for name, value, why in result["settings"]:
+        print(f"  {name} = {value!r}: {why}")
+    print(f"render: {result['render']} ({result['render_seconds']:.3f} s)")
+    print(f"scene: {result['scene']}")
+    print(f"info: {result['info']}")
+    return 0
+
+
+def main(argv=None):
+    from . import export, study
+
+    bad_input = (UsageError, study.StudyError, export.ExportError, ValueError, OSError,
+                 RuntimeError)
+    try:
+        code = run(sys.argv[1:] if argv is None else argv)
+    except bad_input as exc:
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"phong_study.headless: error: {message}", file=sys.stderr)
+        code = 2
+    return code
+
+
+if __name__ == "__main__":
+    status = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    # bpy-as-a-module can hang in its exit handlers after a render (measured here with bpy 4.5):
+    # leave without running them once everything is written and flushed.
+    os._exit(status)

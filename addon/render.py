@@ -1,0 +1,104 @@
+"""One study render: configure, render to ``render.exr`` (multilayer: Combined + the ambient,
+diffuse and specular AOVs), export the evaluator's scene files beside it, and record timings
+and the settings report in ``render.json``.
+"""
+
+import json
+import os
+import time
+
+import bpy
+
+from . import export, render_settings
+
+RENDER_NAME = "render.exr"
+SCENE_NAME = "scene.json"
+INFO_NAME = "render.json"
+
+
+class _Progress:
+    """window_manager.progress_* when there is a window manager (the UI), else nothing."""
+
+    def __init__(self, steps):
+        wm = getattr(bpy.context, "window_manager", None)
+        self.wm = wm if wm is not None and getattr(bpy.context, "window", None) else None
+        if self.wm is not None:
+            self.wm.progress_begin(0, steps)
+
+    def update(self, step):
+        if self.wm is not None:
+            self.wm.progress_update(step)
+
+    def end(self):
+        if self.wm is not None:
+            self.wm.progress_end()
+
+
+def render_study(scene, out_dir, engine="CYCLES", aa_samples=1, restore=False):
+    """Render ``scene`` as a study into ``out_dir``.
+
+    engine : 'CYCLES' | 'EEVEE'; aa_samples : int ≥ 1.
+    restore : put the scene's render settings back afterwards (the UI operators want this; a
+              headless run on a throw-away copy does not need it).
+    Returns a dict: paths ('render', 'scene', 'info'), 'render_seconds', 'export_seconds',
+    'settings' (list of [setting, value, why]).
+    """
+    if scene != bpy.context.scene:
+        # The export evaluates the context's depsgraph; another scene would be described wrongly.
+        raise ValueError(f"scene '{scene.name}' is not the active scene: switch to it first")
+    out_dir = os.path.abspath(bpy.path.abspath(out_dir))
+    os.makedirs(out_dir, exist_ok=True)
+    exr_path = os.path.join(out_dir, RENDER_NAME)
+    json_path = os.path.join(out_dir, SCENE_NAME)
+    undo = []
+    progress = _Progress(3)
+    old_path = scene.render.filepath
+    try:
+        report = render_settings.configure_study_render(scene, engine, aa_samples, undo=undo)
+        scene.render.filepath = exr_path
+        progress.update(1)
+        t0 = time.perf_counter()
+        bpy.ops.render.render(write_still=True, scene=scene.name)
+        render_seconds = time.perf_counter() - t0
+        progress.update(2)
+        t0 = time.perf_counter()
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        export.export_scene(depsgraph, scene, json_path, engine.lower(), aa_samples)
+        export_seconds = time.perf_counter() - t0
+        progress.update(3)
+    finally:
+        scene.render.filepath = old_path
+        if restore:
+            render_settings.restore_settings(undo)
+        progress.end()
+    if not os.path.isfile(exr_path):
+        raise RuntimeError(f"Blender finished the render but wrote no file at {exr_path}")
+    info = {
+        "blender": bpy.app.version_string,
+        "engine": engine.lower(),
+        "aa_samples": int(aa_samples),
+        "resolution": [scene.render.resolution_x * scene.render.resolution_percentage // 100,
+                       scene.render.resolution_y * scene.render.resolution_percentage // 100],
+        "render_seconds": render_seconds,
+        "export_seconds": export_seconds,
+        "render": RENDER_NAME,
+        "scene": SCENE_NAME,
+        "settings": [[name, _jsonable(value), why] for name, value, why in report],
+    }
+    info_path = os.path.join(out_dir, INFO_NAME)
+    with open(info_path, "w", encoding="utf-8") as f:
+        json.dump(info, f, indent=1)
+    return {"render": exr_path, "scene": json_path, "info": info_path,
+            "render_seconds": render_seconds, "export_seconds": export_seconds,
+            "settings": info["settings"]}
+
+
+def _jsonable(value):
+    if isinstance(value, (bool, int, float, str)) or value is None:
+        return value
+    if isinstance(value, bpy.types.ID):
+        return value.name
+    try:
+        return [float(x) for x in value]
+    except TypeError:
+        return str(value)
