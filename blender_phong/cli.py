@@ -68,7 +68,13 @@ def main(argv=None):
     """Run the CLI; returns the exit code (the console script passes it to sys.exit)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
-        args = build_parser().parse_args(argv)
+        parser = build_parser()
+        # bench parses its own options; argparse's REMAINDER misses leading "--flags"
+        args, extra = parser.parse_known_args(argv)
+        if getattr(args, "command", None) == "bench":
+            args.bench_args = extra + list(args.bench_args)
+        elif extra:
+            parser.error(f"unrecognized arguments: {' '.join(extra)}")
         if args.command is None:
             raise CLIError(f"choose a command: evaluate, compare, render, verify, demo or bench "
                            f"(see `{PROG} --help`)")

@@ -42,7 +42,9 @@ class Evaluation:
     ambient, diffuse, specular : the three terms (zero where nothing is hit); image = their sum
         on covered pixels
     coverage : object pixels (any sample hit)
-    edge : pixels a renderer may legitimately shade from the neighbouring triangle or object
+    edge : pixels a renderer may legitimately shade differently: from the neighbouring triangle or
+        object (raster edges, silhouettes), or on either side of a float32 terminator tie
+    ambiguous : the terminator ties alone (see :func:`shading.terminator_ties`), for reports
     triangle, object : ids of the hit at the (centre) sample, −1 for none
     timings : seconds per stage
     evaluations : lighting evaluations by kind: triangles (flat), corners (gouraud), pixels (phong)
@@ -56,6 +58,7 @@ class Evaluation:
     edge: np.ndarray
     triangle: np.ndarray
     object: np.ndarray
+    ambiguous: np.ndarray = None
     timings: dict = field(default_factory=dict)
     evaluations: dict = field(default_factory=dict)
 
@@ -125,6 +128,7 @@ def evaluate(scene, progress=None):
     sums = [np.zeros((h, w, 3)) for _ in range(4)] if passes > 1 else None
     hits = np.zeros((h, w), dtype=np.int64)
     edge = np.zeros((h, w), dtype=bool)
+    ambiguous = np.zeros((h, w), dtype=bool)
     mixed = np.zeros((h, w), dtype=bool)
     counts = {"triangles": 0, "corners": 0, "pixels": 0}
     triangle = obj = None
@@ -153,6 +157,7 @@ def evaluate(scene, progress=None):
                 acc += x
         hits += cov
         edge |= rast.edge
+        ambiguous |= shading.terminator_ties(scene, geom, rast, lights)
         if triangle is None:
             triangle, obj = rast.triangle, rast.object
         else:
@@ -166,7 +171,9 @@ def evaluate(scene, progress=None):
         # samples that disagree on what the pixel shows (partly covered, or two objects): the
         # average depends on the sample pattern, which differs from the renderer's
         edge |= mixed | (coverage & (hits < passes))
+    edge |= ambiguous
     timings["total"] = time.perf_counter() - t_start
     return Evaluation(image=image, ambient=ambient, diffuse=diffuse, specular=specular,
                       coverage=coverage, edge=edge, triangle=triangle, object=obj,
+                      ambiguous=ambiguous,
                       timings=timings, evaluations=counts)

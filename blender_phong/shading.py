@@ -23,7 +23,7 @@ import numpy as np
 
 from . import lighting, raster, transform
 from .lighting import Terms, normalize
-from .tolerances import DEGENERATE_NORMAL_SQ
+from .tolerances import DEGENERATE_NORMAL_SQ, FLOAT32_POSITION_ULPS
 
 
 @dataclass
@@ -168,3 +168,42 @@ def phong_normals(camera, geom, tris, bary, points):
 def _phong(camera, geom, tris, bary, points, material, lights):
     n, e = phong_normals(camera, geom, tris, bary, points)
     return lighting.shade_material(points, n, e, material, lights)
+
+
+def terminator_ties(scene, geom, rast, lights):
+    """Per-pixel (phong-mode) samples where the lit test n·L > 0 is a tie at float32 precision.
+
+    A point light lying in (or within float32 noise of) a surface's tangent plane makes n·L = 0
+    there; the specular term jumps at n·L = 0 (rule 2: nothing on the unlit side), so a renderer
+    whose hit positions are rounded to float32 may land on either side. Those pixels are excused
+    from comparison like edge pixels. Suns are not ties: their L carries no position noise.
+
+    returns : (H, W) bool
+    """
+    h, w = rast.triangle.shape
+    out = np.zeros(h * w, dtype=bool)
+    point_like = np.flatnonzero(lights.kind != lighting.SUN)
+    if not len(point_like):
+        return out.reshape(h, w)
+    tri_img = rast.triangle.reshape(-1)
+    covered = np.flatnonzero(tri_img >= 0)
+    tri = tri_img[covered]
+    shiny = np.array([m.shading == "phong" and float(np.max(m.specular)) > 0
+                      for m in scene.materials], dtype=bool)
+    mine = shiny[geom.material[tri]] if len(shiny) else np.zeros(len(tri), bool)
+    sel, t = covered[mine], tri[mine]
+    if not len(sel):
+        return out.reshape(h, w)
+    points = rast.position.reshape(-1, 3)[sel]
+    n, _ = phong_normals(scene.camera, geom, t, rast.barycentric.reshape(-1, 3)[sel], points)
+    cam = np.abs(scene.camera.matrix_world[:3, 3]).max()
+    eps = FLOAT32_POSITION_ULPS * np.finfo(np.float32).eps
+    tie = np.zeros(len(sel), dtype=bool)
+    for i in point_like:
+        pos = lights.position[i]
+        height = _dot(n, pos - points)              # light's distance from the tangent plane
+        scale = np.maximum(np.maximum(np.abs(points).max(axis=1), np.abs(pos).max()),
+                           max(cam, 1.0))
+        tie |= np.abs(height) <= eps * scale
+    out[sel[tie]] = True
+    return out.reshape(h, w)

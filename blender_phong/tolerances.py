@@ -28,6 +28,10 @@ EDGE_PIXELS = 0.01
 #: a watertight float32 ray/triangle test is good to a few ulps; 8 leaves a margin.
 FLOAT32_EDGE_ULPS = 8.0
 
+#: A renderer's float32 hit positions are good to a few ulps of the largest coordinate involved;
+#: a point light within this many ulps of a surface's tangent plane makes the lit test a tie.
+FLOAT32_POSITION_ULPS = 8.0
+
 #: Barycentric coordinates may go this far below zero at a covered pixel centre (rasteriser).
 RASTER_EPS = 1e-12
 
