@@ -240,7 +240,11 @@ def _compare_and_report(args, render, scene, evaluation, render_path, scene_path
     if render.srgb_decoded:
         doc["note"] = "the render was an 8-bit display image, decoded from sRGB to linear"
     if report_dir is not None:
-        written = cmp.write_report(report_dir, render.rgb, evaluation, metrics, doc)
+        # verify is the study's own check, so its folder always shows the pictures; compare
+        # (a test-suite tool) writes them only on failure, like Blender's render tests
+        images = True if args.command == "verify" else None
+        written = cmp.write_report(report_dir, render.rgb, evaluation, metrics, doc,
+                                   images=images)
         doc["files"] = [str(p) for p in written]
         doc["report_path"] = str(Path(report_dir) / "report.json")
     if args.json:

@@ -144,7 +144,8 @@ def test_verify_passes_and_writes_its_report(capsys, study):
     code, out, err = run(capsys, "verify", study)
     assert code == 0, err
     assert out.startswith("PASS")
-    assert sorted(p.name for p in (study / "verify").iterdir()) == ["diff.png", "report.json"]
+    assert sorted(p.name for p in (study / "verify").iterdir()) == [
+        "diff.png", "reference.exr", "reference.png", "render.png", "report.json"]
     doc = json.loads((study / "verify" / "report.json").read_text())
     assert doc["engine"] == "cycles" and doc["tolerance"] == CYCLES_MAX_ABS
 
@@ -392,7 +393,7 @@ def test_render_then_verify_with_real_blender(capsys, tmp_path):
     out = tmp_path / "out"
     proc = subprocess.run([console_script(), "render", "--demo", demo.NAMES[0], "--mode",
                            "phong", "--backend", "nodes", "--engine", "cycles", "-o", str(out),
-                           "--resolution", "48", "36"], capture_output=True, text=True,
+                           "--resolution", "160", "120"], capture_output=True, text=True,
                           timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert (out / "render.exr").is_file() and (out / "scene.json").is_file()
