@@ -26,13 +26,11 @@ import time
 import traceback
 
 import bpy
-from mathutils import Matrix
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import phong_study  # noqa: E402
-from phong_study import render  # noqa: E402
-from phong_study.builders import build_study  # noqa: E402
+from phong_study import render, scene_import  # noqa: E402
 
 from hard_cases import catalogue  # noqa: E402
 
@@ -45,96 +43,10 @@ def _clear():
             collection.remove(block)
 
 
-def _link(ob):
-    bpy.context.scene.collection.objects.link(ob)
-    return ob
-
-
-def _matrix(m):
-    return Matrix([list(map(float, row)) for row in m])
-
-
-def build_object(ob, spec):
-    """A mesh object from a scene object (``spec`` None: its triangles, with its corner normals
-    as custom normals) or from a Blender spec: positions, polygons, smooth (bool), sharp_edges
-    [(a, b)], subsurf (levels)."""
-    mesh = bpy.data.meshes.new(ob.name)
-    if spec is None:
-        mesh.from_pydata(ob.positions.tolist(), [], ob.triangles.tolist())
-        mesh.polygons.foreach_set("use_smooth", [True] * len(mesh.polygons))
-        mesh.polygons.foreach_set("material_index", ob.material_index.tolist())
-        mesh.update()
-        # loops are in face order and corner order, as the triangles were given
-        mesh.normals_split_custom_set([tuple(map(float, n))
-                                       for n in ob.corner_normals.reshape(-1, 3)])
-    else:
-        mesh.from_pydata([list(map(float, p)) for p in spec["positions"]], [],
-                         [list(p) for p in spec["polygons"]])
-        mesh.polygons.foreach_set("use_smooth", [bool(spec.get("smooth"))] * len(mesh.polygons))
-        sharp = {tuple(sorted(e)) for e in spec.get("sharp_edges", ())}
-        for edge in mesh.edges:
-            if tuple(sorted(edge.vertices)) in sharp:
-                edge.use_edge_sharp = True
-        mesh.update()
-    obj = _link(bpy.data.objects.new(ob.name, mesh))
-    obj.matrix_world = _matrix(ob.matrix_world)
-    if spec is not None and spec.get("subsurf"):
-        mod = obj.modifiers.new("Subdivision", "SUBSURF")
-        mod.levels = mod.render_levels = int(spec["subsurf"])
-    return obj
-
-
 def build_case(case, mode, backend):
     """Build ``case`` for variant (backend, mode) in the current (cleared) file."""
-    sc = case.scene(mode.lower())
-    scene = bpy.context.scene
-    cam = sc.camera
-    r = scene.render
-    r.resolution_x, r.resolution_y = cam.resolution_x, cam.resolution_y
-    r.resolution_percentage = cam.resolution_percentage
-    r.pixel_aspect_x, r.pixel_aspect_y = cam.pixel_aspect_x, cam.pixel_aspect_y
-    cdata = bpy.data.cameras.new("Camera")
-    cdata.type = cam.type
-    cdata.lens, cdata.sensor_width, cdata.sensor_height = cam.lens, cam.sensor_width, \
-        cam.sensor_height
-    cdata.sensor_fit = cam.sensor_fit
-    cdata.shift_x, cdata.shift_y = cam.shift_x, cam.shift_y
-    cdata.ortho_scale = cam.ortho_scale
-    cdata.clip_start, cdata.clip_end = cam.clip_start, cam.clip_end
-    cob = _link(bpy.data.objects.new("Camera", cdata))
-    cob.matrix_world = _matrix(cam.matrix_world)
-    scene.camera = cob
-    for light in sc.lights:
-        data = bpy.data.lights.new(light.name, light.type)
-        data.color = tuple(map(float, light.color))
-        data.phong_study.intensity = float(light.intensity)
-        if light.attenuation is not None:
-            data.phong_study.use_attenuation = True
-            data.phong_study.attenuation = tuple(map(float, light.attenuation))
-        lob = _link(bpy.data.objects.new(light.name, data))
-        lob.matrix_world = _matrix(light.matrix_world)
-    materials = []
-    for m in sc.materials:
-        mat = bpy.data.materials.new(m.name)
-        s = mat.phong_study
-        s.ambient, s.diffuse, s.specular = (tuple(map(float, getattr(m, k)))
-                                            for k in ("ambient", "diffuse", "specular"))
-        s.exponent = float(m.exponent)
-        s.specular_model = m.specular_model.upper()
-        s.shading_mode = m.shading.upper()
-        s.backend = backend
-        s.is_study = True          # last: the update callbacks rebuild only study materials
-        materials.append(mat)
-    pairs = []
-    for ob in sc.objects:
-        obj = build_object(ob, case.blender.get(ob.name))
-        for k in ob.materials:
-            obj.data.materials.append(materials[k])
-            pairs.append((obj, materials[k]))
-    bpy.context.view_layer.update()
-    for obj, mat in dict.fromkeys(pairs):
-        build_study(obj, mat, scene)
-    bpy.context.view_layer.update()
+    scene_import.build_scene(case.scene(mode.lower()), bpy.context.scene, backend,
+                             blender_specs=case.blender)
 
 
 def main(argv):
