@@ -6,7 +6,9 @@ Opens the .blend (or builds a built-in demo scene), applies the study material t
 mesh object, renders ``OUT_DIR/render.exr`` and writes the evaluator's ``scene.json`` +
 ``scene.npz`` and ``render.json`` beside it. The .blend itself is never saved.
 
-Bad input gives one line on stderr and exit status 2, never a traceback.
+Bad input gives one line on stderr, ``blender-phong: error: <what>`` (this runs as the child of
+``blender-phong render``, so it speaks with the CLI's name), and exit status 2, never a
+traceback. Every check runs before the study is applied, and the .blend is only read.
 """
 
 import argparse
@@ -17,6 +19,9 @@ import sys
 import bpy
 
 DEMOS = ("sphere",)
+
+#: The prefix of the one error line: the user typed ``blender-phong render``.
+PROG = "blender-phong"
 
 
 class UsageError(Exception):
@@ -37,7 +42,9 @@ def parse_args(argv):
     p.add_argument("-o", "--output", required=True, metavar="OUT_DIR")
     p.add_argument("--demo", choices=DEMOS, help="use a built-in scene instead of a .blend")
     p.add_argument("--resolution", nargs=2, type=int, metavar=("W", "H"))
-    p.add_argument("--aa-samples", type=int, default=1, metavar="N",
+    # --samples is the CLI's spelling (blender_phong.cli passes it through).
+    p.add_argument("--aa-samples", "--samples", dest="aa_samples", type=int, default=1,
+                   metavar="N",
                    help="samples per pixel (a square: 1, 4, 9, ...); 1 samples pixel centres")
     args = p.parse_args(argv)
     if (args.blend is None) == (args.demo is None):
@@ -127,12 +134,9 @@ def _apply(scene, mode, backend):
     from . import study
     from .builders import build_study
 
-    objects = [ob for ob in scene.objects if ob.type == "MESH" and not ob.hide_render]
-    if not objects:
-        raise UsageError(f"scene '{scene.name}' has no visible mesh object to study")
-    for level, text in study.apply_study(objects, scene):
-        if level != "INFO":
-            print(f"{level.lower()}: {text}", file=sys.stderr)
+    objects = study_candidates(scene)
+    # Apply's own warnings are about lights: check_render repeats what still holds afterwards.
+    study.apply_study(objects, scene)
     materials = study.study_materials(objects)
     for mat in materials:
         s = mat.phong_study
@@ -144,6 +148,27 @@ def _apply(scene, mode, backend):
         for mat in study.study_materials([ob]):
             build_study(ob, mat, scene)
     return objects, materials
+
+
+def study_candidates(scene):
+    """The scene's mesh objects visible in renders: the study is applied to all of them.
+
+    Empties, cameras and lights draw nothing and are skipped; a drawn non-mesh object is refused
+    by ``study.check_scene``. Raises UsageError when no mesh is left.
+    """
+    objects = [ob for ob in scene.objects if ob.type == "MESH" and not ob.hide_render]
+    if not objects:
+        raise UsageError(f"scene '{scene.name}' has no mesh object visible in renders: add "
+                         "one, or enable one in renders")
+    return objects
+
+
+def precheck(scene):
+    """Every refusal that can be made before the study is applied (StudyError, UsageError)."""
+    from . import study
+
+    study.check_scene(scene)
+    study.check_objects(study_candidates(scene))
 
 
 def run(argv):
@@ -161,6 +186,7 @@ def run(argv):
     from . import render, study
 
     engine = args.engine.upper()
+    precheck(scene)
     objects, materials = _apply(scene, args.mode, args.backend)
     for warning in study.check_render(scene, engine):
         print(f"warning: {warning}", file=sys.stderr)
@@ -185,7 +211,7 @@ def main(argv=None):
         code = run(sys.argv[1:] if argv is None else argv)
     except bad_input as exc:
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"phong_study.headless: error: {message}", file=sys.stderr)
+        print(f"{PROG}: error: {message}", file=sys.stderr)
         code = 2
     return code
 

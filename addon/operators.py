@@ -53,6 +53,7 @@ def _prepare_render(op, context, subdir):
     try:
         warnings = study.check_render(scene, scene.phong_study.engine)
         base = study.output_folder(scene)
+        study.check_drawn_objects(scene)
         render_study = _render_function()
     except study.StudyError as exc:
         op.report({"ERROR"}, str(exc))

@@ -125,6 +125,14 @@ def _cycles(scene, aa_samples, rec):
     cy = scene.cycles
     rec.set(scene.render, "engine", "CYCLES", "render.engine", "study engine: Cycles")
     rec.set(cy, "device", "CPU", "cycles.device", "CPU: reproducible float32 shading")
+    uses_osl = any(m.phong_study.is_study and m.phong_study.backend == "OSL"
+                   for m in bpy.data.materials if m.users)
+    if uses_osl:
+        rec.set(cy, "shading_system", True, "cycles.shading_system",
+                "a study material uses the OSL backend: its Script node needs OSL (CPU only)")
+    else:
+        rec.set(cy, "shading_system", False, "cycles.shading_system",
+                "no OSL material: SVM is Cycles' faster shading system")
     rec.set(cy, "samples", aa_samples, "cycles.samples",
             "1: one sample per pixel at its centre" if aa_samples == 1
             else f"{aa_samples} samples for anti-aliasing; the evaluator supersamples to match")

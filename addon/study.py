@@ -51,7 +51,7 @@ def object_refusal(ob):
                 "local (Object › Relations › Make Local) and apply the study again")
     if len(ob.data.polygons) == 0:
         return (f"Mesh '{ob.name}' has no faces, only vertices or edges: fill it with faces "
-                "(Edit Mode › F) or deselect it")
+                "(Edit Mode › F), or leave it out (deselect it, or disable it in renders)")
     return None
 
 
@@ -118,12 +118,75 @@ def study_objects(scene):
         key=lambda ob: ob.name)
 
 
-def check_render(scene, engine):
-    """Raise StudyError for what makes a study render of ``scene`` impossible or wrong.
+#: Object types that Cycles or EEVEE draw without being meshes; the evaluator would miss them.
+_DRAWN_NON_MESH = {"CURVES": "hair curves", "POINTCLOUD": "point cloud", "VOLUME": "volume",
+                   "GPENCIL": "grease pencil", "GREASEPENCIL": "grease pencil"}
 
-    engine : 'CYCLES' or 'EEVEE'. Returns the list of warnings (e.g. no lights).
+
+def _faces_drawn(ob, depsgraph):
+    """How many faces ``ob`` (a curve, surface, text or metaball) renders as, through its
+    evaluated mesh: a bare path or an empty text draws nothing and may stay."""
+    evaluated = ob.evaluated_get(depsgraph)
+    mesh = evaluated.to_mesh()
+    try:
+        return 0 if mesh is None else len(mesh.polygons)
+    finally:
+        evaluated.to_mesh_clear()
+
+
+def drawn_non_mesh_error(scene):
+    """Why a non-mesh object visible in renders makes the study render wrong, or None.
+
+    Empties, cameras and lights draw nothing. A curve, surface, text or metaball that evaluates
+    to faces, hair curves, point clouds, volumes and grease pencil would appear in the render
+    with the user's own material and be missing from the evaluator's scene.
     """
-    from .livelinks import study_lights, unsupported_lights
+    depsgraph = None
+    for ob in sorted(scene.objects, key=lambda o: o.name):
+        if ob.hide_render:
+            continue
+        if ob.type in _DRAWN_NON_MESH:
+            kind = _DRAWN_NON_MESH[ob.type]
+        elif ob.type in _CONVERTIBLE:
+            if depsgraph is None:
+                depsgraph = bpy.context.evaluated_depsgraph_get()
+            if _faces_drawn(ob, depsgraph) == 0:
+                continue
+            kind = _CONVERTIBLE[ob.type]
+        else:
+            continue
+        return (f"'{ob.name}' is a {kind} object that renders, but the study shades meshes "
+                "only: convert it with Object › Convert › Mesh and apply the study, or "
+                "disable it in renders")
+    return None
+
+
+def check_scene(scene):
+    """The checks a study render needs before any study material exists: an active camera, only
+    supported lights, no drawn non-mesh object, and valid values in every study material already
+    in the scene's slots. Raises StudyError; changes nothing.
+
+    The headless render runs this before it applies the study, so a refusal there never runs a
+    builder on bad values.
+    """
+    _check_camera_and_lights(scene)
+    meshes = [ob for ob in scene.objects if ob.type == "MESH" and not ob.hide_render]
+    for material in study_materials(meshes):
+        if (msg := material_value_error(material)) is not None:
+            raise StudyError(msg)
+    check_drawn_objects(scene)
+
+
+def check_drawn_objects(scene):
+    """Raise StudyError when a non-mesh object would appear in the render (see
+    :func:`drawn_non_mesh_error`). Separate from :func:`check_render` because it evaluates the
+    depsgraph: the operators run it last, after the cheap checks and the output folder."""
+    if (msg := drawn_non_mesh_error(scene)) is not None:
+        raise StudyError(msg)
+
+
+def _check_camera_and_lights(scene):
+    from .livelinks import unsupported_lights
     if scene.camera is None:
         raise StudyError(f"Scene '{scene.name}' has no active camera: add a camera and make it "
                          "active (View › Cameras › Set Active Object as Camera)")
@@ -132,6 +195,16 @@ def check_render(scene, engine):
         names = ", ".join(f"'{ob.name}' ({ob.data.type.lower()})" for ob in bad_lights)
         raise StudyError(f"Unsupported light {names}: the formula knows point, sun and spot "
                          "lights only, so change its type or disable it in renders")
+
+
+def check_render(scene, engine):
+    """Raise StudyError for what makes a study render of ``scene`` impossible or wrong
+    (besides :func:`check_drawn_objects`, which callers run as well).
+
+    engine : 'CYCLES' or 'EEVEE'. Returns the list of warnings (e.g. no lights).
+    """
+    from .livelinks import study_lights
+    _check_camera_and_lights(scene)
     objects = study_objects(scene)
     if not objects:
         raise StudyError(f"No object in scene '{scene.name}' shows a Phong Study material: "

@@ -141,7 +141,9 @@ def build_parser():
     _compare_options(v, report_help="report folder (default OUT_DIR/verify)")
     v.set_defaults(func=cmd_verify)
 
-    d = sub.add_parser("demo", help="evaluate a built-in demo scene and write its image")
+    d = sub.add_parser("demo", help="run a classroom demo (demo_scenes/NAME.py in Blender): "
+                       "labelled images, each study render verified; or evaluate a built-in "
+                       "evaluator scene (sphere, modes, ortho) without Blender")
     d.add_argument("name", metavar="NAME")
     d.add_argument("-o", "--output", required=True, metavar="DIR")
     d.add_argument("--resolution", nargs=2, type=_positive_int, metavar=("W", "H"))
@@ -213,9 +215,14 @@ def _evaluate(scene, args, label="evaluating"):
 
 
 def _load_scene(path):
+    """Load a scene and refuse, before any image is read or allocated, one whose resolution
+    would not fit in memory."""
+    from .evaluate import check_memory
     from .scene import Scene
 
-    return Scene.load(path)
+    scene = Scene.load(path)
+    check_memory(scene)
+    return scene
 
 
 def _check_size(render, scene, render_path, scene_path):
@@ -363,12 +370,50 @@ def _check_headless():
 
 
 def cmd_demo(args):
-    return run_demo(args.name, Path(args.output), args)
+    """A classroom demo script when one is called NAME, else a built-in evaluator scene."""
+    scripts = demo_scripts()
+    if args.name in scripts:
+        return run_demo_script(scripts[args.name], Path(args.output), args.resolution)
+    from . import demo
+
+    if args.name in demo.NAMES:
+        return run_demo(args.name, Path(args.output), args)
+    raise CLIError(f"unknown demo {args.name!r}: classroom demos (Blender) are "
+                   f"{', '.join(scripts) or 'not found (see $PHONG_STUDY_DEMOS)'}; evaluator "
+                   f"scenes are {', '.join(demo.NAMES)}")
+
+
+def demo_scripts():
+    """The classroom demos, {name: path of demo_scenes/NAME.py}. The folder is
+    ``$PHONG_STUDY_DEMOS`` or the checkout's ``demo_scenes/`` beside this package (an editable
+    install); files starting with ``_`` are helpers, not demos."""
+    folder = os.environ.get("PHONG_STUDY_DEMOS")
+    folder = Path(folder) if folder else Path(__file__).resolve().parent.parent / "demo_scenes"
+    if not folder.is_dir():
+        return {}
+    return {p.stem: p for p in sorted(folder.glob("*.py")) if not p.name.startswith("_")}
+
+
+def run_demo_script(script, out_dir, resolution):
+    """Run ``script`` in a bpy child process, as ``blender --python script -- --out DIR``
+    would; its output streams through. Returns its exit code (0 all verified, 1 a verification
+    failed, 2 bad input)."""
+    from .blender_runner import bpy_python, run_script
+
+    python = bpy_python()  # BlenderNotFound says how to install bpy
+    if shutil.which(python) is None:
+        raise CLIError(f"{python}: the Python to run Blender in does not exist or cannot run "
+                       f"(check $PHONG_STUDY_BPY_PYTHON)")
+    out_dir = _out_folder(out_dir)
+    child = ["--", "--out", str(out_dir.resolve())]
+    if resolution is not None:
+        child += ["--resolution", str(resolution[0]), str(resolution[1])]
+    return run_script(script, child).returncode
 
 
 def run_demo(name, out_dir, args):
-    """The demo verb in one place: evaluate the built-in demo ``name``; write
-    ``out_dir/NAME.png`` (sRGB preview) and ``out_dir/NAME.exr`` (linear, with AOVs)."""
+    """Evaluate the built-in evaluator scene ``name`` (no Blender); write ``out_dir/NAME.png``
+    (sRGB preview) and ``out_dir/NAME.exr`` (linear, with AOVs)."""
     from . import compare, demo, imageio
 
     if name not in demo.NAMES:

@@ -442,7 +442,7 @@ def build_osl(obj, material, scene, lights):
 
     obj : the mesh object the material is on (Gouraud adds the prep modifier to it)
     material : its study material; parameters from ``material.phong_study``
-    scene : the scene; OSL is switched on for its Cycles (CPU) renders
+    scene : the scene (its settings are not changed: see render_settings)
     lights : ``livelinks.study_lights(scene)``, one light block each, in this order
     Returns the generated shader text datablock. Raises OSLBuildError (a clear message) when the
     shader cannot be built.
@@ -455,9 +455,8 @@ def build_osl(obj, material, scene, lights):
     source = generate_source(mode, terms, settings.specular_model, exponent_zero, specs,
                              title=f"material '{material.name}'")
     text = _shader_text(material, source)
-    # OSL runs only in Cycles' CPU shading system; without these the Script node renders black.
-    scene.cycles.shading_system = True
-    scene.cycles.device = "CPU"
+    # OSL runs only in Cycles' CPU shading system: render_settings switches it on for study
+    # renders (and puts the user's setting back); the builder leaves the scene's settings alone.
     if mode == "GOURAUD":
         ensure_prep_modifier(obj)
     else:

@@ -156,13 +156,17 @@ def _study(spec, out_dir):
     ps.exponent = m["exponent"]
     ps.specular_model = m.get("specular_model", "PHONG")
     ps.shading_mode = m["shading_mode"]
+    ps.backend = "OSL"
     ob.data.materials.append(material)
 
     from phong_study import livelinks, render_settings
     from phong_study.builders.osl_builder import build_osl
 
-    render_settings.configure_study_render(scene, "CYCLES", 1)
     text = build_osl(ob, material, scene, livelinks.study_lights(scene))
+    # marked a study material only now, so the property callbacks did not build it first;
+    # render_settings switches OSL on because a study material uses it
+    ps["is_study"] = True
+    render_settings.configure_study_render(scene, "CYCLES", 1)
     with open(os.path.join(out_dir, "shader.osl"), "w", encoding="utf-8") as f:
         f.write(text.as_string())
     _export_mesh(ob, os.path.join(out_dir, "mesh.npz"))
