@@ -1,0 +1,42 @@
+"""Issue 3's acceptance: every variant, on every engine it supports, renders the demo scene (a
+low-poly smooth UV sphere and a non-uniformly scaled ico sphere, one point and one sun light)
+through the real CLI, and the evaluator verifies it: Cycles within 1e-4 and EEVEE within 2e-3,
+max abs over non-edge object pixels covering at least 99 % of them."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from blender_phong.tolerances import CYCLES_MAX_ABS, EEVEE_MAX_ABS, MIN_WITHIN_SHARE
+
+pytestmark = [pytest.mark.slow, pytest.mark.blender]
+
+VARIANTS = [(engine, backend, mode)
+            for engine, backends in (("cycles", ("nodes", "osl")), ("eevee", ("nodes",)))
+            for backend in backends for mode in ("flat", "gouraud", "phong")]
+
+
+def cli(*args, timeout=600):
+    proc = subprocess.run([sys.executable, "-m", "blender_phong.cli", *map(str, args)],
+                          capture_output=True, text=True, timeout=timeout)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+@pytest.mark.parametrize("engine,backend,mode", VARIANTS, ids=["-".join(v) for v in VARIANTS])
+def test_variant_renders_and_verifies(tmp_path, engine, backend, mode):
+    out = tmp_path / "out"
+    code, stdout, stderr = cli("render", "--demo", "sphere", "--mode", mode, "--backend",
+                               backend, "--engine", engine, "--resolution", "240", "180",
+                               "-o", out)
+    assert code == 0, stderr[-3000:]
+    code, stdout, stderr = cli("verify", out, "--json")
+    doc = json.loads(stdout.strip().splitlines()[-1])
+    tol = CYCLES_MAX_ABS if engine == "cycles" else EEVEE_MAX_ABS
+    assert doc["tolerance"] == tol
+    assert doc["nonfinite"] == 0
+    assert doc["non_edge_share"] >= MIN_WITHIN_SHARE, doc
+    assert doc["max_abs"] <= tol, doc
+    assert doc["compared_pixels"] > 5000, doc   # the scene really is on screen
+    assert code == 0, stderr
