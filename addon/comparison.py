@@ -35,28 +35,49 @@ def _blender_openimageio():
     return OpenImageIO
 
 
-def load_linear_rgb(path):
-    """A study render's combined pass as a top-down (H, W, 3) float32 array of linear RGB."""
+def read_layers(path):
+    """A study render.exr's passes, read with Blender's bundled OpenImageIO:
+    {'Combined': (H, W, 4), 'ambient': (H, W, 3), ...}, float32, linear, top row first.
+
+    Blender 4.5 writes one part with "<layer>.<pass>.<channel>" channels; Blender 5.x writes
+    one part (subimage) per pass. Both are read; a plain single-layer EXR gives Combined.
+    """
     if not os.path.isfile(path):
         raise FileNotFoundError(f"the study render '{path}' was not written")
     oiio = _blender_openimageio()
     inp = oiio.ImageInput.open(path)
     if inp is None:
         raise OSError(f"cannot read the study render '{path}': {oiio.geterror()}")
+    names, planes = [], []
     try:
-        spec = inp.spec()
-        names = list(spec.channelnames)
-        pixels = inp.read_image(0, 0, 0, spec.nchannels, "float")
+        sub = 0
+        while inp.seek_subimage(sub, 0):
+            spec = inp.spec()
+            names += list(spec.channelnames)
+            planes.append(np.asarray(inp.read_image(sub, 0, 0, spec.nchannels, "float"),
+                                     dtype=np.float32).reshape(spec.height, spec.width, -1))
+            sub += 1
     finally:
         inp.close()
-    # Multilayer EXRs name channels "<layer>.Combined.R"; single-layer ones just "R".
-    index = []
-    for c in "RGB":
-        hits = [i for i, n in enumerate(names) if n == c or n.endswith(f"Combined.{c}")]
-        if not hits:
-            raise OSError(f"the study render '{path}' has no {c} channel (channels: {names})")
-        index.append(hits[0])
-    return np.ascontiguousarray(np.asarray(pixels, dtype=np.float32)[:, :, index])
+    pixels = np.concatenate(planes, axis=2)
+    layers = {}
+    for pass_name, channels in (("Combined", "RGBA"), ("ambient", "RGB"), ("diffuse", "RGB"),
+                                ("specular", "RGB")):
+        index = [next((i for i, n in enumerate(names)
+                       if n.endswith(f"{pass_name}.{c}")
+                       or (pass_name == "Combined" and n == c)), None) for c in channels]
+        if pass_name == "Combined" and None in index[:3]:
+            raise OSError(f"the study render '{path}' has no Combined pass (channels: {names})")
+        if None in index[3:]:        # no alpha channel: opaque
+            index = index[:3]
+        if None not in index:
+            layers[pass_name] = np.ascontiguousarray(pixels[:, :, index])
+    return layers
+
+
+def load_linear_rgb(path):
+    """A study render's combined pass as a top-down (H, W, 3) float32 array of linear RGB."""
+    return np.ascontiguousarray(read_layers(path)["Combined"][:, :, :3])
 
 
 def srgb_encode(linear):

@@ -6,6 +6,7 @@ evaluator sees the triangles the renderer drew. Loop triangles give Blender's tr
 corner order; ``mesh.corner_normals`` (Blender 4.1+) gives split/sharp/custom normals exactly.
 """
 
+import bpy
 import numpy as np
 
 from blender_phong.scene import Camera, Light, Material, MeshObject, RenderInfo, Scene
@@ -91,9 +92,33 @@ def _material(mat):
                     shading=st.shading_mode.lower(), flat_at="centroid")
 
 
+def _cycles_uses_face_normals(mesh):
+    """Whether Cycles shades the flat (sharp) faces of ``mesh`` with each triangle's own
+    geometric normal Ng rather than with ``mesh.corner_normals`` (measured with Geometry Normal
+    rendered as emission on non-planar flat quads, bpy 4.5.15 and 5.3.0):
+
+    - normals domain FACE (every face flat, no custom normals): Ng in both versions;
+    - domain CORNER with custom normals: the custom corner normals, on flat faces too, in both;
+    - domain CORNER without custom normals (flat and smooth faces mixed, or sharp edges): Ng on
+      the flat faces in 4.5; the corner normals (the polygon's normal) in 5.3.
+    On a triangle the polygon normal is Ng, so this matters only for quads and n-gons.
+    """
+    domain = getattr(mesh, "normals_domain", "CORNER")
+    if domain == "FACE":
+        return True
+    if domain == "POINT":
+        return False
+    return bpy.app.version < (5, 0, 0) and not mesh.has_custom_normals
+
+
 def _mesh_arrays(ob, depsgraph):
     """(positions (n,3), triangles (m,3), corner_normals (m,3,3), material_index (m,)) of the
-    evaluated mesh, in object space."""
+    evaluated mesh, in object space.
+
+    The corner normals are the normals Cycles shades with: ``mesh.corner_normals``, except on
+    the triangles of flat faces where Cycles uses the triangle's own Ng
+    (:func:`_cycles_uses_face_normals`); there the triangle's normalised (p1 − p0) × (p2 − p0)
+    is written to its three corners."""
     ob_eval = ob.evaluated_get(depsgraph)
     mesh = ob_eval.to_mesh()
     try:
@@ -105,18 +130,30 @@ def _mesh_arrays(ob, depsgraph):
         tri_verts = np.empty(m * 3, dtype=np.int32)
         tri_loops = np.empty(m * 3, dtype=np.int32)
         mat_index = np.empty(m, dtype=np.int32)
+        tri_poly = np.empty(m, dtype=np.int32)
         mesh.loop_triangles.foreach_get("vertices", tri_verts)
         mesh.loop_triangles.foreach_get("loops", tri_loops)
         mesh.loop_triangles.foreach_get("material_index", mat_index)
+        mesh.loop_triangles.foreach_get("polygon_index", tri_poly)
         corner = np.empty(len(mesh.loops) * 3, dtype=np.float32)
         mesh.corner_normals.foreach_get("vector", corner)
+        smooth = np.empty(len(mesh.polygons), dtype=bool)
+        mesh.polygons.foreach_get("use_smooth", smooth)
+        face_normals = _cycles_uses_face_normals(mesh)
     finally:
         ob_eval.to_mesh_clear()
-    corner = corner.reshape(-1, 3).astype(np.float64)
-    return (positions.reshape(n, 3).astype(np.float64),
-            tri_verts.reshape(m, 3).astype(np.int64),
-            corner[tri_loops.reshape(m, 3)],
-            mat_index.astype(np.int64))
+    positions = positions.reshape(n, 3).astype(np.float64)
+    triangles = tri_verts.reshape(m, 3).astype(np.int64)
+    normals = corner.reshape(-1, 3).astype(np.float64)[tri_loops.reshape(m, 3)]
+    if face_normals:
+        flat = ~smooth[tri_poly]
+        p = positions[triangles[flat]]
+        ng = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+        length = np.linalg.norm(ng, axis=1)
+        ok = length > 0.0   # a zero-area triangle covers no pixel: keep its corner normals
+        rows = np.nonzero(flat)[0][ok]
+        normals[rows] = (ng[ok] / length[ok, None])[:, None, :]
+    return positions, triangles, normals, mat_index.astype(np.int64)
 
 
 def build_scene(depsgraph, scene, engine="cycles", aa_samples=1):

@@ -6,22 +6,34 @@ in osl_builder.py). Both light the material with ``livelinks.study_lights(scene)
 """
 
 from .. import livelinks
+from . import geometry
 
 
 def build_study(obj, material, scene):
     """(Re)build ``material`` for ``obj`` from its study settings; returns the node tree.
 
+    The object's "Phong Study" modifier is rebuilt from *all* its slots' study materials (each
+    face lit with its own material's coefficients), so rebuilding one material never leaves the
+    others' faces with stale or foreign data; it is removed when no node-backend material of the
+    object is flat or Gouraud.
+
     Raises ValueError naming the setting when the combination cannot be built.
     """
     settings = material.phong_study
     lights = livelinks.study_lights(scene)
+    if settings.backend not in ("NODES", "OSL"):
+        raise ValueError(f"material '{material.name}': unknown backend {settings.backend!r}")
+    if settings.shading_mode not in ("FLAT", "GOURAUD", "PHONG"):
+        raise ValueError(f"material '{material.name}': unknown shading mode "
+                         f"{settings.shading_mode!r}")
+    # First, so a refusal (not a mesh) comes before the material's tree is touched.
+    if obj.type == "MESH" or geometry.needs_modifier(obj, material):
+        geometry.rebuild(obj, scene, lights, material)
     if settings.backend == "OSL":
         # Imported here so the node backend works even where the OSL part is not installed.
         from .osl_builder import build_osl
 
         return build_osl(obj, material, scene, lights)
-    if settings.backend != "NODES":
-        raise ValueError(f"material '{material.name}': unknown backend {settings.backend!r}")
     mode = settings.shading_mode
     if mode == "PHONG":
         from . import nodes_phong as builder

@@ -15,8 +15,20 @@ import bpy
 #: The three Phong terms, in the order of the AOVs and of the formula's sum.
 TERMS = ("ambient", "diffuse", "specular")
 
-#: FLOAT_COLOR attribute names written by the "Phong Study" geometry-nodes modifier.
-ATTRIBUTES = {term: f"phong_study_{term}" for term in TERMS}
+
+
+def attribute_name(term, mode):
+    """Name of the FLOAT_COLOR attribute the "Phong Study" modifier writes for ``term`` in
+    ``mode`` ('FLAT': FACE domain, 'GOURAUD': CORNER domain). One name per domain, because an
+    object whose materials mix the two modes carries both."""
+    return f"phong_study_{mode.lower()}_{term}"
+
+
+#: FLOAT_VECTOR CORNER attribute: the unit world-space corner normals, for per-pixel shading.
+NORMAL_ATTRIBUTE = "phong_study_normal"
+
+#: An interpolated normal shorter than this is zero: the shading falls back to the true normal.
+ZERO_NORMAL_LENGTH = 1e-30
 
 #: Name of the geometry-nodes modifier (docs/architecture.md, builder contract).
 MODIFIER_NAME = "Phong Study"
@@ -295,7 +307,7 @@ def shader_outputs(g, terms_sockets, label_prefix=""):
     return out
 
 
-def attribute_shader(material, terms):
+def attribute_shader(material, terms, mode):
     """The shader side of flat and Gouraud: Attribute (FLOAT_COLOR written by the modifier) →
     AOVs and Emission. Cycles and EEVEE interpolate a CORNER attribute with 3D (perspective-
     correct) barycentrics and hold a FACE attribute constant, which is exactly Gouraud and flat.
@@ -306,7 +318,7 @@ def attribute_shader(material, terms):
     for term in terms:
         node = g.node("ShaderNodeAttribute", label=f"{term} (modifier)")
         node.attribute_type = "GEOMETRY"
-        node.attribute_name = ATTRIBUTES[term]
+        node.attribute_name = attribute_name(term, mode)
         sockets[term] = node.outputs["Color"]
     shader_outputs(g, sockets)
     return tree

@@ -1,14 +1,20 @@
 """The "Phong Study" Geometry Nodes modifier: the formula evaluated once per triangle (flat) or
-once per face corner (Gouraud), stored as FLOAT_COLOR attributes for the shader to show.
+once per face corner (Gouraud), stored as FLOAT_COLOR attributes for the shader to show, and
+for per-pixel materials the corner normals at full float32 precision.
+
+One modifier per object serves all its study materials: each face is lit with the coefficients
+of the material its ``material_index`` picks (Index Switch), flat materials' faces on the FACE
+domain and Gouraud materials' faces on the CORNER domain, so one object can mix both.
 
 Where each quantity comes from (all world space, as docs/scene-format.md requires):
 - positions: Position through Self Object's transform M (on the FACE domain Position is the
   mean of the triangle's three vertices, i.e. its centroid, and M is affine so the order of
   averaging and transforming does not matter);
-- normals: Normal through the normal matrix (M⁻¹)ᵀ, then normalised. On the FACE domain Normal
-  is the object-space face normal (for a triangle the normalised cross product of its edges);
-  on the CORNER domain it is the corner normal (sharp edges and custom normals included, the
-  same values the export reads from ``mesh.corner_normals``);
+- normals: through the normal matrix (M⁻¹)ᵀ, then normalised. On the FACE domain the cross
+  product (p1 − p0) × (p2 − p0) of the triangle's own corners (the Normal node would give the
+  mean of the custom normals there); on the CORNER domain the Normal node's corner normal
+  (sharp edges and custom normals included, the same values the export reads from
+  ``mesh.corner_normals``);
 - camera: Active Camera's location (PERSP) or its +Z axis (ORTHO) gives e;
 - lights: Object Info of each light object (live: the modifier depends on the light's transform),
   colour × study intensity through SUM drivers (livelinks).
@@ -35,16 +41,28 @@ def remove_modifier(obj):
         bpy.data.node_groups.remove(group)
 
 
-def _needs_triangulate(obj):
-    """Flat shading is per triangle, so faces with more corners are split in the modifier.
+def _needs_triangulate(obj, flat, per_corner):
+    """Whether the modifier splits faces with more than three corners into triangles.
 
-    Only when needed: a mesh of triangles with no modifier before ours is left as it is.
-    Another modifier before ours may make quads, so then the node is kept.
+    flat : some slot is flat: flat shading is per triangle, so faces with more corners are
+        split (a mesh of triangles with no modifier before ours is left as it is; another
+        modifier before ours may make quads, so then the node is kept).
+    per_corner : some slot is Gouraud or per-pixel (both read corner normals): Cycles
+        shades each triangle of a flat (sharp) polygon with that triangle's own normal where
+        the mesh has no custom normals (see ``export._cycles_uses_face_normals``), which a
+        corner shared by two triangles of a quad cannot hold; split such polygons so each
+        triangle has its own corners. Not done with custom normals, which the Triangulate node
+        does not keep (measured: corner normals moved by up to 0.31 on a smooth quad pair in
+        4.5 and 5.3).
     """
-    others = [m for m in obj.modifiers if m.name != common.MODIFIER_NAME]
-    if others:
-        return True
-    return any(p.loop_total != 3 for p in obj.data.polygons)
+    mesh = obj.data
+    if flat:
+        others = [m for m in obj.modifiers if m.name != common.MODIFIER_NAME]
+        if others or any(p.loop_total != 3 for p in mesh.polygons):
+            return True
+    if per_corner and not mesh.has_custom_normals:
+        return any(p.loop_total != 3 and not p.use_smooth for p in mesh.polygons)
+    return False
 
 
 def _set_triangulate_methods(node):
@@ -104,89 +122,268 @@ def _modifier_group(obj):
     return mod, group
 
 
-def build(obj, material, scene, lights, domain):
-    """(Re)build the "Phong Study" modifier of ``obj`` for ``material``.
+def node_mode(material):
+    """The material's shading mode when it is a node-backend study material, else None."""
+    if material is None:
+        return None
+    s = material.phong_study
+    if not s.is_study or s.backend != "NODES":
+        return None
+    return s.shading_mode
 
-    domain : 'FACE' (flat: once per triangle at its centroid with its face normal) or
-             'CORNER' (Gouraud: once per corner at its vertex with its corner normal)
-    Returns the terms stored (a subset of common.TERMS).
+
+def slot_materials(obj, material=None):
+    """The materials of ``obj``'s slots, in slot order (what ``material_index`` picks from).
+
+    An object without slots shows ``material`` (the one being built) if given, so a material
+    built for a slot-less object still gets its data.
     """
+    slots = [slot.material for slot in obj.material_slots]
+    if not slots and material is not None:
+        slots = [material]
+    return slots
+
+
+def needs_modifier(obj, material=None):
+    """Whether any of ``obj``'s slots holds a node-backend study material (every node mode
+    reads data the modifier stores)."""
+    return any(node_mode(m) is not None for m in slot_materials(obj, material))
+
+
+def rebuild(obj, scene, lights, material=None):
+    """(Re)build ``obj``'s "Phong Study" modifier from every study material in its slots.
+
+    Each material's coefficients, exponent and specular model light the faces whose
+    ``material_index`` picks it (clamped to the last slot, as Blender draws an index past it):
+    flat materials' faces get FACE attributes, Gouraud materials' faces CORNER attributes, each
+    term selected per face by an Index Switch on the material index. Materials of other modes
+    or backends may get any value there (their shaders do not read these attributes). Removes the
+    modifier when no slot needs it.
+
+    material : the material being built (used for an object with no slots)
+    Phong (per-pixel) materials get the unit world-space corner normals as a FLOAT_VECTOR CORNER
+    attribute (``common.NORMAL_ATTRIBUTE``) for their shader to interpolate.
+
+    Returns dict domain ('FACE' | 'CORNER') → the terms stored on that domain, and 'NORMAL' →
+    ('normal',) when the corner normals are stored.
+    """
+    slots = slot_materials(obj, material)
+    if not any(node_mode(m) is not None for m in slots):
+        remove_modifier(obj)
+        return {}
     if obj.type != "MESH":
-        raise ValueError(f"object '{obj.name}' is a {obj.type}, not a mesh: flat and Gouraud "
-                         "shading need mesh faces")
-    settings = material.phong_study
-    terms = common.present_terms(settings, len(lights))
+        raise ValueError(f"object '{obj.name}' is a {obj.type}, not a mesh: the study shades "
+                         "mesh faces only")
     mod, group = _modifier_group(obj)
     g = common.Graph(group)
     gin = group.nodes.new("NodeGroupInput")
     g.place(gin, 0)
     geometry = gin.outputs[0]
-    if domain == "FACE" and _needs_triangulate(obj):
+    modes = {node_mode(m) for m in slots}
+    if _needs_triangulate(obj, "FLAT" in modes, bool(modes & {"GOURAUD", "PHONG"})):
         tri = g.node("GeometryNodeTriangulate", label="triangles")
         _set_triangulate_methods(tri)
         group.links.new(geometry, tri.inputs["Mesh"])
         geometry = tri.outputs["Mesh"]
 
-    if terms:
-        self_info = _object_info(g, g.node("GeometryNodeSelfObject").outputs[0], "Self (M)")
-        M = self_info.outputs["Transform"]
-        inv = g.node("FunctionNodeInvertMatrix", (M,), label="M⁻¹")
-        group.links.new(M, inv.inputs["Matrix"])
-        nmat = g.node("FunctionNodeTransposeMatrix", (inv.outputs[0],), label="(M⁻¹)ᵀ")
-        group.links.new(inv.outputs["Matrix"], nmat.inputs["Matrix"])
-
-        pos = g.node("GeometryNodeInputPosition")
-        P = g.node("FunctionNodeTransformPoint", (pos.outputs[0], M), label="world P")
-        group.links.new(pos.outputs[0], P.inputs["Vector"])
-        group.links.new(M, P.inputs["Transform"])
-        P = P.outputs[0]
-
-        nrm = g.node("GeometryNodeInputNormal", label="face / corner normal")
-        if hasattr(nrm, "legacy_corner_normals"):
-            nrm.legacy_corner_normals = False
-        n_world = g.node("FunctionNodeTransformDirection", (nrm.outputs[0],), label="normal")
-        group.links.new(nrm.outputs["Normal"], n_world.inputs["Direction"])
-        group.links.new(nmat.outputs["Matrix"], n_world.inputs["Transform"])
-        N = g.vmath("NORMALIZE", n_world.outputs[0], label="n")
-
-        cam = _object_info(g, g.node("GeometryNodeInputActiveCamera").outputs[0], "camera")
-        if scene.camera is not None and scene.camera.data.type == "ORTHO":
-            E = _axis_z(g, cam)
-        else:
-            E = g.vmath("NORMALIZE", g.vmath("SUBTRACT", cam.outputs["Location"], P), label="e")
-
-        per_term = {t: [] for t in terms}
-        for light_obj in lights:
-            info = _object_info(g, light_obj, light_obj.name)
-            radiance = common.radiance_node(g, f"c_l {light_obj.name}")
-            common.drive_radiance(radiance, light_obj)
-            ltype = light_obj.data.type
-            light = {"type": ltype, "radiance": radiance.outputs["Vector"],
-                     "attenuation": common.light_attenuation(light_obj.data),
-                     "position": info.outputs["Location"]}
-            if ltype in ("SUN", "SPOT"):
-                light["axis"] = _axis_z(g, info)
-            if ltype == "SPOT":
-                light["spot"] = (_driven_value(g, light_obj, "spot_size"),
-                                 _driven_value(g, light_obj, "spot_blend"))
-            out = common.light_terms(g, P, N, E, light, common.material_coefficients(settings),
-                                     terms, settings.specular_model, settings.exponent)
-            for term in terms:
-                per_term[term].append(out[term])
+    stored = {}
+    shared = None
+    for mode, domain in DOMAINS.items():
+        # Per slot: the material lit on this domain, or None (black there).
+        per_slot = [m if node_mode(m) == mode else None for m in slots]
+        terms = _union_terms([m for m in per_slot if m is not None], len(lights))
+        if not terms:
+            continue
+        if shared is None:
+            shared = _shared_inputs(g, scene, lights)
+        N = _face_normal(g, shared["nmat"]) if domain == "FACE" \
+            else _corner_normal(g, shared["nmat"])
+        totals = {}  # material name → term → socket
+        for m in dict.fromkeys(m for m in per_slot if m is not None):
+            totals[m.name] = _material_terms(g, shared, N, m, len(lights))
+        index = _slot_index(g, len(slots)) if len(totals) > 1 else None
         for term in terms:
-            total = g.add_all(per_term[term], label=f"Σ {term}")
-            store = g.node("GeometryNodeStoreNamedAttribute", (geometry, total),
-                           label=f"store {term}", data_type="FLOAT_COLOR", domain=domain)
-            store.inputs["Name"].default_value = common.ATTRIBUTES[term]
+            choices = [totals[m.name].get(term) if m is not None else None for m in per_slot]
+            value = _select(g, index, choices)
+            store = g.node("GeometryNodeStoreNamedAttribute", (geometry, value),
+                           label=f"store {mode.lower()} {term}", data_type="FLOAT_COLOR",
+                           domain=domain)
+            store.inputs["Name"].default_value = common.attribute_name(term, mode)
             group.links.new(geometry, store.inputs["Geometry"])
-            group.links.new(total, store.inputs["Value"])
+            group.links.new(value, store.inputs["Value"])
             geometry = store.outputs["Geometry"]
+        stored[domain] = terms
+
+    if any(node_mode(m) == "PHONG" for m in slots):
+        # Per pixel: the unit world corner normals as a float32 CORNER attribute, which Cycles
+        # and EEVEE interpolate exactly; Cycles 5.x keeps its own shading normal N at reduced
+        # precision (measured: Geometry Normal off by up to 3.3e-5 on 5.3.0, 1.4e-7 on 4.5 and
+        # for this attribute). World space here, because the shader's Vector Transform (Normal,
+        # Object → World) was measured not to apply (M⁻¹)ᵀ under non-uniform scale; Self
+        # Object keeps it live as the object moves.
+        if shared is None:
+            shared = _shared_inputs(g, scene, lights)
+        n_world = _corner_normal(g, shared["nmat"])
+        store = g.node("GeometryNodeStoreNamedAttribute", (geometry, n_world),
+                       label="store corner normal", data_type="FLOAT_VECTOR", domain="CORNER")
+        store.inputs["Name"].default_value = common.NORMAL_ATTRIBUTE
+        group.links.new(geometry, store.inputs["Geometry"])
+        group.links.new(n_world, store.inputs["Value"])
+        geometry = store.outputs["Geometry"]
+        stored["NORMAL"] = ("normal",)
 
     gout = group.nodes.new("NodeGroupOutput")
     g.place(gout, max(g._depth.values()) + 1)
     group.links.new(geometry, gout.inputs[0])
     obj.update_tag()
-    return terms
+    return stored
+
+
+#: Shading mode → the attribute domain its modifier data lives on.
+DOMAINS = {"FLAT": "FACE", "GOURAUD": "CORNER"}
+
+
+def _union_terms(materials, n_lights):
+    present = set()
+    for m in materials:
+        present.update(common.present_terms(m.phong_study, n_lights))
+    return tuple(t for t in common.TERMS if t in present)
+
+
+def _shared_inputs(g, scene, lights):
+    """Nodes every material and domain uses: M, (M⁻¹)ᵀ, world P, e, and per light its Object
+    Info and c_l (drivers). Position is a field, so one node serves both domains: on FACE it
+    is the centroid (the mean of the triangle's vertices; M is affine, so averaging and
+    transforming commute), on CORNER the corner's vertex."""
+    group = g.tree
+    self_info = _object_info(g, g.node("GeometryNodeSelfObject").outputs[0], "Self (M)")
+    M = self_info.outputs["Transform"]
+    inv = g.node("FunctionNodeInvertMatrix", (M,), label="M⁻¹")
+    group.links.new(M, inv.inputs["Matrix"])
+    nmat = g.node("FunctionNodeTransposeMatrix", (inv.outputs[0],), label="(M⁻¹)ᵀ")
+    group.links.new(inv.outputs["Matrix"], nmat.inputs["Matrix"])
+
+    pos = g.node("GeometryNodeInputPosition")
+    P = g.node("FunctionNodeTransformPoint", (pos.outputs[0], M), label="world P")
+    group.links.new(pos.outputs[0], P.inputs["Vector"])
+    group.links.new(M, P.inputs["Transform"])
+    P = P.outputs[0]
+
+    cam = _object_info(g, g.node("GeometryNodeInputActiveCamera").outputs[0], "camera")
+    if scene.camera is not None and scene.camera.data.type == "ORTHO":
+        E = _axis_z(g, cam)
+    else:
+        E = g.vmath("NORMALIZE", g.vmath("SUBTRACT", cam.outputs["Location"], P), label="e")
+
+    light_specs = []
+    for light_obj in lights:
+        info = _object_info(g, light_obj, light_obj.name)
+        radiance = common.radiance_node(g, f"c_l {light_obj.name}")
+        common.drive_radiance(radiance, light_obj)
+        ltype = light_obj.data.type
+        light = {"type": ltype, "radiance": radiance.outputs["Vector"],
+                 "attenuation": common.light_attenuation(light_obj.data),
+                 "position": info.outputs["Location"]}
+        if ltype in ("SUN", "SPOT"):
+            light["axis"] = _axis_z(g, info)
+        if ltype == "SPOT":
+            light["spot"] = (_driven_value(g, light_obj, "spot_size"),
+                             _driven_value(g, light_obj, "spot_blend"))
+        light_specs.append(light)
+    return {"nmat": nmat.outputs["Matrix"], "P": P, "E": E, "lights": light_specs}
+
+
+def _to_world_normal(g, n_object, nmat, label):
+    node = g.node("FunctionNodeTransformDirection", (n_object,), label=label)
+    g.tree.links.new(n_object, node.inputs["Direction"])
+    g.tree.links.new(nmat, node.inputs["Transform"])
+    return g.vmath("NORMALIZE", node.outputs[0], label="n")
+
+
+def _face_normal(g, nmat):
+    """n_f = normalise((M⁻¹)ᵀ · ((p1 − p0) × (p2 − p0))) of each (triangulated) face.
+
+    Built from the face's own corner positions because the Normal node on the FACE domain
+    returns the mean of the corner normals when the mesh has custom normals, not the
+    triangle's geometric normal."""
+    tree = g.tree
+    corners = []
+    for k in range(3):
+        cof = g.node("GeometryNodeCornersOfFace", label=f"corner {k}")
+        cof.inputs["Sort Index"].default_value = k
+        voc = g.node("GeometryNodeVertexOfCorner", (cof.outputs[0],), label=f"vertex {k}")
+        tree.links.new(cof.outputs["Corner Index"], voc.inputs["Corner Index"])
+        pos = g.node("GeometryNodeInputPosition")
+        at = g.node("GeometryNodeFieldAtIndex", (voc.outputs[0], pos.outputs[0]),
+                    label=f"p{k}", domain="POINT", data_type="FLOAT_VECTOR")
+        tree.links.new(pos.outputs[0], at.inputs["Value"])
+        tree.links.new(voc.outputs["Vertex Index"], at.inputs["Index"])
+        corners.append(at.outputs["Value"])
+    e1 = g.vmath("SUBTRACT", corners[1], corners[0], label="p1 − p0")
+    e2 = g.vmath("SUBTRACT", corners[2], corners[0], label="p2 − p0")
+    cross = g.vmath("CROSS_PRODUCT", e1, e2, label="(p1 − p0) × (p2 − p0)")
+    return _to_world_normal(g, cross, nmat, "face normal")
+
+
+def _corner_normal(g, nmat):
+    """The corner normal (sharp edges and custom normals included) in world space, unit."""
+    nrm = g.node("GeometryNodeInputNormal", label="corner normal")
+    if hasattr(nrm, "legacy_corner_normals"):
+        nrm.legacy_corner_normals = False
+    return _to_world_normal(g, nrm.outputs["Normal"], nmat, "corner normal")
+
+
+def _material_terms(g, shared, N, material, n_lights):
+    """dict term → socket: Σ over lights of ``material``'s present terms at (P, N, e)."""
+    settings = material.phong_study
+    terms = common.present_terms(settings, n_lights)
+    per_term = {t: [] for t in terms}
+    coeffs = common.material_coefficients(settings)
+    for light in shared["lights"]:
+        out = common.light_terms(g, shared["P"], N, shared["E"], light, coeffs, terms,
+                                 settings.specular_model, settings.exponent)
+        for term in terms:
+            per_term[term].append(out[term])
+    return {t: g.add_all(per_term[t], label=f"Σ {t} {material.name}") for t in terms}
+
+
+def _slot_index(g, n_slots):
+    """The face's material index clamped to [0, n_slots − 1], as Blender picks the slot."""
+    idx = g.node("GeometryNodeInputMaterialIndex").outputs[0]
+    lo = g.node("FunctionNodeIntegerMath", (idx,), label="≥ 0", operation="MAXIMUM")
+    g.tree.links.new(idx, lo.inputs[0])
+    lo.inputs[1].default_value = 0
+    hi = g.node("FunctionNodeIntegerMath", (lo.outputs[0],), label="≤ last slot",
+                operation="MINIMUM")
+    g.tree.links.new(lo.outputs[0], hi.inputs[0])
+    hi.inputs[1].default_value = n_slots - 1
+    return hi.outputs[0]
+
+
+def _select(g, index, choices):
+    """``choices[index]`` per face (None: black). With no index every choice is the same
+    material's (or None), so the first non-None one is the value."""
+    if index is None:
+        value = next((c for c in choices if c is not None), None)
+        return value if value is not None else _black(g)
+    node = g.node("GeometryNodeIndexSwitch", [index] + [c for c in choices if c is not None],
+                  label="per material", data_type="VECTOR")
+    while len([s for s in node.inputs if s.name.isdigit()]) < len(choices):
+        node.index_switch_items.new()
+    g.tree.links.new(index, node.inputs["Index"])
+    for k, c in enumerate(choices):
+        sock = node.inputs[str(k)]
+        if c is None:
+            sock.default_value = (0.0, 0.0, 0.0)
+        else:
+            g.tree.links.new(c, sock)
+    return node.outputs[0]
+
+
+def _black(g):
+    node = g.node("FunctionNodeInputVector", label="black")
+    node.vector = (0.0, 0.0, 0.0)
+    return node.outputs[0]
 
 
 def _axis_z(g, info):

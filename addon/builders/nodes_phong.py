@@ -1,9 +1,15 @@
 """Per-pixel (Phong) shading with nodes: the formula evaluated at every shading point.
 
-The material tree holds a Geometry node (world Position, Normal, Incoming = e) and one node
-group per light ("light block"). Cycles and EEVEE already flip Normal towards the viewer on back
-faces and give Incoming as the unit vector towards the camera (the camera's +Z for an
-orthographic camera), which is exactly what docs/scene-format.md asks of the phong mode.
+The material tree holds a Geometry node (world Position, Incoming = e, Backfacing, True Normal)
+and one node group per light ("light block"). Incoming is the unit vector towards the camera
+(the camera's +Z for an orthographic camera), as docs/scene-format.md asks of the phong mode.
+
+The shading normal is not Geometry › Normal: Cycles 5.x keeps its interpolated N at reduced
+precision (measured on 5.3.0: up to 3.3e-5 off, against 1.4e-7 in 4.5). The object's "Phong
+Study" modifier stores the unit world corner normals ((M⁻¹)ᵀ n, normalised) as a float32 CORNER
+attribute instead, which both engines interpolate exactly with the triangle's barycentrics; here
+it is renormalised, flipped towards the viewer on back faces (as Cycles and EEVEE flip N) and
+replaced by the true normal where it interpolates to zero (as Cycles falls back to Ng).
 
 Live data: the light's world location, world rotation (Euler XYZ), colour, study intensity and
 spot cone reach the group node's inputs through SUM drivers (livelinks), so moving or recolouring
@@ -106,29 +112,45 @@ def _drive_group_inputs(node, light_obj):
                                       light_obj.data, "spot_blend")
 
 
+def shading_normal(g, geo):
+    """The per-pixel unit world normal from the modifier's corner-normal attribute.
+
+    g : common.Graph on the material tree; geo : its Geometry node.
+    Returns a vector socket: normalise(n) with n the interpolated world corner normal, times −1
+    on back faces; the (already viewer-facing) True Normal where n is zero.
+    """
+    attr = g.node("ShaderNodeAttribute", label="world corner normal (modifier)")
+    attr.attribute_type = "GEOMETRY"
+    attr.attribute_name = common.NORMAL_ATTRIBUTE
+    world = attr.outputs["Vector"]
+    n = g.vmath("NORMALIZE", world, label="n")
+    side = g.math("MULTIPLY_ADD", geo.outputs["Backfacing"], -2.0, label="±1 (back face: −1)")
+    side.node.inputs[2].default_value = 1.0
+    n = g.vmath("SCALE", n, scale=side, label="n towards the viewer")
+    zero = g.math("LESS_THAN", g.vmath("LENGTH", world), common.ZERO_NORMAL_LENGTH,
+                  label="n = 0")
+    fallback = g.vmath("SCALE", geo.outputs["True Normal"], scale=zero, label="Ng where n = 0")
+    return g.vmath("ADD", n, fallback, label="shading normal")
+
+
 def build(obj, material, scene, lights):
     """(Re)build ``material`` as per-pixel Phong lit by ``lights`` (study light objects).
-
-    Removes the object's "Phong Study" modifier if a previous flat/Gouraud build left one, since
-    per-pixel shading needs no per-triangle data. Returns the material's node tree.
-    """
-    from . import geometry
-
-    geometry.remove_modifier(obj)
+    Returns the material's node tree."""
     _remove_old_groups(material)
     terms = common.present_terms(material.phong_study, len(lights))
     tree = common.new_material_tree(material)
     g = common.Graph(tree)
-    geo = g.node("ShaderNodeNewGeometry", label="world P, n, e")
+    geo = g.node("ShaderNodeNewGeometry", label="world P, e")
     per_term = {t: [] for t in terms}
     if terms:
+        N = shading_normal(g, geo)
         for light_obj in lights:
             group = build_light_group(material, light_obj, terms)
             node = g.node("ShaderNodeGroup", (geo.outputs[0],), label=light_obj.name)
             node.node_tree = group
             node.name = f"Light {light_obj.name}"
             tree.links.new(geo.outputs["Position"], node.inputs["Position"])
-            tree.links.new(geo.outputs["Normal"], node.inputs["Normal"])
+            tree.links.new(N, node.inputs["Normal"])
             tree.links.new(geo.outputs["Incoming"], node.inputs["Incoming"])
             _drive_group_inputs(node, light_obj)
             for term in terms:

@@ -5,7 +5,10 @@ backend and prints what the test needs. Run in a bpy process (blender_runner.run
 
 CASE: 'sun_plane' (orthographic camera over a plane, one tilted sun), 'point_plane' (a point light
 2 BU over a plane, attenuation on, rendered twice with the light moved in between, no rebuild),
-'triangle' (one triangle with non-uniform scale, perspective camera, point light).
+'triangle' (one triangle with non-uniform scale, perspective camera, point light), 'structure'
+(node counts), 'mixed' (one sphere with three materials in bands, one per mode whatever MODE is:
+flat, Gouraud and per-pixel on one object, non-uniform scale; rendered, then the flat band's
+material edited through its property, which rebuilds it, and rendered again).
 """
 
 import json
@@ -126,6 +129,43 @@ elif CASE == "structure":
     result["drivers"] = len(mat.node_tree.animation_data.drivers) \
         if mat.node_tree.animation_data else 0
     result["modifier"] = mod is not None
+elif CASE == "mixed":
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=16, ring_count=8, radius=1.0)
+    ball = bpy.context.object
+    bpy.ops.object.shade_smooth()
+    ball.scale = (1.3, 0.8, 1.0)
+    lamp = add(bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", "POINT")))
+    lamp.location = (2.0, -2.5, 2.0)
+    mats = []
+    for name, mode, kd, model in (("Bottom", "FLAT", (0.7, 0.2, 0.2), "PHONG"),
+                                  ("Middle", "GOURAUD", (0.2, 0.7, 0.2), "BLINN"),
+                                  ("Top", "PHONG", (0.2, 0.2, 0.7), "PHONG")):
+        mat = bpy.data.materials.new(name)
+        s = mat.phong_study
+        s.ambient, s.diffuse, s.specular = (0.05, 0.05, 0.05), kd, (0.4, 0.4, 0.4)
+        s.exponent, s.specular_model = 12.0, model
+        s.shading_mode, s.backend = mode, "NODES"
+        s.is_study = True
+        ball.data.materials.append(mat)
+        mats.append(mat)
+    for poly in ball.data.polygons:
+        z = poly.center.z
+        poly.material_index = 0 if z < -0.35 else (1 if z < 0.35 else 2)
+    cam = add(bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam")))
+    cam.location = (0.3, -4.0, 1.2)
+    cam.rotation_euler = (math.radians(74.0), 0.0, math.radians(4.3))
+    scene.camera = cam
+    scene.render.resolution_x, scene.render.resolution_y = 160, 120
+    for mat in mats:
+        build_study(ball, mat, scene)
+    result["first"] = render.render_study(scene, os.path.join(OUT, "first"), ENGINE)
+    # A property edit rebuilds the material (update callback); the modifier must keep the other
+    # two materials' faces right.
+    mats[0].phong_study.diffuse = (0.9, 0.6, 0.1)
+    result["edited"] = render.render_study(scene, os.path.join(OUT, "edited"), ENGINE)
+    mod = ball.modifiers.get("Phong Study")
+    result["stored"] = sorted(n.inputs["Name"].default_value for n in mod.node_group.nodes
+                              if n.bl_idname == "GeometryNodeStoreNamedAttribute")
 else:
     raise SystemExit(f"unknown case {CASE}")
 

@@ -29,27 +29,6 @@ EEVEE_VARIANTS = [f"NODES:{m}" for m in ("FLAT", "GOURAUD", "PHONG")]
 #: Measured add-on defects (see docs/hard-cases.md, "Known failures"): expected to fail until
 #: fixed; strict, so a fix turns them into a failure that asks for the entry to go.
 KNOWN = {}
-_CUSTOM_NORMALS_FLAT = ("the node backend's flat mode does not use the true face normal on "
-                        "meshes with custom normals (OSL flat does)")
-for _c in catalogue.CASES:
-    if not _c.blender and _c.name not in ("light_behind", "grazing_light", "exponent_1e4",
-                                          "exponent_1e6", "camera_touching",
-                                          "degenerate_triangles", "highlight_mid_triangle"):
-        for _e in ("cycles", "eevee"):
-            KNOWN[(_c.name, _e, "NODES", "FLAT")] = _CUSTOM_NORMALS_FLAT
-for _b in ("NODES", "OSL"):
-    KNOWN[("quads_ngons", "cycles", _b, "PHONG")] = (
-        "flat-shaded non-planar quads: Cycles shades each triangle with its own Ng, the export "
-        "writes the polygon's normal as corner normals")
-for _m in ("FLAT", "GOURAUD"):
-    for _e in ("cycles", "eevee"):
-        KNOWN[("several_materials", _e, "NODES", _m)] = (
-            "the node backend's per-object Phong Study modifier evaluates one material's "
-            "coefficients for every slot")
-for _m in ("FLAT", "GOURAUD", "PHONG"):
-    for _e in ("cycles", "eevee"):
-        KNOWN[("several_objects_modes", _e, "NODES", _m)] = (
-            "node backend, three objects in three modes: one object is shaded wrongly")
 for _b in ("NODES", "OSL"):
     for _m in ("FLAT", "GOURAUD", "PHONG"):
         KNOWN[("far_from_origin", "cycles", _b, _m)] = (

@@ -155,14 +155,40 @@ def test_zero_specular_leaves_its_nodes_out(tmp_path, mode):
     res = run_case("structure", mode, "CYCLES", tmp_path)
     assert "POWER" not in res["ops"] and "REFLECT" not in res["vops"]
     assert res["aovs"] == ["ambient", "diffuse", "specular"]  # the AOV stays, written black
+    assert res["modifier"]
     if mode == "PHONG":
-        assert res["groups"] == 2 and not res["modifier"]  # one light block per light
+        assert res["groups"] == 2  # one light block per light
         # point: location 3 + colour 3 + intensity 1; sun: rotation 3 + colour 3 + intensity 1
         assert res["drivers"] == 14
+        # the float32 corner normals (Cycles 5.x keeps its own N at reduced precision)
+        assert res["stored"] == ["phong_study_normal"]
+        assert res["attributes"] == ["phong_study_normal"]
     else:
-        assert res["groups"] == 0 and res["modifier"]
-        assert res["stored"] == ["phong_study_ambient", "phong_study_diffuse"]
-        assert res["attributes"] == ["phong_study_ambient", "phong_study_diffuse"]
+        assert res["groups"] == 0
+        names = [f"phong_study_{mode.lower()}_{t}" for t in ("ambient", "diffuse")]
+        assert res["stored"] == names
+        assert res["attributes"] == names
+
+
+def test_three_modes_on_one_object_each_face_its_own_material(tmp_path):
+    """Flat, Gouraud and per-pixel materials on one object: each face lit with its own
+    material's coefficients and mode; editing one material keeps the others right."""
+    res = run_case("mixed", "FLAT", "CYCLES", tmp_path)
+    assert res["stored"] == sorted(
+        [f"phong_study_flat_{t}" for t in ("ambient", "diffuse", "specular")]
+        + [f"phong_study_gouraud_{t}" for t in ("ambient", "diffuse", "specular")]
+        + ["phong_study_normal"])
+    from blender_phong.scene import Scene
+
+    for key in ("first", "edited"):
+        out = Path(res[key]["render"]).parent
+        scene = Scene.load(out / "scene.json")
+        assert [m.shading for m in scene.materials] == ["flat", "gouraud", "phong"]
+        expected_kd = [0.7, 0.2, 0.2] if key == "first" else [0.9, 0.6, 0.1]
+        assert np.allclose(scene.materials[0].diffuse, expected_kd)
+        metrics = _evaluate_and_compare(out, "CYCLES")
+        assert metrics.max_abs <= CYCLES_MAX_ABS, (key, metrics)
+        assert metrics.share_within >= MIN_WITHIN_SHARE, (key, metrics)
 
 
 def test_headless_bad_input_is_one_line_and_exit_2(tmp_path):
@@ -170,6 +196,6 @@ def test_headless_bad_input_is_one_line_and_exit_2(tmp_path):
                                      [str(tmp_path / "missing.blend"), "-o", str(tmp_path)],
                                      capture=True, timeout=300)
     assert proc.returncode == 2
-    errors = [ln for ln in proc.stderr.splitlines() if "phong_study.headless" in ln]
-    assert len(errors) == 1 and "missing.blend: no such file" in errors[0]
+    errors = [ln for ln in proc.stderr.splitlines() if "missing.blend: no such file" in ln]
+    assert len(errors) == 1
     assert "Traceback" not in proc.stderr

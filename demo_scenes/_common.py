@@ -1,0 +1,491 @@
+"""Shared by the classroom demos: command line, scene building, study renders, verification
+against the evaluator, and labelled PNG sheets. Runs inside Blender (``blender --background
+--python demo_scenes/NAME.py -- --out DIR``) or the bpy wheel (``blender-phong demo NAME -o
+DIR``).
+
+What never happens here: importing PyPI's OpenImageIO or ``blender_phong.imageio`` / ``compare``
+/ ``cli`` (ABI-incompatible with bpy in one process). Renders are read with the OpenImageIO that
+Blender bundles; the evaluator's verdict comes from a plain Python child process
+(``phong_study.verify.run_verify``).
+
+Every demo writes ``OUT/demo.json``: the images it made (path, size, grid), each verification
+(max abs error, tolerance, share of object pixels judged, pass) and whether all passed. The
+tests read that file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib
+import importlib.util
+import json
+import math
+import os
+import sys
+
+import bpy
+import numpy as np
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+#: Gap between tiles and around the sheet (px); sheet background (display value).
+GAP = 8
+BACKGROUND = 0.12
+#: Exit codes: every verification passed / one failed / bad command line.
+OK, NOT_VERIFIED, BAD_INPUT = 0, 1, 2
+
+
+# --- command line -------------------------------------------------------------------------------
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        finish(BAD_INPUT)
+
+
+def parse_args(name, description, resolution=(480, 360), extra=()):
+    """The demo's options, read after ``--`` (Blender's own options come before it).
+
+    resolution : default (W, H) of each render (one tile of the sheet).
+    extra : the demo's own options, as (flags, keyword arguments) for ``add_argument``.
+    Returns a namespace with ``out`` (absolute folder, created) and ``resolution`` (W, H).
+    """
+    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
+    p = _Parser(prog=f"demo {name}", description=description)
+    p.add_argument("-o", "--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--resolution", nargs=2, type=int, default=list(resolution),
+                   metavar=("W", "H"), help=f"size of each render (default {resolution[0]} "
+                   f"{resolution[1]})")
+    for flags, kwargs in extra:
+        p.add_argument(*flags, **kwargs)
+    args = p.parse_args(argv)
+    if min(args.resolution) < 16:
+        p.error(f"--resolution: expected two whole numbers >= 16, got {args.resolution}")
+    args.out = os.path.abspath(args.out)
+    try:
+        os.makedirs(args.out, exist_ok=True)
+    except OSError as exc:
+        p.error(f"{args.out}: cannot create the output folder ({exc.strerror or exc})")
+    if not os.access(args.out, os.W_OK):
+        p.error(f"{args.out}: the output folder is not writable")
+    args.resolution = tuple(args.resolution)
+    return args
+
+
+def finish(code):
+    """Leave the process: bpy 4.5 can hang in its exit handlers after a render."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
+# --- the add-on ---------------------------------------------------------------------------------
+
+def _import_addon():
+    """The add-on package: ``phong_study`` (pip install), an installed extension
+    (``bl_ext.<repo>.phong_study``), or, failing both, this checkout's ``addon/`` folder."""
+    try:
+        return importlib.import_module("phong_study")
+    except ImportError:
+        pass
+    for name, module in list(sys.modules.items()):
+        if name.startswith("bl_ext.") and name.endswith(".phong_study"):
+            return module
+    if importlib.util.find_spec("blender_phong") is None:
+        sys.path.insert(0, REPO)
+    init = os.path.join(REPO, "addon", "__init__.py")
+    spec = importlib.util.spec_from_file_location(
+        "phong_study", init, submodule_search_locations=[os.path.dirname(init)])
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["phong_study"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+ADDON = _import_addon()
+
+
+def addon(submodule):
+    """A submodule of the add-on (``study``, ``render``, ``verify``, ``builders``...)."""
+    return importlib.import_module(f"{ADDON.__name__}.{submodule}")
+
+
+def new_scene():
+    """An empty file with the add-on registered. Add-ons and preferences stay as they are
+    (read_factory_settings would switch a real Blender's installed extensions off)."""
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    if not hasattr(bpy.types.Material, "phong_study"):
+        ADDON.register()
+    scene = bpy.context.scene
+    scene.render.resolution_percentage = 100
+    return scene
+
+
+# --- scene building -----------------------------------------------------------------------------
+
+def link(scene, ob):
+    scene.collection.objects.link(ob)
+    return ob
+
+
+def look_at(ob, target):
+    from mathutils import Vector
+
+    direction = Vector(target) - ob.location
+    ob.rotation_euler = direction.to_track_quat("-Z", "Y").to_euler()
+
+
+def camera(scene, location, target, lens=50.0, resolution=(480, 360)):
+    cam = link(scene, bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera")))
+    cam.location = location
+    cam.data.lens = lens
+    look_at(cam, target)
+    scene.camera = cam
+    scene.render.resolution_x, scene.render.resolution_y = resolution
+    return cam
+
+
+def point_light(scene, name, location, colour=(1.0, 1.0, 1.0), intensity=1.0,
+                attenuation=None):
+    """A point light; intensity and attenuation (k_c, k_l, k_q) are the study's own."""
+    ob = link(scene, bpy.data.objects.new(name, bpy.data.lights.new(name, "POINT")))
+    ob.location = location
+    ob.data.color = colour
+    ob.data.phong_study.intensity = intensity
+    if attenuation is not None:
+        ob.data.phong_study.use_attenuation = True
+        ob.data.phong_study.attenuation = attenuation
+    return ob
+
+
+def sun_light(scene, name, rotation, colour=(1.0, 1.0, 1.0), intensity=1.0):
+    ob = link(scene, bpy.data.objects.new(name, bpy.data.lights.new(name, "SUN")))
+    ob.rotation_euler = rotation
+    ob.data.color = colour
+    ob.data.phong_study.intensity = intensity
+    return ob
+
+
+def mesh_object(scene, name, positions, faces, smooth=True):
+    """A mesh object from vertex positions (n, 3) and faces (lists of vertex indices)."""
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata([tuple(map(float, p)) for p in positions], [], [list(f) for f in faces])
+    mesh.polygons.foreach_set("use_smooth", [smooth] * len(mesh.polygons))
+    mesh.update()
+    return link(scene, bpy.data.objects.new(name, mesh))
+
+
+def uv_sphere(scene, name, segments, rings, radius=1.0, location=(0.0, 0.0, 0.0),
+              smooth=True):
+    """A UV sphere built with bmesh (no operator, so no context is needed)."""
+    import bmesh
+
+    mesh = bpy.data.meshes.new(name)
+    bm = bmesh.new()
+    bmesh.ops.create_uvsphere(bm, u_segments=segments, v_segments=rings, radius=radius)
+    bm.to_mesh(mesh)
+    bm.free()
+    mesh.polygons.foreach_set("use_smooth", [smooth] * len(mesh.polygons))
+    mesh.update()
+    ob = link(scene, bpy.data.objects.new(name, mesh))
+    ob.location = location
+    return ob
+
+
+def material(name, colour):
+    """A plain Principled material with base colour ``colour``: what the study starts from
+    (its k_d) and what a path tracer renders."""
+    mat = bpy.data.materials.new(name)
+    if mat.node_tree is None:  # 4.5 makes materials without nodes; 5.x warns on use_nodes
+        mat.use_nodes = True
+    mat.diffuse_color = (*colour, 1.0)
+    bsdf = mat.node_tree.nodes.get("Principled BSDF")
+    if bsdf is not None:
+        bsdf.inputs["Base Color"].default_value = (*colour, 1.0)
+    return mat
+
+
+def give_material(ob, mat):
+    ob.data.materials.clear()
+    ob.data.materials.append(mat)
+    return ob
+
+
+def apply_study(scene, objects, mode="PHONG", backend="NODES", **values):
+    """Apply the study to ``objects`` and set every study material's values.
+
+    values : ambient, diffuse, specular (linear RGB), exponent, specular_model. A value left
+    out keeps the add-on's default (k_d from the base colour).
+    Returns the study materials.
+    """
+    study = addon("study")
+    for level, text in study.apply_study(objects, scene):
+        if level != "INFO":
+            print(f"{level.lower()}: {text}", file=sys.stderr)
+    materials = study.study_materials(objects)
+    for mat in materials:
+        set_study(mat, mode=mode, backend=backend, **values)
+    rebuild(scene, objects)
+    return materials
+
+
+def set_study(mat, **values):
+    s = mat.phong_study
+    for key, value in values.items():
+        if key in ("mode", "shading_mode"):
+            s.shading_mode = value.upper()
+        elif key == "backend":
+            s.backend = value.upper()
+        else:
+            setattr(s, key, value)
+
+
+def rebuild(scene, objects):
+    """Build every study material once more, so a builder error is raised here rather than
+    printed by Blender's property-update machinery."""
+    study = addon("study")
+    build_study = addon("builders").build_study
+    for ob in objects:
+        for mat in study.study_materials([ob]):
+            build_study(ob, mat, scene)
+
+
+# --- renders, verification ----------------------------------------------------------------------
+
+def study_render(scene, out_dir):
+    """One study render (Cycles, one sample at each pixel centre) into ``out_dir``.
+
+    Returns the add-on's result dict (paths, 'render_seconds', ...).
+    """
+    study = addon("study")
+    for warning in study.check_render(scene, "CYCLES"):
+        print(f"warning: {warning}", file=sys.stderr)
+    os.makedirs(out_dir, exist_ok=True)
+    with quiet(os.path.join(out_dir, "blender.log")):
+        return addon("render").render_study(scene, out_dir, "CYCLES", 1)
+
+
+@contextlib.contextmanager
+def quiet(log_path):
+    """Send Blender's per-render progress lines (written by C code to file descriptor 1) to
+    ``log_path``, so a demo's own output stays readable."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(log_path, "ab") as log:
+            os.dup2(log.fileno(), 1)
+            try:
+                yield
+            finally:
+                sys.stdout.flush()
+                os.dup2(saved, 1)
+    finally:
+        os.close(saved)
+
+
+def verify(out_dir, label, log):
+    """Compare ``out_dir``'s render with the evaluator (a plain Python child process), print
+    one line saying so, and record it in ``log`` (a list). Returns True when it passed."""
+    from blender_phong.tolerances import CYCLES_MAX_ABS
+
+    run_verify = addon("verify").run_verify
+    try:
+        res = run_verify(out_dir, CYCLES_MAX_ABS)
+    except Exception as exc:  # noqa: BLE001 - a demo reports what it could not check and goes on
+        print(f"NOT verified ({label}): {exc}")
+        log.append({"label": label, "dir": out_dir, "passed": False, "error": str(exc)})
+        return False
+    raw = res.raw
+    judged = float(raw.get("non_edge_share", 0.0))
+    entry = {"label": label, "dir": out_dir, "passed": bool(res.passed),
+             "max_abs": res.max_error, "tolerance": CYCLES_MAX_ABS,
+             "share_within": res.within_share, "judged_share": judged,
+             "object_pixels": raw.get("object_pixels")}
+    log.append(entry)
+    word = "verified" if res.passed else "NOT verified"
+    print(f"{word} ({label}): max abs {res.max_error:.1e} {'≤' if res.passed else 'vs'} "
+          f"{CYCLES_MAX_ABS:.0e} over {judged:.1%} of {raw.get('object_pixels')} object "
+          f"pixels ({res.within_share:.1%} of them within)")
+    return bool(res.passed)
+
+
+def read_layers(path):
+    """A study render.exr's passes: {'Combined': (H, W, 4), 'ambient': (H, W, 3), ...}
+    (the add-on's reader, which handles 4.5's one-part and 5.x's multi-part files)."""
+    return addon("comparison").read_layers(path)
+
+
+def covered(rgb):
+    """Object pixels of a study render: (H, W) bool.
+
+    The study film is opaque (alpha is 1 everywhere) over a black world, so coverage is read
+    from the colour: every demo material has k_a > 0, which makes each object pixel > 0 while
+    the background is exactly 0.
+    """
+    return rgb[..., :3].max(axis=-1) > 0.0
+
+
+# --- sheets: tiles with labels ------------------------------------------------------------------
+
+def srgb_encode(linear):
+    """sRGB transfer on values clipped to [0, 1] (display only; EXRs stay linear)."""
+    x = np.clip(linear, 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
+
+
+def font_size(tile_width):
+    """Label font size (px) for a tile: legible at 96 px, not shouting at 480."""
+    return int(min(18, max(9, tile_width // 16)))
+
+
+def write_sheet(path, rows, title=None, log=None):
+    """Write a grid of labelled tiles as one PNG.
+
+    rows : list of rows, each a list of (image, lines): image a top-down (H, W, 3) linear
+        array (all tiles the same size), lines the label text above the tile (1-3 strings).
+    title : optional line across the top of the sheet.
+    log : optional list; receives {'path', 'width', 'height', 'rows', 'columns', 'tile'}.
+    """
+    tile_h, tile_w = rows[0][0][0].shape[:2]
+    if any(img.shape[:2] != (tile_h, tile_w) for row in rows for img, _ in row):
+        raise ValueError("write_sheet: every tile must have the same size")
+    size = font_size(tile_w)
+    line = size + 4
+    title_band = (line + 4) if title else 0
+    band = max(len(lines) for row in rows for _, lines in row) * line + 2
+    columns = max(len(row) for row in rows)
+    width = GAP + columns * (tile_w + GAP)
+    height = GAP + title_band + len(rows) * (band + tile_h + GAP)
+    sheet = np.full((height, width, 3), BACKGROUND, dtype=np.float32)
+    texts = []
+    if title:
+        texts.append((title, GAP, GAP, width - 2 * GAP, size + 2))
+    y = GAP + title_band
+    for row in rows:
+        for k, (img, lines) in enumerate(row):
+            x = GAP + k * (tile_w + GAP)
+            sheet[y + band:y + band + tile_h, x:x + tile_w] = (
+                img if img.dtype == np.uint8 else srgb_encode(img))
+            for i, text in enumerate(lines):
+                texts.append((text, x, y + i * line, tile_w, size))
+        y += band + tile_h + GAP
+    _save_png(sheet, path)
+    _draw_texts(path, texts, height)
+    if log is not None:
+        log.append({"path": os.path.basename(path), "width": width, "height": height,
+                    "rows": len(rows), "columns": columns, "tile": [tile_w, tile_h]})
+    print(f"wrote {path} ({width}x{height})")
+    return path
+
+
+def _save_png(sheet, path):
+    height, width, _ = sheet.shape
+    rgba = np.ones((height, width, 4), dtype=np.float32)
+    rgba[..., :3] = sheet
+    # A byte image holds display values: saved as they are, no colour conversion.
+    image = bpy.data.images.new("Phong Study Demo Sheet", width, height, alpha=False,
+                                float_buffer=False)
+    try:
+        image.pixels.foreach_set(rgba[::-1].ravel())
+        image.filepath_raw = path
+        image.file_format = "PNG"
+        image.save()
+    finally:
+        bpy.data.images.remove(image)
+
+
+def _draw_texts(path, texts, sheet_height):
+    """Draw (text, x, y_top, max_width, size) onto the PNG with Blender's font engine (blf on
+    an imbuf works headless), shrinking a line until it fits its width."""
+    import blf
+    import imbuf
+
+    font = 0
+    ib = imbuf.load(path)
+    try:
+        with blf.bind_imbuf(font, ib):
+            blf.color(font, 0.95, 0.95, 0.95, 1.0)
+            for text, x, y_top, max_width, size in texts:
+                text = text.replace("ᵀ", "^T")  # Blender's UI font has no superscript T
+                fit = size
+                blf.size(font, fit)
+                while fit > 6 and blf.dimensions(font, text)[0] > max_width - 2:
+                    fit -= 1
+                    blf.size(font, fit)
+                # blf counts y from the bottom row; leave room for descenders.
+                blf.position(font, x + 1, sheet_height - y_top - size, 0)
+                blf.draw_buffer(font, text)
+        imbuf.write(ib, filepath=path)
+    finally:
+        ib.free()
+
+
+def mark(image, x, y, colour=(1.0, 0.1, 0.9), radius=6):
+    """A copy of top-down ``image`` with an open square ring around pixel (x, y) (column, row
+    from the top) and the pixel itself set, leaving its neighbours visible."""
+    out = image.copy()
+    h, w = out.shape[:2]
+    for r in (radius, radius + 1):
+        for dx in range(-r, r + 1):
+            for px, py in ((x + dx, y - r), (x + dx, y + r), (x - r, y + dx), (x + r, y + dx)):
+                if 0 <= px < w and 0 <= py < h:
+                    out[py, px, :3] = colour
+    if 0 <= x < w and 0 <= y < h:
+        out[y, x, :3] = colour
+    return out
+
+
+# --- the record ---------------------------------------------------------------------------------
+
+def write_record(out_dir, name, images, checks, facts=None):
+    """Write ``out_dir/demo.json`` and return the exit code (0 when every check passed)."""
+    passed = bool(checks) and all(c["passed"] for c in checks)
+    doc = {"demo": name, "blender": bpy.app.version_string, "images": images,
+           "checks": checks, "passed": passed, "facts": facts or {}}
+    with open(os.path.join(out_dir, "demo.json"), "w", encoding="utf-8") as f:
+        json.dump(doc, f, indent=1, default=_jsonable)
+    n_ok = sum(c["passed"] for c in checks)
+    print(f"demo {name}: {n_ok}/{len(checks)} checks passed"
+          + ("" if passed else " — NOT all verified"))
+    return OK if passed else NOT_VERIFIED
+
+
+def _jsonable(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    return str(value)
+
+
+def check(label, passed, log, **numbers):
+    """Record a numerical check of the demo's own (not the evaluator's) and print it."""
+    log.append({"label": label, "passed": bool(passed), **numbers})
+    shown = ", ".join(f"{k} {_fmt(v)}" for k, v in numbers.items())
+    print(f"{'check ok' if passed else 'CHECK FAILED'} ({label}): {shown}")
+    return bool(passed)
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return f"{v:.3g}" if math.isfinite(v) else str(v)
+    return str(v)
+
+
+def run(main):
+    """Run a demo's ``main()`` (returns an exit code) and leave the process with it. Bad
+    input the add-on reports (StudyError, ValueError) is one stderr line and exit 2."""
+    study = addon("study")
+    try:
+        code = main()
+    except (study.StudyError, ValueError, OSError) as exc:
+        print(f"demo: error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}",
+              file=sys.stderr)
+        code = BAD_INPUT
+    except Exception:  # noqa: BLE001 - a bug: show it, then still leave without hanging
+        import traceback
+
+        traceback.print_exc()
+        code = 3
+    finish(code)

@@ -1,0 +1,60 @@
+"""Demo: flat, Gouraud and Phong shading side by side on one low-poly sphere (a triptych).
+
+Flat lights each triangle once (at its centroid, with the face normal): facets. Gouraud lights
+each vertex and interpolates the colours: smooth, but the highlight smears along the edges.
+Phong interpolates the normals and lights every pixel: a round highlight. Each tile is its own
+study render, labelled with its mode and render time, and verified against the evaluator.
+
+    blender --background --python demo_scenes/triptych.py -- --out DIR [--resolution W H]
+    blender-phong demo triptych -o DIR
+"""
+
+import os
+import sys
+
+import bpy
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _common as demo  # noqa: E402
+
+NAME = "triptych"
+MODES = ("FLAT", "GOURAUD", "PHONG")
+
+
+def main():
+    args = demo.parse_args(NAME, __doc__.split("\n\n")[0], resolution=(320, 320))
+    scene = demo.new_scene()
+    sphere = demo.uv_sphere(scene, "Sphere", segments=12, rings=6)
+    demo.give_material(sphere, demo.material("Clay", (0.8, 0.3, 0.15)))
+    demo.point_light(scene, "Key", (2.5, -3.0, 3.0), (1.0, 0.97, 0.92))
+    demo.sun_light(scene, "Fill", (0.9, 0.0, -2.2), (0.15, 0.18, 0.25))
+    demo.camera(scene, (0.0, -5.2, 1.2), (0.0, 0.0, 0.0), lens=60, resolution=args.resolution)
+    materials = demo.apply_study(scene, [sphere], ambient=(0.04, 0.02, 0.02),
+                                 specular=(0.6, 0.6, 0.6), exponent=40.0)
+    checks, tiles = [], []
+    for mode in MODES:
+        for mat in materials:
+            demo.set_study(mat, mode=mode)
+        demo.rebuild(scene, [sphere])
+        out = os.path.join(args.out, mode.lower())
+        result = demo.study_render(scene, out)
+        demo.verify(out, mode.lower(), checks)
+        rgb = demo.read_layers(result["render"])["Combined"][..., :3]
+        tiles.append((rgb, [f"{mode.title()}  {result['render_seconds'] * 1000:.0f} ms"]))
+    images = []
+    demo.write_sheet(os.path.join(args.out, f"{NAME}.png"), [tiles],
+                     title=f"{len(sphere.data.polygons)} faces: flat | Gouraud | Phong",
+                     log=images)
+    # The scene itself, to open in Blender (with the extension installed) and explore: switch
+    # modes in the sidebar's Phong tab, move the light, Render Comparison.
+    for mat in materials:
+        demo.set_study(mat, mode="PHONG")
+    demo.rebuild(scene, [sphere])
+    blend = os.path.join(args.out, f"{NAME}.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=blend, copy=True)
+    print(f"wrote {blend}")
+    return demo.write_record(args.out, NAME, images, checks)
+
+
+if __name__ == "__main__":
+    demo.run(main)
