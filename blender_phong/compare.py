@@ -69,6 +69,7 @@ class Metrics:
     background_within: int
     nonfinite: int  # render pixels (whole image) with a NaN or inf channel
     worst: tuple | None = None
+    tie_pixels: int = 0  # object pixels excused as float32 terminator ties (within edge_pixels)
     aovs: dict = field(default_factory=dict)  # AOV name → Metrics
     _object_errors: np.ndarray = field(default=None, repr=False, compare=False)
     _background_errors: np.ndarray = field(default=None, repr=False, compare=False)
@@ -84,8 +85,11 @@ class Metrics:
 
     @property
     def non_edge_share(self):
-        """Share of object pixels that are judged (not edge pixels)."""
-        return self.compared_pixels / self.object_pixels if self.object_pixels else 1.0
+        """Share of object pixels that are judged (not edge pixels). Terminator ties are left
+        out of the count: they are a property of the scene (a light in a surface's plane), not
+        of how finely the renderer places edges, and can cover a whole surface."""
+        total = self.object_pixels - self.tie_pixels
+        return self.compared_pixels / total if total else 1.0
 
     def shares(self, tol):
         """(object share, background share) within ``tol``: recounted from the stored errors."""
@@ -117,7 +121,7 @@ class Metrics:
             "min_share": min_share,
             "object_pixels": self.object_pixels, "compared_pixels": self.compared_pixels,
             "edge_pixels": self.edge_pixels, "background_pixels": self.background_pixels,
-            "non_edge_share": self.non_edge_share,
+            "non_edge_share": self.non_edge_share, "tie_pixels": self.tie_pixels,
             "max_abs": self.max_abs, "rmse": self.rmse, "psnr": _finite_or_none(self.psnr),
             "within": self.within, "share_within": self.share_within,
             "background_max_abs": self.background_max_abs,
@@ -138,7 +142,9 @@ class Metrics:
                 f"{self.share_within:.2%} of {self.compared_pixels} object pixels within, "
                 f"RMSE {self.rmse:.3g}, PSNR {_fmt_psnr(self.psnr)}, background max abs "
                 f"{self.background_max_abs:.3g} over {self.background_pixels} px, "
-                f"{self.edge_pixels} edge px skipped, {self.nonfinite} NaN/inf px")
+                f"{self.edge_pixels} edge px skipped"
+                + (f" ({self.tie_pixels} of them terminator ties)" if self.tie_pixels else "")
+                + f", {self.nonfinite} NaN/inf px")
 
 
 def _finite_or_none(x):
@@ -181,7 +187,7 @@ def _check_shapes(render, evaluation):
                                f"{ref.shape[:2]}")
 
 
-def _metrics(render, reference, coverage, edge, tol):
+def _metrics(render, reference, coverage, edge, tol, ties=None):
     h, w = reference.shape[:2]
     err = pixel_errors(render, reference)
     finite = np.isfinite(err)
@@ -209,6 +215,7 @@ def _metrics(render, reference, coverage, edge, tol):
         background_max_abs=float(bg_err[-1]) if bg_err.size else 0.0,
         background_rmse=bg_rmse, background_within=_count_within(bg_err, tol),
         nonfinite=int((~finite).sum()), worst=worst,
+        tie_pixels=0 if ties is None else int((coverage & ties).sum()),
         _object_errors=obj_err, _background_errors=bg_err)
 
 
@@ -233,8 +240,10 @@ def compare(render, evaluation, tol, aovs=None):
     _check_shapes(render, evaluation)
     coverage = np.asarray(evaluation.coverage, dtype=bool)
     edge = np.asarray(evaluation.edge, dtype=bool)
+    ties = getattr(evaluation, "ambiguous", None)
+    ties = None if ties is None else np.asarray(ties, dtype=bool) & edge
     reference = np.asarray(evaluation.image, dtype=np.float64)
-    metrics = _metrics(render, reference, coverage, edge, tol)
+    metrics = _metrics(render, reference, coverage, edge, tol, ties)
     for name, arr in (aovs or {}).items():
         ref = getattr(evaluation, name, None)
         if ref is None:
@@ -243,7 +252,8 @@ def compare(render, evaluation, tol, aovs=None):
         if arr.shape != reference.shape:
             raise CompareError(f"the render's {name} AOV is {arr.shape[1]}x{arr.shape[0]}, the "
                                f"scene renders {reference.shape[1]}x{reference.shape[0]}")
-        metrics.aovs[name] = _metrics(arr, np.asarray(ref, np.float64), coverage, edge, tol)
+        metrics.aovs[name] = _metrics(arr, np.asarray(ref, np.float64), coverage, edge, tol,
+                                      ties)
     return metrics
 
 

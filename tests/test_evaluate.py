@@ -131,3 +131,34 @@ def test_lights_off_is_black():
     sc = Scene(camera=down_ortho(16, 3.0), lights=[], materials=[Material()], objects=[ob])
     ev = evaluate.evaluate(sc)
     assert ev.coverage.any() and (ev.image == 0).all()
+
+
+def _floor_scene(light_height, k_s=0.5, shading="phong"):
+    m = meshgen.plane(size=4.0, subdivisions=3)
+    C = np.eye(4)
+    C[:3, 3] = [0.013, 0.007, 6.0]
+    L = np.eye(4)
+    L[:3, 3] = [0.7, 0.2, light_height]
+    return Scene(camera=Camera(matrix_world=C, resolution_x=120, resolution_y=90),
+                 lights=[Light(matrix_world=L)],
+                 materials=[Material(specular=[k_s] * 3, exponent=1.0, shading=shading)],
+                 objects=[MeshObject("Floor", np.eye(4), m.positions, m.triangles,
+                                     m.corner_normals)])
+
+
+def test_a_point_light_in_the_surface_plane_makes_every_pixel_a_terminator_tie():
+    # n·L = 0 exactly on the whole floor: the lit test is a float32 coin toss for a renderer,
+    # so every per-pixel floor pixel is excused (and counted apart from the edge share)
+    from blender_phong import compare
+
+    ev = evaluate.evaluate(_floor_scene(0.0))
+    assert ev.ambiguous[ev.coverage].all()
+    np.testing.assert_array_equal(ev.specular, 0.0)      # the evaluator's own answer: unlit
+    lit = ev.image.copy()
+    lit[ev.coverage] += 0.3                               # a renderer that called it lit
+    m = compare.compare(lit, ev, 1e-4)
+    assert m.tie_pixels == int(ev.coverage.sum()) and m.compared_pixels == 0
+    # a light above the floor is no tie; nor is flat or Gouraud, lit at exact vertices
+    assert not evaluate.evaluate(_floor_scene(1.0)).ambiguous.any()
+    assert not evaluate.evaluate(_floor_scene(0.0, shading="gouraud")).ambiguous.any()
+    assert not evaluate.evaluate(_floor_scene(0.0, k_s=0.0)).ambiguous.any()   # no jump without k_s
