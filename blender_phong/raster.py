@@ -38,6 +38,9 @@ from .tolerances import EDGE_PIXELS, FLOAT32_EDGE_ULPS, RASTER_EPS
 #: so ~ 50 MB per batch, large enough that numpy's per-call overhead is negligible.
 CHUNK = 1 << 19
 
+#: The most a triangle's screen box is padded for its edge band (pixels).
+MAX_BAND_PAD = 4.0
+
 #: Triangles whose projected edge has a screen gradient below this (per pixel) are edge-on
 #: slivers that cover no pixel centre; skipping them avoids dividing by ~0.
 _MIN_GRADIENT = 1e-300
@@ -245,8 +248,9 @@ class _State:
 class _Tiler:
     """Tests a batch of triangles against the pixel grid of their boxes, by broadcasting."""
 
-    def __init__(self, coef, state, width, height, ox, oy, key_lo, key_hi, edge_tol):
-        self.coef, self.state, self.edge_tol = coef, state, edge_tol
+    def __init__(self, coef, state, width, height, ox, oy, key_lo, key_hi, uncertainty, persp):
+        self.coef, self.state = coef, state
+        self.uncertainty, self.persp = uncertainty, persp
         self.width, self.height, self.ox, self.oy = width, height, ox, oy
         self.key_lo, self.key_hi = key_lo, key_hi
         self.cells = 0
@@ -271,7 +275,11 @@ class _Tiler:
         ok &= (cols < bw[:, None])[:, None, :]
         ok &= (rows < bh[:, None])[:, :, None]
         hit = ok & (dmin >= -RASTER_EPS)
-        near = ok & (np.abs(dmin) <= self.edge_tol[tri][:, None, None])
+        # the edge band: EDGE_PIXELS, or float32's uncertainty at this sample's depth if larger
+        # (perspective key = −1/depth, so uncertainty/depth = −uncertainty·key)
+        unc = self.uncertainty[tri][:, None, None]
+        band = np.maximum(EDGE_PIXELS, -unc * key if self.persp else unc)
+        near = ok & (np.abs(dmin) <= band)
 
         def pixels(mask):
             t, r, q = np.nonzero(mask)
@@ -290,16 +298,16 @@ class _Tiler:
             st.near_key.append(key[near])
 
 
-def edge_tolerance(camera, world, cam):
-    """Per-triangle edge band in pixels: ``EDGE_PIXELS``, widened where float32 cannot place an
-    edge that precisely.
+def edge_uncertainty(camera, world):
+    """Per-triangle float32 uncertainty of an edge's place, in pixels at depth 1 (perspective;
+    divide by the sample's depth) or in pixels (orthographic).
 
-    A renderer intersecting rays in float32 world space places a triangle's edges to within a few
-    ulps of its largest coordinate (camera or vertex). Far from the origin (1e5 BU: ulp 0.0078)
-    that is many pixels; near it, far below ``EDGE_PIXELS``.
+    A renderer intersecting rays in float32 world space places a triangle's edges to within a
+    few ulps of its largest coordinate (camera or vertex). Far from the origin (1e5 BU: ulp
+    0.0078) that is many pixels; near it, far below ``EDGE_PIXELS``.
 
-    world : (m, 3, 3) float64 world-space corners; cam : (m, 3, 3) camera-space corners
-    returns : (m,) float64, pixels
+    world : (m, 3, 3) float64 world-space corners
+    returns : (m,) float64
     """
     width, _ = transform.image_size(camera)
     xmin, xmax, _, _ = transform.viewplane(camera)
@@ -307,11 +315,8 @@ def edge_tolerance(camera, world, cam):
                            np.abs(camera.matrix_world[:3, 3]).max())
     uncertainty = FLOAT32_EDGE_ULPS * np.finfo(np.float32).eps * magnitude      # BU
     if camera.type == "ORTHO":
-        pixel = (xmax - xmin) / width
-    else:  # a pixel's size at the triangle's nearest depth (never nearer than clip_start)
-        depth = np.maximum(-cam[:, :, 2].max(axis=1), camera.clip_start)
-        pixel = depth * (xmax - xmin) / (camera.clip_start * width)
-    return np.maximum(EDGE_PIXELS, uncertainty / pixel)
+        return uncertainty * width / (xmax - xmin)
+    return uncertainty * camera.clip_start * width / (xmax - xmin)
 
 
 def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
@@ -331,8 +336,12 @@ def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
 
     coef, grad, ok = _setup(camera, cam)
     xmin, xmax, ymin, ymax, inside_slab = _bounds(camera, cam)
-    edge_tol = edge_tolerance(camera, tris.world, cam)
-    pad = edge_tol + 1e-9
+    uncertainty = edge_uncertainty(camera, tris.world)
+    # box padding: the widest band a triangle can have, at its nearest (clipped) depth; capped,
+    # since a wider band only matters along the edge, which lies inside the box anyway
+    nearest = np.maximum(-cam[:, :, 2].max(axis=1), camera.clip_start)
+    widest = uncertainty / nearest if persp else uncertainty
+    pad = np.clip(widest, EDGE_PIXELS, MAX_BAND_PAD) + 1e-9
     with np.errstate(invalid="ignore"):
         i0 = np.ceil(np.clip(xmin - ox - pad, -1, width)).astype(np.int64)
         i1 = np.floor(np.clip(xmax - ox + pad, -1, width)).astype(np.int64)
@@ -351,7 +360,7 @@ def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
         key_lo, key_hi = -1.0 / camera.clip_start, -1.0 / camera.clip_end
     else:
         key_lo, key_hi = camera.clip_start, camera.clip_end
-    tiler = _Tiler(coef, state, width, height, ox, oy, key_lo, key_hi, edge_tol)
+    tiler = _Tiler(coef, state, width, height, ox, oy, key_lo, key_hi, uncertainty, persp)
 
     # Group triangles by bounding-box size, rounded up to a few grid sizes, so each group is one
     # broadcast (triangles × rows × columns) with no per-candidate gathers.

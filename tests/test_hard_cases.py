@@ -53,7 +53,9 @@ def test_the_catalogue_covers_issue_4():
     for c in catalogue.CASES:
         assert c.title and c.stresses and c.answer
         sc = c.build()
-        assert sc.camera.size == (catalogue.WIDTH, catalogue.HEIGHT)
+        # small images keep CI quick; a few cases need twice the size (see their comments)
+        assert sc.camera.size in ((catalogue.WIDTH, catalogue.HEIGHT),
+                                  (2 * catalogue.WIDTH, 2 * catalogue.HEIGHT))
         for engine, (tol, reason) in c.bounds.items():
             assert engine in ("cycles", "eevee") and tol > 0 and len(reason) > 40
 

@@ -403,7 +403,10 @@ def grazing_light():
 
 
 def _light_in_plane(light_pos):
-    cam = _camera(look_at((0.5, -3.0, 2.2), (0.0, 0.0, 0.3)), lens=35.0)
+    # twice the usual size: the floor is all terminator ties, so the judged pixels are the
+    # ball's, and at 160×120 its edge band alone is over 1 % of them
+    cam = _camera(look_at((0.5, -3.0, 2.2), (0.0, 0.0, 0.3)), lens=35.0,
+                  resolution_x=2 * WIDTH, resolution_y=2 * HEIGHT)
     sphere = _object("Sphere", _sphere(12, 6, radius=0.4), trs((0.3, 0.4, 0.45)), materials=(1,))
     return _scene(cam, [_point(light_pos)],
                   [_material("Floor", ka=0.1, kd=0.7, ks=0.5, p=8.0),
@@ -432,7 +435,10 @@ def light_on_face():
 def camera_touching():
     def build():
         C = look_at((0.0, -0.3, 1e-3), (0.0, 1.0, -0.6))
-        cam = _camera(C, lens=18.0, clip_start=1e-4, clip_end=50.0)
+        # twice the usual size: seen from 1e-3 above, the grid's edges converge to the horizon
+        # and at 160×120 their band is just over 1 % of the pixels
+        cam = _camera(C, lens=18.0, clip_start=1e-4, clip_end=50.0,
+                      resolution_x=2 * WIDTH, resolution_y=2 * HEIGHT)
         return _scene(cam, [_point((0.3, 0.6, 0.4))],
                       [_material(ka=0.03, kd=0.6, ks=0.6, p=20.0)], [_plane_objects(4.0, 8)])
     return HardCase(
