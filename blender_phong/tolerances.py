@@ -26,7 +26,7 @@ EDGE_PIXELS = 0.01
 #: Where float32 cannot place an edge within EDGE_PIXELS (geometry far from the origin), the edge
 #: band widens to this many float32 ulps of the largest coordinate involved (camera or vertex):
 #: a watertight float32 ray/triangle test is good to a few ulps; 8 leaves a margin.
-FLOAT32_EDGE_ULPS = 8.0
+FLOAT32_EDGE_ULPS = 2.0
 
 #: A renderer's float32 hit positions are good to a few ulps of the largest coordinate involved;
 #: a point light within this many ulps of a surface's tangent plane makes the lit test a tie.

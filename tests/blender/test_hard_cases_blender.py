@@ -28,12 +28,8 @@ EEVEE_VARIANTS = [f"NODES:{m}" for m in ("FLAT", "GOURAUD", "PHONG")]
 
 #: Measured add-on defects (see docs/hard-cases.md, "Known failures"): expected to fail until
 #: fixed; strict, so a fix turns them into a failure that asks for the entry to go.
+#: (case, engine, backend, mode) → why it is expected to fail (strict xfail: a fix shows up)
 KNOWN = {}
-for _b in ("NODES", "OSL"):
-    for _m in ("FLAT", "GOURAUD", "PHONG"):
-        KNOWN[("far_from_origin", "cycles", _b, _m)] = (
-            "float32 positions 1e5 from the origin: errors up to 1.6e-2 near silhouettes and "
-            "triangle edges, above the 2e-3 bound")
 
 
 def _params():

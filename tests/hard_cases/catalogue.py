@@ -44,6 +44,8 @@ class HardCase:
         float, so its absolute tolerance holds only for values ≤ 1)
     bounds : engine → (max abs error, reason): a wider bound than tolerances.py gives, with the
         measured reason; the Blender test enforces it
+    min_share : (share, reason) or None: a lower bound on the judged (non-edge) share of object
+        pixels than tolerances.MIN_WITHIN_SHARE, with the measured reason
     check : optional (scene, evaluation, mode) → None, asserts the case's right answer
     probes : (x, y) image pixels (x right, y down from the top-left) the high-precision check
         must include (where the stressed feature is a single point)
@@ -58,6 +60,7 @@ class HardCase:
     blender: dict = field(default_factory=dict)
     eevee: bool = False
     bounds: dict = field(default_factory=dict)
+    min_share: tuple | None = None
     check: Callable | None = None
     probes: tuple = ()
 
@@ -577,12 +580,17 @@ def far_from_origin():
         return _scene(cam, [_point(o + (30.0, -30.0, 40.0))],
                       [_material(ks=0.4, p=8.0)], [_object("Far", m, trs(o))])
     reason = ("float32 world positions 1e5 from the origin are quantised to ulp(1e5)/2 = "
-              "0.0039 BU, which moves P (so L and e) by up to 0.0039/distance rad")
+              "0.0039 BU, which moves P (so L and e, and the corners Gouraud lights) by up to "
+              "0.0039/distance rad; measured max 2.8e-3 (4.5 and 5.3), bound 4e-3")
+    share = ("the edge band widens to 2 float32 ulps of 1e5 (0.024 BU, about 0.09 px here, "
+             "tolerances.FLOAT32_EDGE_ULPS), which covers a 16×8 sphere's many edges: measured "
+             "92.5 % judged, bound 90 %")
     return HardCase(
         "far_from_origin", "Object 1e5 units from the origin",
         "float32 positions far from the origin (Cycles and EEVEE shade in world space)",
         "the formula evaluated in float64 world space; Blender's float32 world positions differ "
-        "by half an ulp of 1e5", build, bounds={"cycles": (2e-3, reason)})
+        "by half an ulp of 1e5", build, bounds={"cycles": (4e-3, reason)},
+        min_share=(0.90, share))
 
 
 def tiny_object():

@@ -10,7 +10,7 @@ import numpy as np
 from blender_phong import compare, imageio
 from blender_phong.evaluate import evaluate
 from blender_phong.scene import Scene
-from blender_phong.tolerances import CYCLES_MAX_ABS, EEVEE_MAX_ABS
+from blender_phong.tolerances import CYCLES_MAX_ABS, EEVEE_MAX_ABS, MIN_WITHIN_SHARE
 
 from . import checks
 
@@ -42,9 +42,10 @@ def judge(case, run):
     rgb = np.asarray(image.rgb, dtype=np.float64)
     tol, reason = tolerance(case, engine)
     metrics = compare.compare(rgb, ev, tol, aovs=image.aovs)
-    passed = metrics.passed()
+    min_share = case.min_share[0] if case.min_share else MIN_WITHIN_SHARE
+    passed = metrics.passed(min_share=min_share)
     out.update({
-        "passed": bool(passed), "tolerance": tol, "reason": reason,
+        "passed": bool(passed), "tolerance": tol, "reason": reason, "min_share": min_share,
         "max_abs": metrics.max_abs, "rmse": metrics.rmse,
         "share_within": metrics.share_within, "non_edge_share": metrics.non_edge_share,
         "compared_pixels": metrics.compared_pixels, "nonfinite": metrics.nonfinite,
