@@ -111,7 +111,9 @@ def compose(tiles):
     return sheet, origins, band
 
 
-def _save_png(sheet, path):
+def save_png(sheet, path):
+    """Save an (H, W, 3) sheet of display values in [0, 1] (top row first) as an 8-bit PNG
+    through a temporary Blender image."""
     height, width, _ = sheet.shape
     rgba = np.ones((height, width, 4), dtype=np.float32)
     rgba[..., :3] = sheet
@@ -158,6 +160,6 @@ def write_comparison(tiles, path):
     labels = [label for _, label in tiles]
     sheet, origins, band = compose(images)
     os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-    _save_png(sheet, path)
+    save_png(sheet, path)
     _draw_labels(path, labels, origins, [t.shape[1] for t in images], band, sheet.shape[0])
     return path

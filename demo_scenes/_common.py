@@ -370,29 +370,13 @@ def write_sheet(path, rows, title=None, log=None):
             for i, text in enumerate(lines):
                 texts.append((text, x, y + i * line, tile_w, size))
         y += band + tile_h + GAP
-    _save_png(sheet, path)
+    addon("comparison").save_png(sheet, path)
     _draw_texts(path, texts, height)
     if log is not None:
         log.append({"path": os.path.basename(path), "width": width, "height": height,
                     "rows": len(rows), "columns": columns, "tile": [tile_w, tile_h]})
     print(f"wrote {path} ({width}x{height})")
     return path
-
-
-def _save_png(sheet, path):
-    height, width, _ = sheet.shape
-    rgba = np.ones((height, width, 4), dtype=np.float32)
-    rgba[..., :3] = sheet
-    # A byte image holds display values: saved as they are, no colour conversion.
-    image = bpy.data.images.new("Phong Study Demo Sheet", width, height, alpha=False,
-                                float_buffer=False)
-    try:
-        image.pixels.foreach_set(rgba[::-1].ravel())
-        image.filepath_raw = path
-        image.file_format = "PNG"
-        image.save()
-    finally:
-        bpy.data.images.remove(image)
 
 
 def _draw_texts(path, texts, sheet_height):
