@@ -320,8 +320,22 @@ def test_bench_absent_is_a_clear_error(capsys):
 
 def test_demo_unknown_name(capsys, tmp_path):
     pytest.importorskip("blender_phong.demo")
+    # The message lists both kinds of demo: the classroom scripts and the evaluator scenes.
     assert_bad_input(run(capsys, "demo", "no-such-demo", "-o", tmp_path), "no-such-demo",
-                     "choose one of")
+                     "triptych", "sphere")
+
+
+def test_demo_scripts_are_the_checkout_files(monkeypatch, tmp_path):
+    from blender_phong.cli import demo_scripts
+
+    repo = Path(__file__).resolve().parent.parent
+    found = demo_scripts()
+    assert found["triptych"] == repo / "demo_scenes" / "triptych.py"
+    assert "_common" not in found  # helpers are not demos
+    (tmp_path / "mine.py").write_text("")
+    (tmp_path / "_helper.py").write_text("")
+    monkeypatch.setenv("PHONG_STUDY_DEMOS", str(tmp_path))
+    assert list(demo_scripts()) == ["mine"]
 
 
 def test_demo_writes_its_image(capsys, tmp_path):
