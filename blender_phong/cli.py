@@ -435,7 +435,13 @@ def cmd_bench(args):
     if importlib.util.find_spec("blender_phong.bench") is None:
         raise CLIError("bench is not available in this version")
     bench = importlib.import_module("blender_phong.bench")
-    return int(bench.main(list(args.bench_args)) or 0)
+    argv = list(args.bench_args)
+    # the top-level parser takes --progress/--no-progress wherever they stand: hand them on
+    if args.progress is True and "--progress" not in argv:
+        argv.append("--progress")
+    elif args.progress is False and "--no-progress" not in argv:
+        argv.append("--no-progress")
+    return int(bench.main(argv) or 0)
 
 
 if __name__ == "__main__":
