@@ -95,6 +95,29 @@ def machine():
             f"numpy {np.__version__}")
 
 
+def cycles_ratio(case, repeat=3):
+    """Evaluator time / Cycles study-render time on the same scene, measured in one run: the
+    evaluator (best of ``repeat``) in a child, then Cycles (median of ``repeat`` warm renders,
+    the scene built by the add-on from the same scene file) in a bpy child."""
+    import tempfile
+
+    from blender_phong import blender_runner
+
+    ev = spawn(dict(case, repeat=repeat))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "scene.json")
+        sphere_scene(case["triangles"], case["width"], case["height"], case["lights"],
+                     case["mode"]).save(path)
+        proc = blender_runner.run_script(
+            os.path.join(os.path.dirname(os.path.abspath(__file__)), "cycles_same_scene.py"),
+            [path, tmp, str(repeat)], capture=True, timeout=1800)
+    if proc.returncode != 0:
+        raise RuntimeError(f"Cycles run failed: {proc.stderr[-2000:]}")
+    cy = json.loads(proc.stdout.strip().splitlines()[-1])
+    cycles = float(np.median(cy["renders"]))
+    return ev, cy, cycles
+
+
 def line(r):
     px = r["width"] * r["height"]
     return (f"{r['width']:>5}x{r['height']:<5} {r['triangles_actual']:>7} tris "
@@ -106,6 +129,8 @@ def line(r):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="only 1920x1080, 100k, phong, 4 lights")
+    ap.add_argument("--cycles", action="store_true",
+                    help="also time Cycles (study settings, bpy) on the headline scene")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
@@ -144,6 +169,12 @@ def main(argv=None):
                   f"worst relative residual {resid:.1%}")
     h = [r for r in results if r["triangles"] == 100_000 and r["lights"] == 4
          and r["mode"] == "phong"][0]
+    if args.cycles:
+        ev, cy, cycles = cycles_ratio(headline)
+        print(f"-- same scene in Cycles ({cy['blender']}, study settings, median of "
+              f"{len(cy['renders'])} warm renders): {cycles:.3f} s (warm-up {cy['warmup']:.3f} s,"
+              f" scene build {cy['build']:.3f} s); evaluator {ev['seconds']:.3f} s; "
+              f"evaluator / Cycles = {ev['seconds'] / cycles:.2f}")
     verdict = "meets" if h["seconds"] < 1.5 and h["peak_mb"] < 2048 else "misses"
     print(f"goal (1920x1080, 100k triangles, phong, 4 lights: < 1.5 s, < 2 GB): {verdict} "
           f"({h['seconds']:.3f} s, {h['peak_mb']:.0f} MB)")

@@ -44,7 +44,7 @@ class Evaluation:
     coverage : object pixels (any sample hit)
     edge : pixels a renderer may legitimately shade differently: from the neighbouring triangle or
         object (raster edges, silhouettes), or on either side of a float32 terminator tie
-    ambiguous : the terminator ties alone (see :func:`shading.terminator_ties`), for reports
+    ambiguous : the terminator ties alone (see :func:`shading._ties`), for reports
     triangle, object : ids of the hit at the (centre) sample, −1 for none
     timings : seconds per stage
     evaluations : lighting evaluations by kind: triangles (flat), corners (gouraud), pixels (phong)
@@ -141,7 +141,7 @@ def evaluate(scene, progress=None):
         t0 = time.perf_counter()
         rast = raster.rasterize(scene.camera, geom.soup, offset=offset, progress=raster_progress)
         t1 = time.perf_counter()
-        terms, n = shading.shade_pixels(scene, geom, rast, lights)
+        terms, n, ties = shading.shade_pixels_with_ties(scene, geom, rast, lights)
         t2 = time.perf_counter()
         timings["raster"] += t1 - t0
         timings["shading"] += t2 - t1
@@ -157,7 +157,7 @@ def evaluate(scene, progress=None):
                 acc += x
         hits += cov
         edge |= rast.edge
-        ambiguous |= shading.terminator_ties(scene, geom, rast, lights)
+        ambiguous |= ties
         if triangle is None:
             triangle, obj = rast.triangle, rast.object
         else:

@@ -248,9 +248,10 @@ class _State:
 class _Tiler:
     """Tests a batch of triangles against the pixel grid of their boxes, by broadcasting."""
 
-    def __init__(self, coef, state, width, height, ox, oy, key_lo, key_hi, uncertainty, persp):
+    def __init__(self, coef, state, width, height, ox, oy, key_lo, key_hi, uncertainty, widest,
+                 persp):
         self.coef, self.state = coef, state
-        self.uncertainty, self.persp = uncertainty, persp
+        self.uncertainty, self.widest, self.persp = uncertainty, widest, persp
         self.width, self.height, self.ox, self.oy = width, height, ox, oy
         self.key_lo, self.key_hi = key_lo, key_hi
         self.cells = 0
@@ -277,8 +278,11 @@ class _Tiler:
         hit = ok & (dmin >= -RASTER_EPS)
         # the edge band: EDGE_PIXELS, or float32's uncertainty at this sample's depth if larger
         # (perspective key = −1/depth, so uncertainty/depth = −uncertainty·key)
-        unc = self.uncertainty[tri][:, None, None]
-        band = np.maximum(EDGE_PIXELS, -unc * key if self.persp else unc)
+        if self.widest[tri].max() <= EDGE_PIXELS:     # the usual case: no float32 widening
+            band = EDGE_PIXELS
+        else:
+            unc = self.uncertainty[tri][:, None, None]
+            band = np.maximum(EDGE_PIXELS, -unc * key if self.persp else unc)
         near = ok & (np.abs(dmin) <= band)
 
         def pixels(mask):
@@ -360,7 +364,8 @@ def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
         key_lo, key_hi = -1.0 / camera.clip_start, -1.0 / camera.clip_end
     else:
         key_lo, key_hi = camera.clip_start, camera.clip_end
-    tiler = _Tiler(coef, state, width, height, ox, oy, key_lo, key_hi, uncertainty, persp)
+    tiler = _Tiler(coef, state, width, height, ox, oy, key_lo, key_hi, uncertainty, widest,
+                   persp)
 
     # Group triangles by bounding-box size, rounded up to a few grid sizes, so each group is one
     # broadcast (triangles × rows × columns) with no per-candidate gathers.

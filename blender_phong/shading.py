@@ -87,6 +87,13 @@ def shade_pixels(scene, geom, rast, lights=None):
     returns : (Terms with each term (H, W, 3), zero where nothing is hit,
                dict of lighting evaluations {"triangles", "corners", "pixels"})
     """
+    terms, counts, _ = shade_pixels_with_ties(scene, geom, rast, lights)
+    return terms, counts
+
+
+def shade_pixels_with_ties(scene, geom, rast, lights=None):
+    """:func:`shade_pixels`, plus the (H, W) bool mask of terminator ties, found from the same
+    per-pixel normals (so they are computed once)."""
     if lights is None:
         lights = lighting.pack_lights(scene.lights)
     h, w = rast.triangle.shape
@@ -96,6 +103,7 @@ def shade_pixels(scene, geom, rast, lights=None):
     mat_of_px = geom.material[tri]
     out = _empty_terms(h * w)
     counts = {"triangles": 0, "corners": 0, "pixels": 0}
+    ties = np.zeros(h * w, dtype=bool)
     bary = rast.barycentric.reshape(-1, 3)
     position = rast.position.reshape(-1, 3)
     for mi, material in enumerate(scene.materials):
@@ -104,7 +112,10 @@ def shade_pixels(scene, geom, rast, lights=None):
             continue
         sel, t = covered[mine], tri[mine]
         if material.shading == "phong":
-            terms = _phong(scene.camera, geom, t, bary[sel], position[sel], material, lights)
+            n, e = phong_normals(scene.camera, geom, t, bary[sel], position[sel])
+            terms = lighting.shade_material(position[sel], n, e, material, lights)
+            if float(np.max(material.specular)) > 0:
+                ties[sel] = _ties(scene.camera, position[sel], n, lights)
             counts["pixels"] += len(sel)
         else:
             used = np.zeros(len(geom.material), dtype=bool)
@@ -129,7 +140,7 @@ def shade_pixels(scene, geom, rast, lights=None):
         out.diffuse[sel] = terms.diffuse
         out.specular[sel] = terms.specular
     shaped = Terms(*(x.reshape(h, w, 3) for x in (out.ambient, out.diffuse, out.specular)))
-    return shaped, counts
+    return shaped, counts, ties.reshape(h, w)
 
 
 def _flat(camera, geom, tris, material, lights):
@@ -165,12 +176,7 @@ def phong_normals(camera, geom, tris, bary, points):
     return n, e
 
 
-def _phong(camera, geom, tris, bary, points, material, lights):
-    n, e = phong_normals(camera, geom, tris, bary, points)
-    return lighting.shade_material(points, n, e, material, lights)
-
-
-def terminator_ties(scene, geom, rast, lights):
+def _ties(camera, points, n, lights):
     """Per-pixel (phong-mode) samples where the lit test n·L > 0 is a tie at float32 precision.
 
     A point light lying in (or within float32 noise of) a surface's tangent plane makes n·L = 0
@@ -178,32 +184,14 @@ def terminator_ties(scene, geom, rast, lights):
     whose hit positions are rounded to float32 may land on either side. Those pixels are excused
     from comparison like edge pixels. Suns are not ties: their L carries no position noise.
 
-    returns : (H, W) bool
+    points, n : (k, 3) world positions and unit shading normals; returns (k,) bool
     """
-    h, w = rast.triangle.shape
-    out = np.zeros(h * w, dtype=bool)
-    point_like = np.flatnonzero(lights.kind != lighting.SUN)
-    if not len(point_like):
-        return out.reshape(h, w)
-    tri_img = rast.triangle.reshape(-1)
-    covered = np.flatnonzero(tri_img >= 0)
-    tri = tri_img[covered]
-    shiny = np.array([m.shading == "phong" and float(np.max(m.specular)) > 0
-                      for m in scene.materials], dtype=bool)
-    mine = shiny[geom.material[tri]] if len(shiny) else np.zeros(len(tri), bool)
-    sel, t = covered[mine], tri[mine]
-    if not len(sel):
-        return out.reshape(h, w)
-    points = rast.position.reshape(-1, 3)[sel]
-    n, _ = phong_normals(scene.camera, geom, t, rast.barycentric.reshape(-1, 3)[sel], points)
-    cam = np.abs(scene.camera.matrix_world[:3, 3]).max()
+    tie = np.zeros(len(points), dtype=bool)
+    cam = max(float(np.abs(camera.matrix_world[:3, 3]).max()), 1.0)
     eps = FLOAT32_POSITION_ULPS * np.finfo(np.float32).eps
-    tie = np.zeros(len(sel), dtype=bool)
-    for i in point_like:
+    for i in np.flatnonzero(lights.kind != lighting.SUN):
         pos = lights.position[i]
         height = _dot(n, pos - points)              # light's distance from the tangent plane
-        scale = np.maximum(np.maximum(np.abs(points).max(axis=1), np.abs(pos).max()),
-                           max(cam, 1.0))
+        scale = np.maximum(np.abs(points).max(axis=1), max(float(np.abs(pos).max()), cam))
         tie |= np.abs(height) <= eps * scale
-    out[sel[tie]] = True
-    return out.reshape(h, w)
+    return tie
