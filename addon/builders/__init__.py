@@ -1,5 +1,5 @@
 """Material builders: ``build_study(obj, material, scene)`` turns ``material.phong_study`` into a
-node tree (and, for flat and Gouraud, the object's "Phong Study" modifier).
+node tree (and the object's "Phong Study" modifier where its modes need one).
 
 Backends: 'NODES' (shader + geometry nodes, Cycles and EEVEE) and 'OSL' (Cycles only, written
 in osl_builder.py). Both light the material with ``livelinks.study_lights(scene)``.
@@ -14,8 +14,8 @@ def build_study(obj, material, scene):
 
     The object's "Phong Study" modifier is rebuilt from *all* its slots' study materials (each
     face lit with its own material's coefficients), so rebuilding one material never leaves the
-    others' faces with stale or foreign data; it is removed when no node-backend material of the
-    object is flat or Gouraud.
+    others' faces with stale or foreign data; it is removed when the object has no node-backend
+    study material and no per-pixel OSL one (OSL Phong reads its corner normals).
 
     Raises ValueError naming the setting when the combination cannot be built.
     """

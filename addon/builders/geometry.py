@@ -132,6 +132,15 @@ def node_mode(material):
     return s.shading_mode
 
 
+def reads_corner_normals(material):
+    """Whether ``material`` is a per-pixel study material of either backend: both shade with
+    the modifier's float32 corner-normal attribute (``common.NORMAL_ATTRIBUTE``)."""
+    if material is None:
+        return False
+    s = material.phong_study
+    return s.is_study and s.backend in ("NODES", "OSL") and s.shading_mode == "PHONG"
+
+
 def slot_materials(obj, material=None):
     """The materials of ``obj``'s slots, in slot order (what ``material_index`` picks from).
 
@@ -146,8 +155,9 @@ def slot_materials(obj, material=None):
 
 def needs_modifier(obj, material=None):
     """Whether any of ``obj``'s slots holds a node-backend study material (every node mode
-    reads data the modifier stores)."""
-    return any(node_mode(m) is not None for m in slot_materials(obj, material))
+    reads data the modifier stores) or an OSL per-pixel one (it reads the corner normals)."""
+    return any(node_mode(m) is not None or reads_corner_normals(m)
+               for m in slot_materials(obj, material))
 
 
 def rebuild(obj, scene, lights, material=None):
@@ -161,14 +171,15 @@ def rebuild(obj, scene, lights, material=None):
     modifier when no slot needs it.
 
     material : the material being built (used for an object with no slots)
-    Phong (per-pixel) materials get the unit world-space corner normals as a FLOAT_VECTOR CORNER
-    attribute (``common.NORMAL_ATTRIBUTE``) for their shader to interpolate.
+    Phong (per-pixel) materials, node or OSL backend, get the unit world-space corner normals as
+    a FLOAT_VECTOR CORNER attribute (``common.NORMAL_ATTRIBUTE``) for their shader to
+    interpolate.
 
     Returns dict domain ('FACE' | 'CORNER') → the terms stored on that domain, and 'NORMAL' →
     ('normal',) when the corner normals are stored.
     """
     slots = slot_materials(obj, material)
-    if not any(node_mode(m) is not None for m in slots):
+    if not needs_modifier(obj, material):
         remove_modifier(obj)
         return {}
     if obj.type != "MESH":
@@ -180,7 +191,8 @@ def rebuild(obj, scene, lights, material=None):
     g.place(gin, 0)
     geometry = gin.outputs[0]
     modes = {node_mode(m) for m in slots}
-    if _needs_triangulate(obj, "FLAT" in modes, bool(modes & {"GOURAUD", "PHONG"})):
+    per_pixel = any(reads_corner_normals(m) for m in slots)
+    if _needs_triangulate(obj, "FLAT" in modes, per_pixel or "GOURAUD" in modes):
         tri = g.node("GeometryNodeTriangulate", label="triangles")
         _set_triangulate_methods(tri)
         group.links.new(geometry, tri.inputs["Mesh"])
@@ -214,7 +226,7 @@ def rebuild(obj, scene, lights, material=None):
             geometry = store.outputs["Geometry"]
         stored[domain] = terms
 
-    if any(node_mode(m) == "PHONG" for m in slots):
+    if per_pixel:
         # Per pixel: the unit world corner normals as a float32 CORNER attribute, which Cycles
         # and EEVEE interpolate exactly; Cycles 5.x keeps its own shading normal N at reduced
         # precision (measured: Geometry Normal off by up to 3.3e-5 on 5.3.0, 1.4e-7 on 4.5 and

@@ -16,7 +16,10 @@ header functions the body calls are copied in.
 What a shading point cannot see: Gouraud needs all three corner normals of its triangle, so a
 geometry-nodes modifier ("Phong Study OSL", group "Phong Study OSL prep") triangulates the mesh
 and stores per face the object-space corner positions and normals in corner order. Flat needs
-only the triangle's corners, which Cycles gives as ``geom:trianglevertices``.
+only the triangle's corners, which Cycles gives as ``geom:trianglevertices``. Phong reads the
+unit world corner normals the object's "Phong Study" modifier stores as a float32 corner
+attribute (``geometry.rebuild``, run by ``build_study`` before this builder), not Cycles' N,
+which 5.x interpolates at reduced precision.
 """
 
 import os
@@ -27,7 +30,7 @@ import tempfile
 import bpy
 
 from .. import livelinks
-from .common import TERMS, light_attenuation, new_material_tree, present_terms
+from .common import NORMAL_ATTRIBUTE, TERMS, light_attenuation, new_material_tree, present_terms
 
 #: The folder of the shipped .osl templates.
 OSL_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "osl")
@@ -318,8 +321,10 @@ def _build_tree(material, text, settings, terms, lights):
         script.inputs["exponent"].default_value = float(settings.exponent)
     for i, light_obj in enumerate(lights):
         _wire_light(script, i, light_obj)
-    # Gouraud's corners: Attribute nodes are how Cycles learns which attributes to export.
-    for k, name in enumerate(CORNER_POSITION_ATTRIBUTES + CORNER_NORMAL_ATTRIBUTES):
+    # Gouraud's corners, Phong's corner normal: Attribute nodes are how Cycles learns which
+    # attributes to export.
+    for k, name in enumerate(CORNER_POSITION_ATTRIBUTES + CORNER_NORMAL_ATTRIBUTES
+                             + (NORMAL_ATTRIBUTE,)):
         if name in script.inputs:
             attr = tree.nodes.new("ShaderNodeAttribute")
             attr.attribute_type = "GEOMETRY"

@@ -11,8 +11,9 @@ spot_blend}], camera {type, matrix_world, ortho_scale, lens, sensor_width}, reso
 renders: list of light edits applied before each render ({light_index: {matrix_world, ...}}).
 
 OUT_DIR receives render_K.exr per render, shader.osl (the generated text), mesh.npz (the
-evaluated mesh: world positions of each loop triangle's corners, world corner normals, and the
-prep attributes when present) and info.json.
+evaluated mesh: object-space positions, loop triangles, object-space corner normals, the OSL
+prep attributes and the "Phong Study" modifier's world corner normals when present) and
+info.json.
 """
 
 import json
@@ -97,6 +98,11 @@ def _export_mesh(ob, path):
             arrays[name] = np.array([tuple(d.vector) for d in attr.data], dtype=np.float64)
             arrays["loop_triangle_polygons"] = np.array(
                 [t.polygon_index for t in mesh.loop_triangles], dtype=np.int64)
+    normal = mesh.attributes.get("phong_study_normal")
+    if normal is not None and normal.domain == "CORNER":
+        # The "Phong Study" modifier's unit world corner normals, per loop-triangle corner.
+        arrays["phong_study_normal"] = np.array(
+            [tuple(d.vector) for d in normal.data], dtype=np.float64)[loops]
     ev.to_mesh_clear()
     np.savez(path, **arrays)
 
@@ -159,13 +165,16 @@ def _study(spec, out_dir):
     ps.backend = "OSL"
     ob.data.materials.append(material)
 
-    from phong_study import livelinks, render_settings
-    from phong_study.builders.osl_builder import build_osl
+    from phong_study import render_settings
+    from phong_study.builders import build_study
+    from phong_study.builders.osl_builder import TEXT_PREFIX
 
-    text = build_osl(ob, material, scene, livelinks.study_lights(scene))
-    # marked a study material only now, so the property callbacks did not build it first;
-    # render_settings switches OSL on because a study material uses it
+    # Marked by item assignment, so the property callbacks do not build it before this does;
+    # build_study (not build_osl alone) so per-pixel mode gets the "Phong Study" modifier's
+    # corner normals. render_settings switches OSL on because a study material uses it.
     ps["is_study"] = True
+    build_study(ob, material, scene)
+    text = bpy.data.texts[TEXT_PREFIX + material.name]
     render_settings.configure_study_render(scene, "CYCLES", 1)
     with open(os.path.join(out_dir, "shader.osl"), "w", encoding="utf-8") as f:
         f.write(text.as_string())

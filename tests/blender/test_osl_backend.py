@@ -304,11 +304,15 @@ def test_gouraud_mixes_the_corner_colours(tmp_path, model):
 
 
 def test_phong_interpolates_normals_per_pixel(tmp_path):
-    """Each pixel: n = normalise(Σ b_k n_k) of the world corner normals at the hit point."""
+    """Each pixel: n = normalise(Σ b_k n_k) of the world corner normals at the hit point. The
+    shader reads them from the "Phong Study" modifier's float32 corner attribute (Cycles 5.x's
+    own N is ~3e-5 off), which holds (M⁻¹)ᵀ n normalised, in loop-triangle corner order."""
     spec = sphere_scene("PHONG")
     images, source, mesh = render(tmp_path, spec)
     tris = world_triangles(mesh)
     normals = unit(mesh["corner_normals"] @ normal_matrix(mesh).T)
+    assert np.allclose(mesh["phong_study_normal"], normals, atol=1e-6)
+    assert "phong_study_normal" in source and "= N;" not in source
     pts = ortho_pixel_points(spec["camera"], *spec["resolution"])
     index, bary, hit = ortho_raycast(pts, tris)
     mask = index >= 0
@@ -317,6 +321,30 @@ def test_phong_interpolates_normals_per_pixel(tmp_path):
     want = sum(phong_terms(hit, n, eye, spec["material"], spec["lights"]))
     check(images[0].rgb, want, mask)
     assert source.count("// light ") == 2
+
+
+def test_phong_back_face_flips_the_interpolated_normal(tmp_path):
+    """One triangle wound clockwise as the camera sees it (its normals point away, −Z), with
+    hand-set corner normals: every pixel sees its back, so the shading normal is
+    −normalise(Σ b_k n_k), towards the viewer, as Cycles flips N."""
+    verts = [[-0.9, -0.8, 0.0], [0.1, 0.9, 0.0], [0.9, -0.7, 0.0]]
+    normals = unit([[0.3, -0.2, -1.0], [0.0, 0.5, -0.8], [-0.4, 0.1, -1.0]])
+    mat = material("PHONG", exponent=5.0)
+    sun = light("Sun", "SUN", euler_matrix(0.25, -0.35, 0.0), (1.0, 1.0, 1.0), 1.0)
+    spec = {"mesh": {"vertices": verts, "faces": [[0, 1, 2]], "smooth": True,
+                     "custom_normals": normals.tolist()},
+            "material": mat, "camera": ortho_camera(), "lights": [sun], "resolution": [24, 24]}
+    images, _, mesh = render(tmp_path, spec)
+    assert np.allclose(mesh["corner_normals"][0], normals, atol=1e-4)
+    tris = np.array([verts], dtype=np.float64)
+    pts = ortho_pixel_points(spec["camera"], 24, 24)
+    index, bary, hit = ortho_raycast(pts, tris)
+    mask = index >= 0
+    assert mask.sum() > 100
+    n = -unit(np.einsum("hwk,kd->hwd", bary, unit(mesh["corner_normals"][0])))
+    assert np.all(n[mask][:, 2] > 0)
+    eye = np.broadcast_to([0.0, 0.0, 1.0], hit.shape)
+    check(images[0].rgb, sum(phong_terms(hit, n, eye, mat, [sun])), mask)
 
 
 def test_gouraud_single_triangle_custom_normals(tmp_path):
