@@ -432,9 +432,8 @@ def run_demo(name, out_dir, args):
 
 
 def cmd_bench(args):
-    if importlib.util.find_spec("blender_phong.bench") is None:
-        raise CLIError("bench is not available in this version")
-    bench = importlib.import_module("blender_phong.bench")
+    from . import bench
+
     argv = list(args.bench_args)
     # the top-level parser takes --progress/--no-progress wherever they stand: hand them on
     if args.progress is True and "--progress" not in argv:

@@ -310,14 +310,6 @@ def test_render_with_a_missing_bpy_interpreter(capsys, tmp_path, monkeypatch):
                      "no-python")
 
 
-def test_bench_absent_is_a_clear_error(capsys):
-    import importlib.util
-
-    if importlib.util.find_spec("blender_phong.bench") is not None:
-        pytest.skip("blender_phong.bench exists in this version")
-    assert_bad_input(run(capsys, "bench"), "bench is not available in this version")
-
-
 def test_demo_unknown_name(capsys, tmp_path):
     pytest.importorskip("blender_phong.demo")
     # The message lists both kinds of demo: the classroom scripts and the evaluator scenes.
@@ -415,13 +407,13 @@ def test_render_then_verify_with_real_blender(capsys, tmp_path):
     assert code == 0, stdout + err
 
 
-def test_render_without_the_headless_entry(capsys, tmp_path):
+def test_render_without_the_headless_entry(capsys, tmp_path, monkeypatch):
+    # blender_phong installed on its own (as the extension's wheel is): no add-on package
     import importlib.util
 
-    spec = importlib.util.find_spec("phong_study")
-    if spec is not None and any((Path(f) / "headless.py").is_file()
-                                for f in spec.submodule_search_locations or []):
-        pytest.skip("phong_study.headless is installed")
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "phong_study" else real(name, *a))
     assert_bad_input(run(capsys, "render", "--demo", "sphere", "-o", tmp_path / "o"),
                      "phong_study.headless")
 
