@@ -12,6 +12,7 @@ import importlib.metadata
 import json
 import os
 import platform
+import re
 from pathlib import Path
 
 import pytest
@@ -64,6 +65,19 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(skip)
 
 
+#: (property tests, examples run): summed from the statistics hypothesis's pytest plugin
+#: leaves on every item (its "N passing, M failing, and K invalid test cases" per phase).
+_HYPOTHESIS = {"tests": 0, "examples": 0}
+_CASES = re.compile(r"(\d+) passing, (\d+) failing, and (\d+) invalid test cases")
+
+
+def pytest_runtest_teardown(item):
+    text = getattr(item, "hypothesis_statistics", None)
+    if text:
+        _HYPOTHESIS["tests"] += 1
+        _HYPOTHESIS["examples"] += sum(int(a) + int(b) for a, b, _ in _CASES.findall(text))
+
+
 def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Config) -> None:
     stats = terminalreporter.stats
 
@@ -81,6 +95,8 @@ def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Co
         "xfailed": count("xfailed"),
         "xpassed": count("xpassed"),
         "blender_ran": blender_ran,
+        "hypothesis_tests": _HYPOTHESIS["tests"],
+        "hypothesis_examples": _HYPOTHESIS["examples"],
     }
     bpy = config.stash[BPY] or "no bpy"
     head = f"Python {platform.python_version()}, {bpy}"
@@ -88,6 +104,10 @@ def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Co
         f"phong-study: {head}: {counts['passed']} passed, {counts['failed']} failed, "
         f"{counts['skipped']} skipped, {counts['errors']} errors "
         f"({blender_ran} Blender tests ran, exit status {int(exitstatus)})")
+    if _HYPOTHESIS["tests"]:
+        terminalreporter.write_line(
+            f"phong-study: hypothesis ran {_HYPOTHESIS['examples']} examples over "
+            f"{_HYPOTHESIS['tests']} property tests")
 
     path = config.getoption("--summary-json")
     if path:
