@@ -422,9 +422,11 @@ def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
         c = coef[tri]
         dist = c[:, 0:9:3] * x[:, None] + c[:, 1:9:3] * y[:, None] + c[:, 2:9:3]   # (n, 3)
         wts = dist * grad[tri]
-        b = wts / wts.sum(axis=1, keepdims=True)
+        b = wts / (wts[:, 0] + wts[:, 1] + wts[:, 2])[:, None]
         bary[covered] = b
-        position[covered] = np.sum(b[:, :, None] * tris.world[tri], axis=1)
+        W = tris.world[tri]                   # written out: a sum over an axis of 3 is slow
+        position[covered] = b[:, 0, None] * W[:, 0] + b[:, 1, None] * W[:, 1] \
+            + b[:, 2, None] * W[:, 2]
         depth_img[covered] = _key_to_depth(zkey[covered], persp)
     obj = np.full(npix, -1, dtype=np.int64)
     obj[covered] = tris.object[tri]

@@ -112,10 +112,11 @@ def shade_pixels_with_ties(scene, geom, rast, lights=None):
             continue
         sel, t = covered[mine], tri[mine]
         if material.shading == "phong":
-            n, e = phong_normals(scene.camera, geom, t, bary[sel], position[sel])
-            terms = lighting.shade_material(position[sel], n, e, material, lights)
+            points = position[sel]
+            n, e = phong_normals(scene.camera, geom, t, bary[sel], points)
+            terms = lighting.shade_material(points, n, e, material, lights)
             if float(np.max(material.specular)) > 0:
-                ties[sel] = _ties(scene.camera, position[sel], n, lights)
+                ties[sel] = _ties(scene.camera, points, n, lights)
             counts["pixels"] += len(sel)
         else:
             used = np.zeros(len(geom.material), dtype=bool)
@@ -189,9 +190,14 @@ def _ties(camera, points, n, lights):
     tie = np.zeros(len(points), dtype=bool)
     cam = max(float(np.abs(camera.matrix_world[:3, 3]).max()), 1.0)
     eps = FLOAT32_POSITION_ULPS * np.finfo(np.float32).eps
-    for i in np.flatnonzero(lights.kind != lighting.SUN):
+    point_like = np.flatnonzero(lights.kind != lighting.SUN)
+    if not len(point_like):
+        return tie
+    extent = np.abs(points).max(axis=1)
+    n_dot_p = _dot(n, points)
+    for i in point_like:
         pos = lights.position[i]
-        height = _dot(n, pos - points)              # light's distance from the tangent plane
-        scale = np.maximum(np.abs(points).max(axis=1), max(float(np.abs(pos).max()), cam))
+        height = n @ pos - n_dot_p                  # light's distance from the tangent plane
+        scale = np.maximum(extent, max(float(np.abs(pos).max()), cam))
         tie |= np.abs(height) <= eps * scale
     return tie
