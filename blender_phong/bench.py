@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from . import demo, lighting, meshgen, transform
+from .cli import positive_int
 from .scene import Camera, Light, Material, MeshObject, RenderInfo, Scene
 
 PROG = "blender-phong bench"
@@ -316,16 +317,6 @@ class Plan:
     notes: list = field(default_factory=list)
 
 
-def _positive_int(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
-    return value
-
-
 def _level(text):
     try:
         value = int(text)
@@ -368,10 +359,10 @@ def build_parser():
     p.add_argument("--quick", action="store_true",
                    help=f"small subset (levels {', '.join(map(str, QUICK_LEVELS))}, nodes/cycles, "
                         f"{QUICK_RESOLUTION}², {QUICK_REPEATS} repeats): under two minutes")
-    p.add_argument("--resolution", type=_positive_int, metavar="N",
+    p.add_argument("--resolution", type=positive_int, metavar="N",
                    help=f"image width and height in pixels (default {RESOLUTION}, quick "
                         f"{QUICK_RESOLUTION})")
-    p.add_argument("--repeats", type=_positive_int, metavar="N",
+    p.add_argument("--repeats", type=positive_int, metavar="N",
                    help=f"timed renders per cell after the warm-up; the median is reported "
                         f"(default {REPEATS}, quick {QUICK_REPEATS})")
     p.add_argument("--levels", type=_level, nargs="+", metavar="S",
@@ -392,10 +383,10 @@ def build_parser():
                         "the cells.json and summary.json an earlier run left in -o DIR")
     p.add_argument("--no-extras", action="store_true",
                    help="skip the default-settings and global-illumination rows")
-    p.add_argument("--gi-resolution", type=_positive_int, metavar="N",
+    p.add_argument("--gi-resolution", type=positive_int, metavar="N",
                    help=f"resolution of the box renders (default {GI_RESOLUTION}, quick "
                         f"{QUICK_GI_RESOLUTION})")
-    p.add_argument("--gi-samples", type=_positive_int, metavar="N",
+    p.add_argument("--gi-samples", type=positive_int, metavar="N",
                    help="path-tracing samples of the GI reference (default: Blender's default, "
                         f"quick {QUICK_GI_SAMPLES})")
     bar = p.add_mutually_exclusive_group()

@@ -130,8 +130,8 @@ def build_parser():
     r.add_argument("--engine", choices=ENGINES, default="cycles")
     r.add_argument("-o", "--output", required=True, metavar="OUT_DIR")
     r.add_argument("--demo", metavar="NAME", help="render a built-in demo scene instead")
-    r.add_argument("--resolution", nargs=2, type=_positive_int, metavar=("W", "H"))
-    r.add_argument("--samples", type=_positive_int, metavar="N",
+    r.add_argument("--resolution", nargs=2, type=positive_int, metavar=("W", "H"))
+    r.add_argument("--samples", type=positive_int, metavar="N",
                    help="anti-aliasing samples (a square: the evaluator supersamples a grid)")
     r.set_defaults(func=cmd_render)
 
@@ -146,7 +146,7 @@ def build_parser():
                        "evaluator scene (sphere, modes, ortho) without Blender")
     d.add_argument("name", metavar="NAME")
     d.add_argument("-o", "--output", required=True, metavar="DIR")
-    d.add_argument("--resolution", nargs=2, type=_positive_int, metavar=("W", "H"))
+    d.add_argument("--resolution", nargs=2, type=positive_int, metavar=("W", "H"))
     d.set_defaults(func=cmd_demo)
 
     b = sub.add_parser("bench", help="time the evaluator (benchmarks)", add_help=False)
@@ -163,7 +163,8 @@ def _compare_options(parser, report_help):
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
 
 
-def _positive_int(text):
+def positive_int(text):
+    """argparse type: a whole number >= 1 (also used by :mod:`blender_phong.bench`)."""
     try:
         value = int(text)
     except ValueError:

@@ -7,21 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from blender_phong import meshgen, raster, transform
+from blender_phong import demo, meshgen, raster, transform
 from blender_phong.scene import Camera, MeshObject
 from blender_phong.tolerances import EDGE_PIXELS
 
-
-def look_at(eye, target, up=(0.0, 0.0, 1.0)):
-    eye = np.asarray(eye, dtype=np.float64)
-    f = np.asarray(target, dtype=np.float64) - eye
-    f /= np.linalg.norm(f)
-    r = np.cross(f, up)
-    r /= np.linalg.norm(r)
-    u = np.cross(r, f)
-    C = np.eye(4)
-    C[:3, 0], C[:3, 1], C[:3, 2], C[:3, 3] = r, u, -f, eye
-    return C
+look_at = demo.look_at
 
 
 def down_camera(height=5.0, **kw):
