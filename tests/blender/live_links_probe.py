@@ -11,7 +11,6 @@ import os
 import sys
 
 import bpy
-
 import phong_study
 from phong_study import headless, render, study
 
