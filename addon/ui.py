@@ -5,6 +5,7 @@ import bpy
 from bpy.types import Panel
 
 from . import properties
+from .livelinks import SUPPORTED_LIGHT_TYPES
 
 
 def _active_study_material(context):
@@ -78,7 +79,7 @@ class PHONG_PT_light(Panel):
         layout.use_property_decorate = False
         light = context.light
         settings = light.phong_study
-        if light.type not in ("POINT", "SUN", "SPOT"):
+        if light.type not in SUPPORTED_LIGHT_TYPES:  # the lights the builders wire up
             layout.label(text=f"{light.type.title()} lights are not part of the study",
                          icon="ERROR")
             return
