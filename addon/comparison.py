@@ -10,80 +10,36 @@ import os
 import bpy
 import numpy as np
 
+from blender_phong.imageio import srgb_encode
+
+from . import environment
+
 #: Gap between tiles and margin around them, in pixels.
 GAP = 8
 #: Background grey of the sheet (display-referred, 0..1).
 BACKGROUND = 0.12
 
 
-def _blender_openimageio():
-    """Blender's own OpenImageIO module, refusing any other.
-
-    bpy's image API cannot read a multilayer EXR's pixels (it reports "no image data"), so
-    the render is read with the OpenImageIO Blender ships. PyPI's build is ABI-incompatible with
-    bpy in one process, so only the copy inside Blender's own folder is accepted.
-    """
-    import importlib.util
-    local = os.path.realpath(bpy.utils.resource_path("LOCAL"))
-    spec = importlib.util.find_spec("OpenImageIO")
-    origin = os.path.realpath(spec.origin) if spec is not None and spec.origin else ""
-    if not origin.startswith(local + os.sep):
-        raise RuntimeError("Blender's bundled OpenImageIO is not the one on sys.path "
-                           f"(found {origin or 'none'}): start Blender work through "
-                           "blender_phong.blender_runner, which puts it first")
-    import OpenImageIO
-    return OpenImageIO
-
-
 def read_layers(path):
-    """A study render.exr's passes, read with Blender's bundled OpenImageIO:
-    {'Combined': (H, W, 4), 'ambient': (H, W, 3), ...}, float32, linear, top row first.
+    """A study render.exr's passes: {'Combined': (H, W, 4), 'ambient': (H, W, 3), ...},
+    float32, linear, top row first (alpha only when the file has it; AOVs those present).
 
-    Blender 4.5 writes one part with "<layer>.<pass>.<channel>" channels; Blender 5.x writes
-    one part (subimage) per pass. Both are read; a plain single-layer EXR gives Combined.
+    Read with the evaluator's own reader (``blender_phong.imageio``: Blender 4.5's one-part and
+    5.x's multi-part EXRs), through whichever OpenImageIO this Blender offers
+    (:func:`environment.imageio`). bpy's image API cannot read a multilayer EXR's pixels.
     """
-    if not os.path.isfile(path):
-        raise FileNotFoundError(f"the study render '{path}' was not written")
-    oiio = _blender_openimageio()
-    inp = oiio.ImageInput.open(path)
-    if inp is None:
-        raise OSError(f"cannot read the study render '{path}': {oiio.geterror()}")
-    names, planes = [], []
-    try:
-        sub = 0
-        while inp.seek_subimage(sub, 0):
-            spec = inp.spec()
-            names += list(spec.channelnames)
-            planes.append(np.asarray(inp.read_image(sub, 0, 0, spec.nchannels, "float"),
-                                     dtype=np.float32).reshape(spec.height, spec.width, -1))
-            sub += 1
-    finally:
-        inp.close()
-    pixels = np.concatenate(planes, axis=2)
-    layers = {}
-    for pass_name, channels in (("Combined", "RGBA"), ("ambient", "RGB"), ("diffuse", "RGB"),
-                                ("specular", "RGB")):
-        index = [next((i for i, n in enumerate(names)
-                       if n.endswith(f"{pass_name}.{c}")
-                       or (pass_name == "Combined" and n == c)), None) for c in channels]
-        if pass_name == "Combined" and None in index[:3]:
-            raise OSError(f"the study render '{path}' has no Combined pass (channels: {names})")
-        if None in index[3:]:        # no alpha channel: opaque
-            index = index[:3]
-        if None not in index:
-            layers[pass_name] = np.ascontiguousarray(pixels[:, :, index])
+    imageio = environment.imageio()
+    image = imageio.read_render(path)
+    layer, channels = image.layers[image.combined], image.channels[image.combined]
+    layers = {"Combined": np.ascontiguousarray(
+        layer[..., [channels.index(c) for c in "RGBA" if c in channels]])}
+    layers.update(image.aovs)
     return layers
 
 
 def load_linear_rgb(path):
     """A study render's combined pass as a top-down (H, W, 3) float32 array of linear RGB."""
     return np.ascontiguousarray(read_layers(path)["Combined"][:, :, :3])
-
-
-def srgb_encode(linear):
-    """The sRGB transfer function on linear values clipped to [0, 1] (display only)."""
-    x = np.clip(linear, 0.0, 1.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
 
 
 def label_height(tile_height):
@@ -129,25 +85,34 @@ def save_png(sheet, path):
         bpy.data.images.remove(image)
 
 
-def _draw_labels(path, labels, origins, widths, band, sheet_height):
+def draw_texts(path, texts, colour=(0.95, 0.95, 0.95, 1.0)):
+    """Draw lines of text onto the PNG at ``path`` with Blender's font engine (``blf`` bound to
+    an ``imbuf`` image, which works headless), in place.
+
+    texts : (text, x, y_top, max_width, size) items, in pixels from the image's top-left: the
+        text's top edge at ``y_top``, its baseline ``size`` below, shrunk from ``size`` (down to
+        6 px) until it fits ``max_width``. The sheets of the demos and of Render Comparison both
+        draw their labels here.
+    """
     import blf
     import imbuf
     font = 0
-    size = max(10, int(band * 0.6))
     ib = imbuf.load(path)
+    if ib is None:
+        raise OSError(f"cannot read back the image '{path}' to label it")
     try:
+        height = ib.size[1]
         with blf.bind_imbuf(font, ib):
-            blf.color(font, 1.0, 1.0, 1.0, 1.0)
-            for text, (x, y_top), width in zip(labels, origins, widths):
-                # Shrink the text until it fits its tile, down to a still legible size.
+            blf.color(font, *colour)
+            for text, x, y_top, max_width, size in texts:
+                text = text.replace("ᵀ", "^T")  # Blender's UI font has no superscript T
                 fit = size
                 blf.size(font, fit)
-                while fit > 6 and blf.dimensions(font, text)[0] > width - 4:
+                while fit > 6 and blf.dimensions(font, text)[0] > max_width:
                     fit -= 1
                     blf.size(font, fit)
-                # blf measures y from the bottom row; the band sits just above the tile.
-                baseline = sheet_height - y_top + (band - size) // 2
-                blf.position(font, x + 2, baseline, 0)
+                # blf counts y from the bottom row.
+                blf.position(font, x, height - y_top - size, 0)
                 blf.draw_buffer(font, text)
         imbuf.write(ib, filepath=path)
     finally:
@@ -161,5 +126,10 @@ def write_comparison(tiles, path):
     sheet, origins, band = compose(images)
     os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
     save_png(sheet, path)
-    _draw_labels(path, labels, origins, [t.shape[1] for t in images], band, sheet.shape[0])
+    size = max(10, int(band * 0.6))
+    # Each label sits in the band above its tile, its baseline half the spare height above it.
+    baseline_gap = (band - size) // 2
+    draw_texts(path, [(label, x + 2, y - baseline_gap - size, image.shape[1] - 4, size)
+                      for label, (x, y), image in zip(labels, origins, images)],
+               colour=(1.0, 1.0, 1.0, 1.0))
     return path

@@ -259,12 +259,10 @@ class PHONG_OT_verify(Operator):
         settings.within_share = result.within_share
         settings.render_time = seconds
         settings.report_path = result.report_path
+        settings.summary = result.summary
         settings.last_mode = f"{_modes_label(materials)}, {settings.engine.title()}"
         level = "INFO" if result.passed else "WARNING"
-        verdict = "passed" if result.passed else "FAILED"
-        self.report({level}, f"Verify {verdict}: max error {result.max_error:.3g}, "
-                             f"{result.within_share:.2%} of pixels within tolerance, render "
-                             f"{seconds:.2f} s")
+        self.report({level}, f"Verify {result.summary} (render {seconds:.2f} s)")
         return {"FINISHED"}
 
 

@@ -258,6 +258,9 @@ class PHONG_SceneSettings(PropertyGroup):
                                description="Wall-clock time of the last study render (seconds)")
     report_path: StringProperty(name="Report", default="", subtype="FILE_PATH",
                                 description="The last Verify's report")
+    summary: StringProperty(name="Verdict", default="",
+                            description="The last Verify's verdict in one line, with the reason "
+                                        "when it failed")
     last_mode: StringProperty(name="Mode", default="",
                               description="Shading mode and backend of the last Verify")
     comparison_path: StringProperty(name="Comparison", default="", subtype="FILE_PATH",

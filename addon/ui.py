@@ -18,6 +18,18 @@ def _active_study_material(context):
     return None
 
 
+def _wrapped_label(layout, context, text, icon="NONE"):
+    """``text`` as label lines that fit the region's width (a label never wraps by itself)."""
+    import textwrap
+    region = getattr(context, "region", None)
+    scale = context.preferences.system.ui_scale if getattr(context, "preferences", None) else 1
+    # About 7 px per character of Blender's UI font at scale 1, less the panel's margins.
+    width = max(20, int(((region.width if region else 300) - 30) / (7 * scale)))
+    col = layout.column(align=True)
+    for k, line in enumerate(textwrap.wrap(text, width) or [""]):
+        col.label(text=line, icon=icon if k == 0 else "BLANK1" if icon != "NONE" else "NONE")
+
+
 def _draw_material_settings(layout, settings):
     layout.prop(settings, "shading_mode")
     layout.prop(settings, "backend")
@@ -169,6 +181,8 @@ class PHONG_PT_viewport_result(Panel):
                 layout.label(text=f"Passed · {settings.last_mode}", icon="CHECKMARK")
             else:
                 layout.label(text=f"Failed · {settings.last_mode}", icon="ERROR")
+            if settings.summary:
+                _wrapped_label(layout, context, settings.summary)
             col = layout.column()
             col.enabled = False  # results are read, not edited
             col.prop(settings, "max_error")

@@ -1,13 +1,16 @@
 """Run the evaluator's ``verify`` verb in a plain Python process and read its JSON result.
 
-Why a subprocess: the evaluator reads EXRs through OpenImageIO, and Blender's bundled
-OpenImageIO and PyPI's are ABI-incompatible in one process. Inside Blender the child is
-Blender's own Python (it has numpy and OpenImageIO); with the bpy wheel it is the venv's Python.
+Why a subprocess: the evaluator reads EXRs through OpenImageIO, and bpy-as-a-module's bundled
+OpenImageIO and PyPI's are ABI-incompatible in one process; a separate process is safe in every
+kind of Blender. The child is Blender's own Python (``sys.executable``: the bundled one in
+blender.org builds, the system's in Linux distributions' builds, the venv's with the bpy wheel),
+with the folder holding ``blender_phong`` (the extension's wheel) on its path.
 ``$PHONG_STUDY_EVAL_PYTHON`` overrides the interpreter.
 
-Contract with ``blender_phong.cli``: ``python -m blender_phong.cli verify OUT_DIR --json
---tol T`` prints one JSON object on stdout and exits 0 (within tolerance), 1 (outside) or 2
-(bad input, one line on stderr).
+Contract with ``blender_phong.cli``: ``verify OUT_DIR --json --tol T`` prints one JSON object on
+stdout and exits 0 (within tolerance), 1 (outside) or 2 (bad input, one line on stderr). The
+keys read here are ``passed``, ``max_abs``, ``share_within``, ``report_path`` and, when the
+evaluator gives them, ``summary`` (one line, "PASS: ..." / "FAIL: ...") and ``rule``.
 """
 
 import json
@@ -16,13 +19,30 @@ import subprocess
 import sys
 from dataclasses import dataclass
 
-#: Verify renders small study images; a minute is far above any measured run.
+from . import environment
+
+#: Verify renders small study images; ten minutes is far above any measured run.
 TIMEOUT_S = 600.0
 
-# The result keys the CLI may use; the first present wins.
-_MAX_KEYS = ("max_abs_error", "max_error", "max_abs")
-_SHARE_KEYS = ("within_share", "share_within", "within_tolerance_share", "share_within_tol")
-_REPORT_KEYS = ("report_path", "report", "report_json", "report_dir")
+#: Exit status of the child when a module the evaluator needs cannot be imported.
+MISSING_MODULES = 3
+
+#: The child: check the evaluator's imports first (one line naming what is missing, exit 3),
+#: then run ``blender_phong.cli verify`` with the arguments after ``-c``.
+CHILD = r"""
+import sys
+missing = []
+for name in ("numpy", "OpenImageIO", "blender_phong.cli"):
+    try:
+        __import__(name)
+    except ImportError as exc:
+        missing.append(name.split(".")[0] + " (" + (str(exc).splitlines() or [""])[0] + ")")
+if missing:
+    print("PHONG_STUDY_MISSING " + "; ".join(missing), file=sys.stderr)
+    sys.exit(3)
+from blender_phong.cli import main
+sys.exit(main(["verify"] + sys.argv[1:]))
+"""
 
 
 class VerifyError(Exception):
@@ -35,6 +55,8 @@ class VerifyResult:
     max_error: float
     within_share: float
     report_path: str
+    #: One line for people: "PASS: ..." or "FAIL: <the reason>".
+    summary: str
     raw: dict
 
 
@@ -43,7 +65,7 @@ def eval_python():
     return os.environ.get("PHONG_STUDY_EVAL_PYTHON") or sys.executable
 
 
-def _child_env():
+def child_env():
     """This environment plus the folder holding ``blender_phong`` on PYTHONPATH.
 
     Inside Blender, ``blender_phong`` comes from the extension's wheel folder, which a fresh
@@ -60,14 +82,6 @@ def _child_env():
     return env
 
 
-def _first(data, keys, what):
-    for key in keys:
-        if key in data:
-            return data[key]
-    raise VerifyError(f"The evaluator's verify result has no {what} (keys: "
-                      f"{', '.join(sorted(data))}): update blender_phong and the add-on together")
-
-
 def _parse(stdout):
     for line in reversed(stdout.strip().splitlines()):
         line = line.strip()
@@ -76,35 +90,63 @@ def _parse(stdout):
                 return json.loads(line)
             except json.JSONDecodeError:
                 continue
-    try:
-        return json.loads(stdout)
-    except json.JSONDecodeError:
-        return None
+    return None
+
+
+def _summary(data):
+    """The evaluator's one-line verdict; older evaluators without ``summary`` get one built
+    from the keys they do report (which rule failed is then named as well as it can be)."""
+    if isinstance(data.get("summary"), str) and data["summary"]:
+        return data["summary"]
+    max_abs, tol = data["max_abs"], data.get("tolerance")
+    if data["passed"]:
+        return f"PASS: max abs {max_abs:.3g} within {tol:g} on every judged pixel"
+    judged, need = data.get("non_edge_share"), data.get("min_share")
+    if judged is not None and need is not None and judged < need:
+        return (f"FAIL: only {judged:.1%} of the object's pixels could be judged (the rest are "
+                f"edge pixels), {need:.0%} needed")
+    if tol is not None and max_abs > tol:
+        return f"FAIL: max abs {max_abs:.3g} above the tolerance {tol:g}"
+    return "FAIL: some pixels are outside the tolerance (see the report)"
 
 
 def run_verify(out_dir, tolerance):
     """Compare ``out_dir``'s render with the evaluator. tolerance: max abs error per channel."""
-    cmd = [eval_python(), "-m", "blender_phong.cli", "verify", out_dir, "--json",
-           "--tol", repr(float(tolerance))]
+    python = eval_python()
+    cmd = [python, "-c", CHILD, out_dir, "--json", "--tol", repr(float(tolerance))]
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, env=_child_env(),
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=child_env(),
                               timeout=TIMEOUT_S)
     except (OSError, subprocess.TimeoutExpired) as exc:
-        raise VerifyError(f"Could not run the evaluator with '{cmd[0]}' ({exc}): set "
-                          "PHONG_STUDY_EVAL_PYTHON to a Python with blender_phong") from exc
+        raise VerifyError(f"Could not run the evaluator with '{python}' ({exc}): set "
+                          "PHONG_STUDY_EVAL_PYTHON to a Python with numpy and OpenImageIO"
+                          ) from exc
+    lines = [s for s in proc.stderr.strip().splitlines() if s.strip()]
+    if proc.returncode == MISSING_MODULES and lines and "PHONG_STUDY_MISSING" in lines[-1]:
+        missing = [m.split(" (")[0] for m in lines[-1].split(" ", 1)[1].split("; ")]
+        if missing == ["blender_phong"]:
+            raise VerifyError(f"The evaluator (blender_phong) cannot be imported by {python}: "
+                              "reinstall the Phong Study extension")
+        raise VerifyError("Verify needs the evaluator's modules: " + environment.install_hint(
+            [m for m in missing if m != "blender_phong"], python))
     if proc.returncode not in (0, 1):
-        lines = [s for s in proc.stderr.strip().splitlines() if s.strip()]
         last = lines[-1] if lines else f"exit code {proc.returncode}"
         raise VerifyError(f"The evaluator refused '{out_dir}': {last}")
     data = _parse(proc.stdout)
-    if not isinstance(data, dict):
-        raise VerifyError(f"The evaluator printed no JSON result for '{out_dir}': update "
-                          "blender_phong and the add-on together")
-    report = data.get(next((k for k in _REPORT_KEYS if k in data), ""), "")
+    keys = ("passed", "max_abs", "share_within", "report_path")
+    if not isinstance(data, dict) or any(k not in data for k in keys):
+        found = ", ".join(sorted(data)) if isinstance(data, dict) else "no JSON result"
+        raise VerifyError(f"The evaluator's verify result lacks {', '.join(keys)} (found: "
+                          f"{found}): update blender_phong and the add-on together")
+    if bool(data["passed"]) != (proc.returncode == 0):
+        raise VerifyError(f"The evaluator's exit code {proc.returncode} contradicts its "
+                          f"result passed={data['passed']}: update blender_phong and the "
+                          "add-on together")
     return VerifyResult(
-        passed=proc.returncode == 0,
-        max_error=float(_first(data, _MAX_KEYS, "max error")),
-        within_share=float(_first(data, _SHARE_KEYS, "share within tolerance")),
-        report_path=str(report or ""),
+        passed=bool(data["passed"]),
+        max_error=float(data["max_abs"]),
+        within_share=float(data["share_within"]),
+        report_path=str(data["report_path"]),
+        summary=_summary(data),
         raw=data,
     )

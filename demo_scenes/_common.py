@@ -380,29 +380,12 @@ def write_sheet(path, rows, title=None, log=None):
 
 
 def _draw_texts(path, texts, sheet_height):
-    """Draw (text, x, y_top, max_width, size) onto the PNG with Blender's font engine (blf on
-    an imbuf works headless), shrinking a line until it fits its width."""
-    import blf
-    import imbuf
-
-    font = 0
-    ib = imbuf.load(path)
-    try:
-        with blf.bind_imbuf(font, ib):
-            blf.color(font, 0.95, 0.95, 0.95, 1.0)
-            for text, x, y_top, max_width, size in texts:
-                text = text.replace("ᵀ", "^T")  # Blender's UI font has no superscript T
-                fit = size
-                blf.size(font, fit)
-                while fit > 6 and blf.dimensions(font, text)[0] > max_width - 2:
-                    fit -= 1
-                    blf.size(font, fit)
-                # blf counts y from the bottom row; leave room for descenders.
-                blf.position(font, x + 1, sheet_height - y_top - size, 0)
-                blf.draw_buffer(font, text)
-        imbuf.write(ib, filepath=path)
-    finally:
-        ib.free()
+    """Draw (text, x, y_top, max_width, size) onto the PNG with the add-on's label drawing
+    (Blender's font engine), shrinking a line until it fits its width."""
+    del sheet_height  # the add-on reads the height from the image itself
+    addon("comparison").draw_texts(
+        path, [(text, x + 1, y_top, max_width - 2, size) for text, x, y_top, max_width, size
+               in texts])
 
 
 def mark(image, x, y, colour=(1.0, 0.1, 0.9), radius=6):

@@ -52,3 +52,29 @@ def test_verify_and_comparison_from_the_operators(tmp_path):
     assert result["label_bright"] > 20  # white label text was drawn
     assert result["modes_kept"] and result["engine_kept"]
     assert "Flat · per triangle" in stdout and "Gouraud · per vertex" in stdout
+
+
+def test_verify_names_what_to_install_when_the_evaluator_python_lacks_modules(tmp_path):
+    """Verify's child Python without numpy and OpenImageIO (``python -S``: no site-packages):
+    one error line naming both and how to install them, no traceback, nothing recorded."""
+    import sys
+    nosite = tmp_path / "python-without-site"
+    nosite.write_text(f'#!/bin/sh\nexec "{sys.executable}" -S "$@"\n')
+    nosite.chmod(0o755)
+    result, _ = run(r'''
+        import os, sys
+        os.environ["PHONG_STUDY_EVAL_PYTHON"] = sys.argv[2]
+        scene = standard_scene()
+        scene.phong_study.output_dir = os.path.join(sys.argv[1], "out")
+        for name in ("Box", "Bare", "Twin1", "Twin2"):
+            bpy.data.objects[name].hide_render = True
+        select("Sphere")
+        call(bpy.ops.phong.apply_study)
+        emit({"verify": call(bpy.ops.phong.verify), "has": scene.phong_study.has_result})
+    ''', tmp_path, args=[str(tmp_path), str(nosite)])
+    res, error = result["verify"]
+    assert res is None and error is not None
+    assert "Traceback" not in error and len(error.strip().splitlines()) == 1, error
+    assert "numpy and OpenImageIO" in error and "pip install numpy OpenImageIO" in error, error
+    assert str(nosite) in error
+    assert result["has"] is False
