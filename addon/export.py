@@ -156,7 +156,7 @@ def _mesh_arrays(ob, depsgraph):
     return positions, triangles, normals, mat_index.astype(np.int64)
 
 
-def build_scene(depsgraph, scene, engine="cycles", aa_samples=1):
+def scene_for_evaluator(depsgraph, scene, engine="cycles", aa_samples=1):
     """The evaluator's :class:`blender_phong.scene.Scene` for ``scene`` as evaluated now."""
     materials, mat_ids, objects = [], {}, []
     for ob in sorted(scene.objects, key=lambda o: o.name):
@@ -195,4 +195,4 @@ def build_scene(depsgraph, scene, engine="cycles", aa_samples=1):
 
 def export_scene(depsgraph, scene, json_path, engine="cycles", aa_samples=1):
     """Write ``json_path`` (scene.json) and the NPZ beside it. Returns the json path."""
-    return build_scene(depsgraph, scene, engine, aa_samples).save(json_path)
+    return scene_for_evaluator(depsgraph, scene, engine, aa_samples).save(json_path)

@@ -216,10 +216,18 @@ def main(argv=None):
     return code
 
 
-if __name__ == "__main__":
-    status = main()
+def finish(code):
+    """End this bpy process with exit status ``code``, without running its exit handlers.
+
+    bpy-as-a-module can hang in them after a render or with classes registered (measured with
+    bpy 4.5: a static destructor waiting on Blender's delayed-close thread). Every headless
+    entry and script ends here, once everything it owes is written: stdout and stderr are
+    flushed first.
+    """
     sys.stdout.flush()
     sys.stderr.flush()
-    # bpy-as-a-module can hang in its exit handlers after a render (measured here with bpy 4.5):
-    # leave without running them once everything is written and flushed.
-    os._exit(status)
+    os._exit(code)
+
+
+if __name__ == "__main__":
+    finish(main())

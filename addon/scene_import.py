@@ -100,7 +100,7 @@ def build_mesh_object(scene, ob, spec=None):
     return obj
 
 
-def build_scene(sc, scene=None, backend="NODES", blender_specs=None):
+def import_scene(sc, scene=None, backend="NODES", blender_specs=None):
     """Build all of ``sc`` (a ``blender_phong.scene.Scene``) into ``scene`` (default: the
     context's) and build every study material. ``blender_specs``: object name → polygon spec
     for :func:`build_mesh_object`. Returns the created mesh objects."""

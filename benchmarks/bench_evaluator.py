@@ -43,7 +43,7 @@ def sphere_scene(triangles, width, height, lights, mode):
              ("POINT", (-3.0, -2.0, -1.0)), ("SUN", (0.7, -0.5, -0.5))][:lights]
     ls = []
     for i, (kind, v) in enumerate(kinds):
-        M = demo._sun_matrix(v) if kind == "SUN" else demo.trs(v)
+        M = demo.sun_matrix(v) if kind == "SUN" else demo.trs(v)
         ls.append(Light(name=f"L{i}", type=kind, matrix_world=M, intensity=0.5))
     return Scene(camera=cam, lights=ls, materials=[mat], objects=[ob])
 

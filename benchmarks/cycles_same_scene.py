@@ -20,7 +20,7 @@ bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
 phong_study.register()
 scene = bpy.context.scene
 t0 = time.perf_counter()
-scene_import.build_scene(Scene.load(scene_path), scene, "NODES")
+scene_import.import_scene(Scene.load(scene_path), scene, "NODES")
 render_settings.configure_study_render(scene, "CYCLES", 1)
 scene.render.filepath = os.path.join(out_dir, "render.exr")
 build = time.perf_counter() - t0

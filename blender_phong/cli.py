@@ -18,27 +18,15 @@ import importlib.util
 import json
 import os
 import shutil
+import subprocess
 import sys
 import time
 from pathlib import Path
 
-from . import __version__
+from . import __version__, variants
+from .arguments import CLIError, Parser, nonnegative_float, one_line, out_folder, positive_int
 
 PROG = "blender-phong"
-MODES = ("flat", "gouraud", "phong")
-BACKENDS = ("nodes", "osl")
-ENGINES = ("cycles", "eevee")
-
-
-class CLIError(Exception):
-    """Bad input found by the CLI itself (arguments, folders)."""
-
-
-class _Parser(argparse.ArgumentParser):
-    # argparse prints the usage block and exits; we want the one-line error of every other
-    # bad input, so the error surfaces as an exception main() reports.
-    def error(self, message):
-        raise CLIError(f"{message} (see `{self.prog} --help`)")
 
 
 def _handled_errors():
@@ -53,15 +41,6 @@ def _handled_errors():
         mod = sys.modules.get(module)  # only modules a verb imported can have raised
         types += [getattr(mod, n) for n in names if isinstance(getattr(mod, n, None), type)]
     return tuple(types)
-
-
-def _message(exc):
-    if isinstance(exc, MemoryError) and not str(exc):
-        return "out of memory"
-    if isinstance(exc, OSError) and exc.filename is not None:
-        return f"{exc.filename}: {exc.strerror or exc}"
-    text = " ".join(str(exc).split())  # one line, whatever the message held
-    return text or type(exc).__name__
 
 
 def main(argv=None):
@@ -87,7 +66,7 @@ def main(argv=None):
     except Exception as exc:
         if not isinstance(exc, _handled_errors()):
             raise
-        print(f"{PROG}: error: {_message(exc)}", file=sys.stderr)
+        print(f"{PROG}: error: {one_line(exc)}", file=sys.stderr)
         return 2
 
 
@@ -96,7 +75,7 @@ def main(argv=None):
 
 
 def build_parser():
-    p = _Parser(prog=PROG, description="Phong Study: evaluate the lecture's Phong model and "
+    p = Parser(prog=PROG, description="Phong Study: evaluate the lecture's Phong model and "
                 "check Blender renders against it. Exit 0 ok, 1 outside tolerance, 2 bad input.")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     bar = p.add_mutually_exclusive_group()
@@ -125,9 +104,9 @@ def build_parser():
                        "writes OUT_DIR/render.exr, scene.json/.npz and render.json")
     r.add_argument("blend", nargs="?", metavar="SCENE.blend",
                    help="the .blend to render (or --demo NAME)")
-    r.add_argument("--mode", choices=MODES, default="phong")
-    r.add_argument("--backend", choices=BACKENDS, default="nodes")
-    r.add_argument("--engine", choices=ENGINES, default="cycles")
+    r.add_argument("--mode", choices=variants.MODE_NAMES, default="phong")
+    r.add_argument("--backend", choices=variants.BACKEND_NAMES, default="nodes")
+    r.add_argument("--engine", choices=variants.ENGINE_NAMES, default="cycles")
     r.add_argument("-o", "--output", required=True, metavar="OUT_DIR")
     r.add_argument("--demo", metavar="NAME", help="render a built-in demo scene instead")
     r.add_argument("--resolution", nargs=2, type=positive_int, metavar=("W", "H"))
@@ -149,57 +128,24 @@ def build_parser():
     d.add_argument("--resolution", nargs=2, type=positive_int, metavar=("W", "H"))
     d.set_defaults(func=cmd_demo)
 
-    b = sub.add_parser("bench", help="time the evaluator (benchmarks)", add_help=False)
+    b = sub.add_parser("bench", help="the accuracy-versus-time study: error against the exact "
+                       "sphere and render time of flat, Gouraud and Phong over tessellation, "
+                       "backends and engines (`blender-phong bench --help`)", add_help=False)
     b.add_argument("bench_args", nargs=argparse.REMAINDER)
     b.set_defaults(func=cmd_bench)
     return p
 
 
 def _compare_options(parser, report_help):
-    parser.add_argument("--tol", type=_nonnegative_float, metavar="T",
+    parser.add_argument("--tol", type=nonnegative_float, metavar="T",
                         help="max abs error per pixel (default from the scene's render.engine: "
                         "cycles 1e-4, eevee 2e-3)")
     parser.add_argument("--report", metavar="DIR", help=report_help)
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
 
 
-def positive_int(text):
-    """argparse type: a whole number >= 1 (also used by :mod:`blender_phong.bench`)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
-    return value
-
-
-def _nonnegative_float(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not value >= 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text}")
-    return value
-
-
 # ---------------------------------------------------------------------------------------------
 # helpers
-
-
-def _out_folder(folder, what="output folder"):
-    """Create ``folder`` if needed and make sure we can write there, before any long work."""
-    folder = Path(folder)
-    if folder.exists() and not folder.is_dir():
-        raise CLIError(f"{folder}: the {what} is a file, not a folder")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CLIError(f"{folder}: cannot create the {what} ({exc.strerror or exc})") from None
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise CLIError(f"{folder}: the {what} is not writable")
-    return folder
 
 
 def _progress(args, label):
@@ -276,7 +222,7 @@ def cmd_evaluate(args):
 
     scene = _load_scene(args.scene)
     out = Path(args.output)
-    _out_folder(out.parent if str(out.parent) else ".")
+    out_folder(out.parent if str(out.parent) else ".")
     start = time.perf_counter()
     ev = _evaluate(scene, args)
     if out.suffix.lower() == ".png":
@@ -295,7 +241,7 @@ def cmd_compare(args):
     render = imageio.read_render(args.render)
     scene = _load_scene(args.scene)
     _check_size(render, scene, args.render, args.scene)
-    report_dir = _out_folder(args.report, "report folder") if args.report else None
+    report_dir = out_folder(args.report, "report folder") if args.report else None
     ev = _evaluate(scene, args)
     return _compare_and_report(args, render, scene, ev, args.render, args.scene, report_dir)
 
@@ -310,7 +256,7 @@ def cmd_verify(args):
     scene = _load_scene(scene_path)
     render = imageio.read_render(render_path)
     _check_size(render, scene, render_path, scene_path)
-    report_dir = _out_folder(args.report or out_dir / "verify", "report folder")
+    report_dir = out_folder(args.report or out_dir / "verify", "report folder")
     ev = _evaluate(scene, args)
     return _compare_and_report(args, render, scene, ev, render_path, scene_path, report_dir,
                                extra={"render_info": _render_info(out_dir / "render.json")})
@@ -339,14 +285,14 @@ def cmd_render(args):
             raise CLIError(f"{blend}: no such .blend file")
         if blend.suffix.lower() != ".blend":
             raise CLIError(f"{blend}: expected a .blend file")
-    if args.backend == "osl" and args.engine != "cycles":
+    if not variants.renders_in(args.backend, args.engine):
         raise CLIError("the osl backend runs in Cycles only: use --engine cycles or "
                        "--backend nodes")
     python = bpy_python()  # BlenderNotFound says how to install bpy
     if shutil.which(python) is None:
         raise CLIError(f"{python}: the Python to run Blender in does not exist or cannot run "
                        f"(check $PHONG_STUDY_BPY_PYTHON)")
-    _out_folder(args.output)
+    out_folder(args.output)
     _check_headless()
     child = [] if args.blend is None else [str(Path(args.blend).resolve())]
     child += ["--mode", args.mode, "--backend", args.backend, "--engine", args.engine,
@@ -405,7 +351,7 @@ def run_demo_script(script, out_dir, resolution):
     if shutil.which(python) is None:
         raise CLIError(f"{python}: the Python to run Blender in does not exist or cannot run "
                        f"(check $PHONG_STUDY_BPY_PYTHON)")
-    out_dir = _out_folder(out_dir)
+    out_dir = out_folder(out_dir)
     child = ["--", "--out", str(out_dir.resolve())]
     if resolution is not None:
         child += ["--resolution", str(resolution[0]), str(resolution[1])]
@@ -419,7 +365,7 @@ def run_demo(name, out_dir, args):
 
     if name not in demo.NAMES:
         raise CLIError(f"unknown demo {name!r}: choose one of {', '.join(demo.NAMES)}")
-    out_dir = _out_folder(out_dir)
+    out_dir = out_folder(out_dir)
     kwargs = {} if args.resolution is None else {"resolution": tuple(args.resolution)}
     scene = demo.build(name, **kwargs)
     start = time.perf_counter()
@@ -433,15 +379,22 @@ def run_demo(name, out_dir, args):
 
 
 def cmd_bench(args):
-    from . import bench
+    """Run the bench (``python -m phong_bench``) with the arguments given after ``bench``.
 
+    The bench is an application on top of this core, shipped with the repository but not with
+    the extension, so it runs by module name in a child process, as ``render`` runs the
+    add-on's headless entry: the core never imports it.
+    """
+    if importlib.util.find_spec("phong_bench") is None:
+        raise CLIError("the bench (phong_bench) is not installed: `pip install -e .` from the "
+                       "repository installs it")
     argv = list(args.bench_args)
     # the top-level parser takes --progress/--no-progress wherever they stand: hand them on
     if args.progress is True and "--progress" not in argv:
         argv.append("--progress")
     elif args.progress is False and "--no-progress" not in argv:
         argv.append("--no-progress")
-    return int(bench.main(argv) or 0)
+    return subprocess.run([sys.executable, "-m", "phong_bench", *argv]).returncode
 
 
 if __name__ == "__main__":

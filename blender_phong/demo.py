@@ -73,7 +73,7 @@ def _sphere(resolution):
     lights = [
         Light(name="Point", type="POINT", matrix_world=trs((2.0, -3.0, 4.0)),
               color=[1.0, 1.0, 1.0], intensity=0.8),
-        Light(name="Sun", type="SUN", matrix_world=_sun_matrix((-0.5, -0.3, 1.0)),
+        Light(name="Sun", type="SUN", matrix_world=sun_matrix((-0.5, -0.3, 1.0)),
               color=[1.0, 0.95, 0.9], intensity=0.4),
     ]
     camera = _camera(resolution, look_at((0.0, -7.0, 3.0), (0.0, 0.0, 0.8)), lens=40.0)
@@ -81,7 +81,7 @@ def _sphere(resolution):
                  render=RenderInfo(engine="evaluator"))
 
 
-def _sun_matrix(towards_light):
+def sun_matrix(towards_light):
     """A sun's world matrix whose +Z axis points towards the light (it shines along −Z)."""
     z = np.asarray(towards_light, dtype=np.float64)
     z /= np.linalg.norm(z)
@@ -113,7 +113,7 @@ def _modes(resolution):
 
 def _ortho(resolution):
     materials, objects = _modes_parts()
-    lights = [Light(name="Sun", type="SUN", matrix_world=_sun_matrix((0.3, -1.0, 0.8)),
+    lights = [Light(name="Sun", type="SUN", matrix_world=sun_matrix((0.3, -1.0, 0.8)),
                     color=[1.0, 1.0, 1.0], intensity=1.0)]
     camera = _camera(resolution, look_at((0.0, -9.0, 1.5), (0.0, 0.0, 0.0)), type="ORTHO",
                      ortho_scale=8.0)

@@ -222,6 +222,20 @@ def read_render(path):
     return image
 
 
+def header_attributes(path):
+    """The metadata of ``path``'s first subimage, {attribute name: value} (e.g. the
+    ``cycles.*`` stamps Blender writes into an EXR); {} when the file cannot be opened."""
+    oiio = _oiio()
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        oiio.geterror()
+        return {}
+    try:
+        return {attr.name: attr.value for attr in inp.spec().extra_attribs}
+    finally:
+        inp.close()
+
+
 # ---------------------------------------------------------------------------------------------
 # colour encoding
 

@@ -1,8 +1,9 @@
 """Demo: the tessellation sweep — one sphere at six tessellation levels in each shading mode,
 each tile labelled with its error against the exact sphere and its render time.
 
-The ground truth is the analytic sphere: each pixel's ray hits the sphere exactly and is lit
-with the exact normal, by the evaluator's own formula (``blender_phong.lighting``). Errors are
+The ground truth is the analytic sphere (``blender_phong.rays.shade_sphere``, as the bench's):
+each pixel's ray hits the sphere exactly and is lit with the exact normal, by the evaluator's
+own formula (``blender_phong.lighting``). Errors are
 measured where both the render and the sphere cover the pixel (RMSE and max over RGB); the
 outline the inscribed mesh leaves uncovered is counted separately. At equal tessellation Phong
 has the smallest error, flat the largest.
@@ -24,37 +25,8 @@ MODES = ("FLAT", "GOURAUD", "PHONG")
 RADIUS = 1.0
 
 
-def analytic_sphere(exported, centre, radius):
-    """The exact sphere shaded per pixel: (H, W, 3) linear RGB (top row first) and its
-    coverage (H, W) bool, from the exported camera, lights and first material."""
-    from blender_phong import lighting, transform
-
-    camera = exported.camera
-    w, h = transform.image_size(camera)
-    x, y = np.meshgrid(np.arange(w) + 0.5, np.arange(h)[::-1] + 0.5)  # window coordinates
-    ndc = np.stack([2 * x / w - 1, 2 * y / h - 1, -np.ones_like(x), np.ones_like(x)], axis=-1)
-    cam_pts = ndc @ np.linalg.inv(transform.P_matrix(camera)).T
-    cam_pts = cam_pts[..., :3] / cam_pts[..., 3:]
-    C = np.linalg.inv(transform.camera_inverse(camera.matrix_world))
-    origin = C[:3, 3]
-    direction = cam_pts @ C[:3, :3].T
-    direction /= np.linalg.norm(direction, axis=-1, keepdims=True)
-    oc = origin - centre
-    b = direction @ oc
-    disc = b * b - (oc @ oc - radius * radius)
-    hit = disc >= 0
-    t = -b - np.sqrt(np.where(hit, disc, 0.0))
-    points = origin + t[..., None] * direction
-    normals = (points - centre) / radius
-    eye = origin - points
-    terms = lighting.shade_material(points[hit], normals[hit], eye[hit],
-                                    exported.materials[0], exported.lights)
-    image = np.zeros((h, w, 3))
-    image[hit] = terms.total
-    return image, hit
-
-
 def main():
+    from blender_phong import rays
     from blender_phong.scene import Scene
 
     args = demo.parse_args(NAME, __doc__.split("\n\n")[0], resolution=(160, 160))
@@ -81,7 +53,9 @@ def main():
             result = demo.study_render(scene, out)
             demo.verify(out, f"{mode.lower()} {segments}×{rings}", checks)
             if truth is None:
-                truth = analytic_sphere(Scene.load(result["scene"]), np.zeros(3), RADIUS)
+                exported = Scene.load(result["scene"])
+                truth = rays.shade_sphere(exported.camera, exported.lights,
+                                          exported.materials[0], np.zeros(3), RADIUS)
             rgb = demo.read_layers(result["render"])["Combined"][..., :3]
             both = demo.covered(rgb) & truth[1]
             diff = rgb[both] - truth[0][both]

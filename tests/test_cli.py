@@ -10,13 +10,13 @@ from __future__ import annotations
 import json
 import os
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from console import console_script
 from study_scenes import study_scene
 
 from blender_phong import cli, compare, imageio
@@ -353,16 +353,6 @@ def test_programming_errors_keep_their_traceback(capsys, monkeypatch):
 
 # ---------------------------------------------------------------------------------------------
 # the installed console script, in a subprocess
-
-
-def console_script():
-    exe = Path(sys.executable).with_name("blender-phong")
-    if not exe.exists():
-        found = shutil.which("blender-phong")
-        if found is None:
-            pytest.skip("the blender-phong console script is not installed: pip install -e .")
-        exe = Path(found)
-    return str(exe)
 
 
 def test_console_script_good_and_bad(study):

@@ -1,6 +1,9 @@
 """The one-way rule, checked at run time: blender_phong never imports Blender's modules, and no
 module of it imports OpenImageIO at import time (bpy's bundled OpenImageIO and PyPI's are
-ABI-incompatible, so the pure modules used inside Blender must not pull PyPI's in).
+ABI-incompatible, so the pure modules used inside Blender must not pull PyPI's in). The bench
+(phong_bench) sits on top of the core: the core never imports it, and only its Blender worker
+imports bpy. And no module of the project imports itself back through others (no import cycle,
+function-level imports included).
 
 Each check runs in a fresh interpreter with a meta-path finder that makes bpy, mathutils and
 bmesh unimportable and records every attempt, so even a guarded ``try: import bpy`` is caught.
@@ -9,6 +12,7 @@ The harness is itself tested on a planted impure package, so these tests can fai
 
 from __future__ import annotations
 
+import ast
 import json
 import os
 import subprocess
@@ -121,14 +125,22 @@ def test_no_submodule_loads_openimageio_at_import_time(pure_core):
     assert culprits(pure_core, "OpenImageIO") == {}
 
 
-def test_harness_catches_an_impure_package(tmp_path):
-    pkg = tmp_path / "impure"
+def plant(folder, name, files):
+    """A package ``name`` in ``folder`` with an empty __init__.py and {file name: source}."""
+    pkg = folder / name
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
-    (pkg / "clean.py").write_text("import math\n")
-    (pkg / "direct.py").write_text("import bpy\n")
-    (pkg / "guarded.py").write_text(
-        "try:\n    from mathutils import Vector\nexcept ImportError:\n    Vector = None\n")
+    for file, source in files.items():
+        (pkg / file).write_text(source)
+    return pkg
+
+
+def test_harness_catches_an_impure_package(tmp_path):
+    pkg = plant(tmp_path, "impure", {
+        "clean.py": "import math\n",
+        "direct.py": "import bpy\n",
+        "guarded.py": "try:\n    from mathutils import Vector\nexcept ImportError:\n"
+                      "    Vector = None\n"})
     # A stand-in OpenImageIO on the search path, so this runs where PyPI's is not installed.
     (tmp_path / "OpenImageIO.py").write_text("")
     (pkg / "eager_io.py").write_text("import OpenImageIO\n")
@@ -139,3 +151,111 @@ def test_harness_catches_an_impure_package(tmp_path):
     assert set(result["errors"]) == {"impure.direct"}
     assert culprits(result, "OpenImageIO") == {"impure.eager_io": ["OpenImageIO"]}
     assert "OpenImageIO" not in result["top_level_loaded"]
+
+
+def test_the_core_never_imports_the_bench_or_the_addon(pure_core):
+    loaded = {m.split(".")[0] for m in pure_core["all_loaded"]}
+    assert not loaded & {"phong_bench", "phong_study"}
+
+
+def test_only_the_bench_worker_imports_blender():
+    bench = import_everything("phong_bench", ROOT)
+    assert "phong_bench.runner" in bench["new_modules"]  # the walk found the package
+    assert set(bench["errors"]) == {"phong_bench.blender_worker"}
+    assert "bpy is blocked" in bench["errors"]["phong_bench.blender_worker"]
+    assert bench["attempts"] == ["bpy"]
+    assert culprits(bench, "OpenImageIO") == {}
+
+
+# --- import cycles --------------------------------------------------------------------------
+
+#: Package name → its folder (the add-on folder is installed as ``phong_study``).
+PACKAGES = {"blender_phong": ROOT / "blender_phong", "phong_bench": ROOT / "phong_bench",
+            "phong_study": ROOT / "addon"}
+
+
+def _modules(packages):
+    """{dotted module name: path} of every .py file of ``packages``."""
+    found = {}
+    for name, folder in packages.items():
+        for path in sorted(folder.rglob("*.py")):
+            parts = [name, *path.relative_to(folder).with_suffix("").parts]
+            if parts[-1] == "__init__":
+                parts.pop()
+            found[".".join(parts)] = path
+    return found
+
+
+def import_graph(packages):
+    """{module: set of project modules it imports}, from the source (imports inside functions
+    count: a lazy import is still a dependency). ``from pkg import name`` depends on
+    ``pkg.name`` when that is a module, else on ``pkg`` itself."""
+    modules = _modules(packages)
+    graph = {}
+    for module, path in modules.items():
+        is_pkg = path.name == "__init__.py"
+        package = module if is_pkg else module.rpartition(".")[0]
+        deps = set()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                deps.update(a.name for a in node.names)
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = package.split(".")
+                    base = base[:len(base) - node.level + 1]
+                    base = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    base = node.module
+                for a in node.names:
+                    deps.add(f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base)
+        graph[module] = {d for d in deps if d in modules and d != module}
+    return graph
+
+
+def cycles(graph):
+    """The strongly connected components with more than one module (Tarjan)."""
+    index, low, stack, on_stack, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                out.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_cycle():
+    graph = import_graph(PACKAGES)
+    assert "blender_phong.arguments" in graph["phong_bench.cli"]  # the graph has edges
+    assert cycles(graph) == []
+    # one way: the core depends on neither the add-on nor the bench
+    core = {m: deps for m, deps in graph.items() if m.split(".")[0] == "blender_phong"}
+    assert {d for deps in core.values() for d in deps if d.split(".")[0] != "blender_phong"} \
+        == set()
+
+
+def test_the_cycle_check_finds_a_cycle(tmp_path):
+    pkg = plant(tmp_path, "loop", {"a.py": "from . import b\n",
+                                   "b.py": "def f():\n    from .c import g\n",
+                                   "c.py": "from loop.a import x\n",
+                                   "d.py": "from . import a\n"})
+    assert cycles(import_graph({"loop": pkg})) == [["loop.a", "loop.b", "loop.c"]]

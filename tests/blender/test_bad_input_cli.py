@@ -15,11 +15,11 @@ import json
 import math
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from console import console_script
 
 from blender_phong import blender_runner
 
@@ -146,16 +146,6 @@ def blends(tmp_path_factory):
     proc = blender_runner.run_script(script, [str(folder)], capture=True, timeout=600)
     assert proc.returncode == 0 and "BUILT" in proc.stdout, proc.stderr[-3000:]
     return folder
-
-
-def console_script():
-    exe = Path(sys.executable).with_name("blender-phong")
-    if not exe.exists():
-        found = shutil.which("blender-phong")
-        if found is None:
-            pytest.skip("the blender-phong console script is not installed: pip install -e .")
-        exe = Path(found)
-    return str(exe)
 
 
 def cli(*argv, timeout=600):

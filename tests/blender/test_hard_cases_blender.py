@@ -4,7 +4,7 @@ EEVEE for the representative subset (``HardCase.eevee``), rendered by the add-on
 with the evaluator on the exported scene files: no NaN/inf pixel, every judged pixel within the
 engine's tolerance (or the case's documented wider bound), and the evaluator-side checks on the
 exported scene too. One Blender process per engine renders everything (tests/hard_cases/
-blender_runner.py); two identical renders must be bitwise identical.
+render_cases.py); two identical renders must be bitwise identical.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from hard_cases import catalogue, report, verdict
 
 from blender_phong import blender_runner, imageio
 
-RUNNER = Path(__file__).resolve().parents[1] / "hard_cases" / "blender_runner.py"
+RUNNER = Path(__file__).resolve().parents[1] / "hard_cases" / "render_cases.py"
 OUT = Path(__file__).resolve().parents[2] / "out" / "test" / \
     f"hard_cases_blender_{platform.python_version_tuple()[0]}{platform.python_version_tuple()[1]}"
 

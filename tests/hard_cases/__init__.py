@@ -8,8 +8,8 @@
 - ``checks``: what every case must show (finite, bounds, reference agreement).
 - ``report``: collects measured figures, writes ``out/test/hard_cases_<pyver>.json`` and prints
   the counts at the end of the run.
-- ``blender_runner``: the bpy-side script (builds each case, renders every variant).
+- ``render_cases``: the bpy-side script (builds each case, renders every variant).
 - ``make_doc``: writes ``docs/hard-cases.md`` from the catalogue and a run's JSON.
 
-Pure modules only here, except ``blender_runner`` (run in a bpy child process).
+Pure modules only here, except ``render_cases`` (run in a bpy child process).
 """

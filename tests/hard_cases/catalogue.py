@@ -39,7 +39,7 @@ class HardCase:
     build : () → Scene, the pure scene (materials' modes are set by :meth:`scene`)
     rotate_modes : several materials with different modes: variant ``mode`` gives material i the
         mode MODES[(MODES.index(mode) + i) % 3]
-    blender : object name → Blender-side build spec (see ``blender_runner.build_object``)
+    blender : object name → Blender-side build spec (see ``scene_import.build_mesh_object``)
     eevee : part of the representative EEVEE subset (values stay ≤ 1 there: EEVEE's film is half
         float, so its absolute tolerance holds only for values ≤ 1)
     bounds : engine → (max abs error, reason): a wider bound than tolerances.py gives, with the

@@ -1,11 +1,11 @@
 """Blender side of ``blender-phong bench``: render many cells in one warm Blender process.
 
-Run in a bpy interpreter by ``blender_phong.blender_runner.run_module`` (never imported by the
-add-on itself)::
+Run in a bpy interpreter by ``blender_phong.blender_runner.run_module`` (the one module of the
+bench that imports bpy; it uses the add-on, which never uses it)::
 
-    python -m phong_study.bench_worker JOB.json
+    python -m phong_bench.blender_worker JOB.json
 
-JOB.json (written by ``blender_phong.bench``)::
+JOB.json (written by ``phong_bench.runner``)::
 
     {"engine": "CYCLES" | "EEVEE", "backend": "NODES" | "OSL", "repeats": 3,
      "progress": "/abs/progress.jsonl", "results": "/abs/results.json",
@@ -17,7 +17,7 @@ Every cell builds its scene from a ``blender_phong`` scene file (camera, lights,
 their corner normals as custom normals, so Blender and the evaluator shade the same surface),
 then:
 
-- ``study``: built by the add-on's importer (``scene_import.build_scene``: study materials,
+- ``study``: built by the add-on's importer (``scene_import.import_scene``: study materials,
   ``build_study``) and rendered with its study settings (``configure_study_render``);
 - ``default``: what a user gets without the add-on: a Principled BSDF approximating the material,
   lights in watts, and Blender's default Cycles settings (samples, adaptive sampling, bounces,
@@ -51,11 +51,10 @@ from dataclasses import replace
 import bpy
 import numpy as np
 from mathutils import Matrix
+from phong_study import headless, properties, scene_import
+from phong_study.render_settings import configure_study_render, eevee_engine_id
 
 from blender_phong.scene import Scene
-
-from . import properties, scene_import
-from .render_settings import configure_study_render, eevee_engine_id
 
 
 def _fresh_file():
@@ -103,10 +102,10 @@ def _physical_light(spec, distance):
     return ob
 
 
-def build_scene(scene_spec, cell, backend):
+def build_cell(scene_spec, cell, backend):
     """Build the cell's scene in the (fresh) current file. Returns the mesh objects.
 
-    Study cells are built by the add-on's own importer (``scene_import.build_scene``: camera,
+    Study cells are built by the add-on's own importer (``scene_import.import_scene``: camera,
     lights, study materials, meshes with their corner normals as custom normals, then
     ``build_study``), the way hard cases and demos build theirs. The other cells reuse its
     camera and mesh builders but light the scene physically and shade it with Principled."""
@@ -117,7 +116,7 @@ def build_scene(scene_spec, cell, backend):
                 for m in scene_spec.materials]
         spec = Scene(camera=scene_spec.camera, lights=scene_spec.lights, materials=mats,
                      objects=scene_spec.objects, render=scene_spec.render)
-        return scene_import.build_scene(spec, scene, backend=backend)
+        return scene_import.import_scene(spec, scene, backend=backend)
     scene_import.build_camera(scene, scene_spec.camera)
     centre = np.mean([o.matrix_world[:3, 3] for o in scene_spec.objects], axis=0)
     for light in scene_spec.lights:
@@ -188,7 +187,7 @@ def run_cell(job, cell):
     _fresh_file()
     scene = bpy.context.scene
     t0 = time.perf_counter()
-    objects = build_scene(spec, cell, backend)
+    objects = build_cell(spec, cell, backend)
     build_s = time.perf_counter() - t0
     if cell["kind"] == "study":
         configure_study_render(scene, engine, 1)
@@ -234,7 +233,7 @@ def run_cell(job, cell):
 
 def main(argv):
     if len(argv) != 1:
-        print("usage: python -m phong_study.bench_worker JOB.json", file=sys.stderr)
+        print("usage: python -m phong_bench.blender_worker JOB.json", file=sys.stderr)
         return 2
     with open(argv[0], encoding="utf-8") as f:
         job = json.load(f)
@@ -261,10 +260,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    code = main(sys.argv[1:])
-    sys.stdout.flush()
-    sys.stderr.flush()
-    # Skip interpreter teardown: bpy 4.5's exit handlers were seen to deadlock here (a static
-    # destructor waiting on Blender's delayed-close thread) after renders had been saved.
-    # Everything the worker owes is on disk by now.
-    os._exit(code)
+    headless.finish(main(sys.argv[1:]))

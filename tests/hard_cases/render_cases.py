@@ -2,7 +2,7 @@
 
 Run in a bpy process (``blender_phong.blender_runner.run_script``)::
 
-    blender_runner.py OUT_DIR ENGINE VARIANTS CASE [CASE ...]
+    render_cases.py OUT_DIR ENGINE VARIANTS CASE [CASE ...]
 
 ENGINE: CYCLES or EEVEE; VARIANTS: comma-separated BACKEND:MODE (e.g. NODES:PHONG,OSL:FLAT).
 For every case and variant it builds the case's pure scene (``catalogue``) in a cleared file —
@@ -30,7 +30,7 @@ import bpy
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import phong_study  # noqa: E402
-from phong_study import render, scene_import  # noqa: E402
+from phong_study import headless, render, scene_import  # noqa: E402
 
 from hard_cases import catalogue  # noqa: E402
 
@@ -45,7 +45,7 @@ def _clear():
 
 def build_case(case, mode, backend):
     """Build ``case`` for variant (backend, mode) in the current (cleared) file."""
-    scene_import.build_scene(case.scene(mode.lower()), bpy.context.scene, backend,
+    scene_import.import_scene(case.scene(mode.lower()), bpy.context.scene, backend,
                              blender_specs=case.blender)
 
 
@@ -90,6 +90,4 @@ def main(argv):
 
 if __name__ == "__main__":
     main(sys.argv[1:])
-    sys.stdout.flush()
-    # bpy's atexit handlers can take seconds (and crash on some builds); the work is written
-    os._exit(0)
+    headless.finish(0)

@@ -1,0 +1,73 @@
+"""The study's variants, named once: shading modes, material backends and render engines.
+
+Each choice has the lower-case name the command lines and scene.json use (``"flat"``), the
+upper-case identifier of the add-on's Blender enums (``"FLAT"``), the label the UI shows and a
+description (the enum's tooltip). The add-on builds its EnumProperty items from these tables,
+the CLI its ``--mode/--backend/--engine`` choices, the bench its configurations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Choice:
+    name: str
+    label: str
+    description: str
+
+    @property
+    def ident(self):
+        """The Blender enum identifier: the name in upper case."""
+        return self.name.upper()
+
+
+MODES = (
+    Choice("flat", "Flat · per triangle",
+           "Evaluate the formula once per triangle, at its centroid with the face normal"),
+    Choice("gouraud", "Gouraud · per vertex",
+           "Evaluate the formula once per corner with its corner normal and interpolate the "
+           "colours"),
+    Choice("phong", "Phong · per pixel",
+           "Interpolate the normals and evaluate the formula at every pixel"),
+)
+
+BACKENDS = (
+    Choice("nodes", "Nodes", "Shader and Geometry nodes: Cycles and EEVEE, live in the viewport"),
+    Choice("osl", "OSL", "The formula as an Open Shading Language script: Cycles on the CPU only"),
+)
+
+ENGINES = (
+    Choice("cycles", "Cycles", "Render studies with Cycles (CPU), verified within 1e-4"),
+    Choice("eevee", "EEVEE", "Render studies with EEVEE (half-float film), verified within 2e-3"),
+)
+
+MODE_NAMES = tuple(c.name for c in MODES)
+BACKEND_NAMES = tuple(c.name for c in BACKENDS)
+ENGINE_NAMES = tuple(c.name for c in ENGINES)
+
+#: The engines each backend renders in: OSL runs in Cycles' CPU shading system only.
+BACKEND_ENGINES = {"nodes": ("cycles", "eevee"), "osl": ("cycles",)}
+
+#: Every (backend, engine) pair a study can render with, engine by engine:
+#: nodes/cycles, osl/cycles, nodes/eevee.
+CONFIGS = tuple((b, e) for e in ENGINE_NAMES for b in BACKEND_NAMES if e in BACKEND_ENGINES[b])
+
+
+def enum_items(choices):
+    """``(identifier, label, description)`` tuples for a Blender EnumProperty."""
+    return tuple((c.ident, c.label, c.description) for c in choices)
+
+
+def label(choices, name):
+    """The UI label of ``name`` (either spelling: ``"flat"`` or ``"FLAT"``)."""
+    for c in choices:
+        if c.name == name.lower():
+            return c.label
+    raise KeyError(name)
+
+
+def renders_in(backend, engine):
+    """Whether ``backend`` runs in ``engine`` (either spelling)."""
+    return engine.lower() in BACKEND_ENGINES[backend.lower()]

@@ -1,0 +1,8 @@
+"""``python -m phong_bench``: the same as ``blender-phong bench``."""
+
+import sys
+
+from .cli import main
+
+if __name__ == "__main__":
+    sys.exit(main())
