@@ -74,13 +74,10 @@ def _light(ob, depsgraph):
     attenuation = None
     if st is not None and st.use_attenuation and data.type != "SUN":
         attenuation = np.array(st.attenuation, dtype=np.float64)
-    kwargs = {}
-    if data.type == "SPOT":
-        kwargs = {"spot_size": data.spot_size, "spot_blend": data.spot_blend}
     return Light(matrix_world=_matrix(ob.evaluated_get(depsgraph).matrix_world), type=data.type,
                  name=ob.name, color=np.array(data.color, dtype=np.float64),
                  intensity=st.intensity if st is not None else 1.0,
-                 attenuation=attenuation, **kwargs)
+                 attenuation=attenuation)
 
 
 def _material(mat):

@@ -18,6 +18,8 @@ import sys
 
 import bpy
 
+from blender_phong import variants
+
 DEMOS = ("sphere",)
 
 #: The prefix of the one error line: the user typed ``blender-phong render``.
@@ -36,9 +38,9 @@ class _Parser(argparse.ArgumentParser):
 def parse_args(argv):
     p = _Parser(prog="phong_study.headless", description=__doc__.split("\n\n")[0])
     p.add_argument("blend", nargs="?", help="the .blend to render (omit with --demo)")
-    p.add_argument("--mode", choices=("flat", "gouraud", "phong"), default="phong")
-    p.add_argument("--backend", choices=("nodes", "osl"), default="nodes")
-    p.add_argument("--engine", choices=("cycles", "eevee"), default="cycles")
+    p.add_argument("--mode", choices=variants.MODE_NAMES, default="phong")
+    p.add_argument("--backend", choices=variants.BACKEND_NAMES, default="nodes")
+    p.add_argument("--engine", choices=variants.ENGINE_NAMES, default="cycles")
     p.add_argument("-o", "--output", required=True, metavar="OUT_DIR")
     p.add_argument("--demo", choices=DEMOS, help="use a built-in scene instead of a .blend")
     p.add_argument("--resolution", nargs=2, type=int, metavar=("W", "H"))
@@ -59,7 +61,7 @@ def parse_args(argv):
     n = args.aa_samples
     if n < 1 or math.isqrt(n) ** 2 != n:
         raise UsageError(f"--aa-samples: expected a square number >= 1 (1, 4, 9, ...), got {n}")
-    if args.backend == "osl" and args.engine == "eevee":
+    if not variants.renders_in(args.backend, args.engine):
         raise UsageError("--backend osl runs in Cycles only: use --engine cycles")
     return args
 
@@ -130,47 +132,6 @@ def _register():
     register()
 
 
-def _apply(scene, mode, backend):
-    from . import study
-    from .builders import build_study
-
-    objects = study_candidates(scene)
-    # Apply's own warnings are about lights: check_render repeats what still holds afterwards.
-    study.apply_study(objects, scene)
-    materials = study.study_materials(objects)
-    for mat in materials:
-        s = mat.phong_study
-        # Setting a property runs the rebuild callback; build once more below so an error is
-        # raised here rather than printed by Blender's callback machinery.
-        s.shading_mode = mode.upper()
-        s.backend = backend.upper()
-    for ob in objects:
-        for mat in study.study_materials([ob]):
-            build_study(ob, mat, scene)
-    return objects, materials
-
-
-def study_candidates(scene):
-    """The scene's mesh objects visible in renders: the study is applied to all of them.
-
-    Empties, cameras and lights draw nothing and are skipped; a drawn non-mesh object is refused
-    by ``study.check_scene``. Raises UsageError when no mesh is left.
-    """
-    objects = [ob for ob in scene.objects if ob.type == "MESH" and not ob.hide_render]
-    if not objects:
-        raise UsageError(f"scene '{scene.name}' has no mesh object visible in renders: add "
-                         "one, or enable one in renders")
-    return objects
-
-
-def precheck(scene):
-    """Every refusal that can be made before the study is applied (StudyError, UsageError)."""
-    from . import study
-
-    study.check_scene(scene)
-    study.check_objects(study_candidates(scene))
-
-
 def run(argv):
     args = parse_args(argv)
     if args.demo == "sphere":
@@ -183,12 +144,16 @@ def run(argv):
         scene.render.resolution_x, scene.render.resolution_y = args.resolution
         scene.render.resolution_percentage = 100
 
-    from . import render, study
+    from . import preflight, render, study
 
-    engine = args.engine.upper()
-    precheck(scene)
-    objects, materials = _apply(scene, args.mode, args.backend)
-    for warning in study.check_render(scene, engine):
+    engine, backend = args.engine.upper(), args.backend.upper()
+    # The study goes on every mesh visible in renders; everything that can be refused is
+    # refused before it is applied.
+    objects = preflight.rendered_meshes(scene)
+    warnings = preflight.preflight(scene, objects, engine, backend=backend).check()
+    study.apply_study(objects, scene, {"shading_mode": args.mode.upper(), "backend": backend})
+    materials = preflight.study_materials(objects)
+    for warning in warnings:
         print(f"warning: {warning}", file=sys.stderr)
     result = render.render_study(scene, args.output, engine, args.aa_samples)
     print(f"Phong Study: {args.mode} / {args.backend} / {args.engine}, "
@@ -203,17 +168,25 @@ def run(argv):
 
 
 def main(argv=None):
-    from . import export, study
+    from . import export, preflight
 
-    bad_input = (UsageError, study.StudyError, export.ExportError, ValueError, OSError,
+    bad_input = (UsageError, preflight.StudyError, export.ExportError, ValueError, OSError,
                  RuntimeError)
     try:
         code = run(sys.argv[1:] if argv is None else argv)
     except bad_input as exc:
-        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"{PROG}: error: {message}", file=sys.stderr)
+        print(f"{PROG}: error: {bad_input_line(exc)}", file=sys.stderr)
         code = 2
     return code
+
+
+def bad_input_line(exc):
+    """The one line reporting ``exc``: its whole message on one line (a name may hold a
+    newline), without the ``Error: `` Blender puts before the reports bpy.ops raises."""
+    from blender_phong.arguments import one_line
+
+    line = one_line(exc)
+    return line[len("Error: "):] if line.startswith("Error: ") else line
 
 
 def finish(code):

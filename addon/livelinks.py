@@ -6,8 +6,10 @@ measured to update between two headless renders as a light moved.
 """
 
 
-#: Light types the add-on lights with. AREA has no single point or direction for the formula;
-#: SPOT is evaluated by blender_phong but not built into materials yet.
+#: Light types the study materials are lit by. AREA has no single point or direction for the
+#: formula. SPOT is not built into the materials: the lecture's model has no cone, and the
+#: evaluator's spot cone (blender_phong.lighting, for scene files that hold one) has no
+#: counterpart in the node or OSL builders, so a study refuses spot lights by name.
 SUPPORTED_LIGHT_TYPES = ("POINT", "SUN")
 
 

@@ -9,6 +9,8 @@ import bpy
 from bpy.props import EnumProperty
 from bpy.types import Operator
 
+from blender_phong import variants
+
 from . import properties
 
 #: Folders inside the output folder, one per kind of result, so runs never overwrite each other.
@@ -17,52 +19,37 @@ VERIFY_SUBDIR = "verify"
 COMPARISON_SUBDIR = "comparison"
 COMPARISON_IMAGE = "comparison.png"
 
-_MODE_LABELS = {ident: name for ident, name, _ in properties.SHADING_MODES}
-
-
 def _report_all(op, messages):
     for level, text in messages:
         op.report({level}, text)
 
 
-def _render_function():
-    """``phong_study.render.render_study``, or StudyError naming what is missing."""
-    from .study import StudyError
-    try:
-        from .render import render_study
-    except ImportError as exc:
-        raise StudyError("The Phong Study render module (phong_study.render) is missing from "
-                         f"this installation: reinstall the extension ({exc})") from exc
-    return render_study
-
-
 def _modes_label(materials):
     modes = sorted({m.phong_study.shading_mode for m in materials})
     if len(modes) == 1:
-        return _MODE_LABELS[modes[0]]
-    return "mixed (" + ", ".join(_MODE_LABELS[m] for m in modes) + ")"
+        return variants.label(variants.MODES, modes[0])
+    return "mixed (" + ", ".join(variants.label(variants.MODES, m) for m in modes) + ")"
 
 
 def _prepare_render(op, context, subdir):
-    """Checks shared by the render operators. Returns (out_dir, render_study, materials) or
-    None after reporting the error; warnings are reported and do not stop the render."""
+    """The render operators' preflight. Returns (out_dir, render_study, materials) or None
+    after reporting the refusal; warnings are reported and do not stop the render."""
     import os
 
-    from . import study
+    from . import preflight
+    from .render import render_study
     scene = context.scene
+    objects = preflight.study_objects(scene)
     try:
-        warnings = study.check_render(scene, scene.phong_study.engine)
-        base = study.output_folder(scene)
-        study.check_drawn_objects(scene)
-        render_study = _render_function()
-    except study.StudyError as exc:
+        warnings = preflight.preflight(scene, objects, scene.phong_study.engine).check()
+        base = preflight.output_folder(scene)
+    except preflight.StudyError as exc:
         op.report({"ERROR"}, str(exc))
         return None
     _report_all(op, [("WARNING", w) for w in warnings])
     out_dir = os.path.join(base, subdir)
     os.makedirs(out_dir, exist_ok=True)
-    materials = study.study_materials(study.study_objects(scene))
-    return out_dir, render_study, materials
+    return out_dir, render_study, preflight.study_materials(objects)
 
 
 def _timed_render(render_study, scene, out_dir):
@@ -87,9 +74,10 @@ class PHONG_OT_apply_study(Operator):
 
     def execute(self, context):
         from . import study
+        from .preflight import StudyError
         try:
             messages = study.apply_study(context.selected_objects, context.scene)
-        except study.StudyError as exc:
+        except StudyError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         except Exception as exc:  # a builder failed: apply_study undid its changes first
@@ -109,9 +97,10 @@ class PHONG_OT_restore(Operator):
 
     def execute(self, context):
         from . import study
+        from .preflight import StudyError
         try:
             messages = study.restore_study(context.selected_objects)
-        except study.StudyError as exc:
+        except StudyError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         _report_all(self, messages)
@@ -128,8 +117,8 @@ class PHONG_OT_set_mode(Operator):
     mode: EnumProperty(name="Mode", items=properties.SHADING_MODES, default="PHONG")
 
     def execute(self, context):
-        from . import study
-        materials = study.study_materials(context.selected_objects)
+        from .preflight import study_materials
+        materials = study_materials(context.selected_objects)
         if not materials:
             self.report({"ERROR"}, "No selected object shows a Phong Study material: select "
                                    "objects and click Apply Study first")
@@ -137,7 +126,8 @@ class PHONG_OT_set_mode(Operator):
         for material in materials:
             if material.phong_study.shading_mode != self.mode:
                 material.phong_study.shading_mode = self.mode  # its update rebuilds the tree
-        self.report({"INFO"}, f"{len(materials)} material(s) now {_MODE_LABELS[self.mode]}")
+        self.report({"INFO"}, f"{len(materials)} material(s) now "
+                              f"{variants.label(variants.MODES, self.mode)}")
         return {"FINISHED"}
 
 
@@ -200,7 +190,7 @@ class PHONG_OT_render_comparison(Operator):
                 os.makedirs(sub, exist_ok=True)
                 seconds, path = _timed_render(render_study, scene, sub)
                 tiles.append((comparison.load_linear_rgb(path),
-                              f"{_MODE_LABELS[mode]} · {seconds:.2f} s"))
+                              f"{variants.label(variants.MODES, mode)} · {seconds:.2f} s"))
                 wm.progress_update(k + 1)
             target = os.path.join(os.path.dirname(out_dir), COMPARISON_IMAGE)
             comparison.write_comparison(tiles, target)

@@ -8,6 +8,8 @@ builders, the exporter and the headless entry read them.
 Colours are linear RGB (subtype COLOR, no gamma), as the formula works in linear light.
 """
 
+import contextlib
+
 import bpy
 from bpy.props import (
     BoolProperty,
@@ -21,32 +23,22 @@ from bpy.props import (
 )
 from bpy.types import PropertyGroup
 
+from blender_phong import variants
+
+from .builders import build_study
+
 # --- enum items: (identifier, UI name, description) -------------------------------------------
 
-SHADING_MODES = (
-    ("FLAT", "Flat · per triangle",
-     "Evaluate the formula once per triangle, at its centroid with the face normal"),
-    ("GOURAUD", "Gouraud · per vertex",
-     "Evaluate the formula once per corner with its corner normal and interpolate the colours"),
-    ("PHONG", "Phong · per pixel",
-     "Interpolate the normals and evaluate the formula at every pixel"),
-)
+# Modes, backends and engines are named once, in blender_phong.variants.
+SHADING_MODES = variants.enum_items(variants.MODES)
+BACKENDS = variants.enum_items(variants.BACKENDS)
+ENGINES = variants.enum_items(variants.ENGINES)
 
 SPECULAR_MODELS = (
     ("PHONG", "Phong", "Specular term k_s · max(R·e, 0)^p with R the light direction mirrored "
      "about the normal"),
     ("BLINN", "Blinn-Phong", "Specular term k_s · max(n·h, 0)^p with h the half vector of the "
      "light and eye directions"),
-)
-
-BACKENDS = (
-    ("NODES", "Nodes", "Shader and Geometry nodes: Cycles and EEVEE, live in the viewport"),
-    ("OSL", "OSL", "The formula as an Open Shading Language script: Cycles on the CPU only"),
-)
-
-ENGINES = (
-    ("CYCLES", "Cycles", "Render studies with Cycles (CPU), verified within 1e-4"),
-    ("EEVEE", "EEVEE", "Render studies with EEVEE (half-float film), verified within 2e-3"),
 )
 
 SLOT_LINKS = (
@@ -66,6 +58,22 @@ DEFAULT_EXPONENT = 32.0
 
 # --- update callbacks ---------------------------------------------------------------------------
 
+#: Depth of :func:`deferred_rebuilds`: the material update callback does nothing while it is > 0.
+_deferred = [0]
+
+
+@contextlib.contextmanager
+def deferred_rebuilds():
+    """Change several study values without a rebuild after each one: the caller builds the
+    materials once afterwards (``builders.build_study``), where an error is raised to it rather
+    than printed by Blender's property-update machinery."""
+    _deferred[0] += 1
+    try:
+        yield
+    finally:
+        _deferred[0] -= 1
+
+
 def objects_using(material, scene):
     """The scene's mesh objects with ``material`` in one of their slots, in name order."""
     found = []
@@ -80,17 +88,8 @@ def objects_using(material, scene):
 def rebuild_material(material, scene):
     """Rebuild ``material``'s study node tree for every object of ``scene`` that uses it.
 
-    Returns the number of objects rebuilt. Raises ImportError with a clear message when the
-    builders are not installed, rather than leaving a stale tree behind without a word.
+    Returns the number of objects rebuilt.
     """
-    try:
-        from .builders import build_study
-    except ImportError as exc:
-        raise ImportError(
-            "Phong Study: the material builders (phong_study.builders.build_study) are missing "
-            f"from this installation, so '{material.name}' cannot be rebuilt: reinstall the "
-            "extension"
-        ) from exc
     users = objects_using(material, scene)
     for ob in users:
         build_study(ob, material, scene)
@@ -99,7 +98,7 @@ def rebuild_material(material, scene):
 
 def _material_update(self, context):
     material = self.id_data
-    if not self.is_study or context is None or context.scene is None:
+    if _deferred[0] or not self.is_study or context is None or context.scene is None:
         return
     rebuild_material(material, context.scene)
 

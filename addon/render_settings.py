@@ -9,6 +9,8 @@ and says so; anti-aliasing (N samples) is the one option a scene may ask for.
 
 import bpy
 
+from blender_phong import variants
+
 from .builders.common import TERMS
 
 #: Gaussian filter width (px) that makes one Cycles sample land on the pixel centre (measured to
@@ -196,8 +198,9 @@ def configure_study_render(scene, engine="CYCLES", aa_samples=1, undo=None):
     Returns a list of (setting, value, why) — what was set and why.
     """
     engine = engine.upper()
-    if engine not in ("CYCLES", "EEVEE"):
-        raise ValueError(f"engine: expected 'CYCLES' or 'EEVEE', got {engine!r}")
+    if engine.lower() not in variants.ENGINE_NAMES:
+        names = " or ".join(repr(e.upper()) for e in variants.ENGINE_NAMES)
+        raise ValueError(f"engine: expected {names}, got {engine!r}")
     if int(aa_samples) < 1:
         raise ValueError(f"aa_samples: expected an integer >= 1, got {aa_samples!r}")
     aa_samples = int(aa_samples)
@@ -225,7 +228,3 @@ def restore_settings(undo):
         except (AttributeError, TypeError, ValueError):
             pass
 
-
-def format_report(report):
-    """The report as text lines, for headless output and render.json."""
-    return [f"{name} = {value!r}: {why}" for name, value, why in report]

@@ -8,256 +8,21 @@ originals alive (an ID pointer in a property group counts as a user), so a save 
 between loses nothing. Restore puts every slot back and removes what Apply added: study
 materials nobody uses any more, the builders' "Phong Study" modifiers and their drivers.
 
-Every check runs before the first change, so a refused call leaves the file as it was; the
-operators turn ``StudyError`` into ``self.report({'ERROR'}, ...)`` and ``{'CANCELLED'}``.
+Apply runs :func:`preflight.preflight` before its first change, so a refused call leaves the
+file as it was; the operators turn ``StudyError`` into ``self.report({'ERROR'}, ...)`` and
+``{'CANCELLED'}``.
 """
 
 import hashlib
-import math
-import os
 
 import bpy
 
 from . import properties
+from .builders import build_study
+from .preflight import StudyError, linked_library, preflight, study_materials
 
 #: Prefix of every modifier and generated data-block the builders name after the study.
 STUDY_PREFIX = "Phong Study"
-
-#: Object types Blender can turn into a mesh; refused with the menu path to convert them.
-_CONVERTIBLE = {"CURVE": "curve", "SURFACE": "surface", "FONT": "text", "META": "metaball",
-                "CURVES": "hair curves", "GPENCIL": "grease pencil",
-                "GREASEPENCIL": "grease pencil"}
-
-
-class StudyError(Exception):
-    """Bad input. The message names the object (or scene, material, folder) and what to do."""
-
-
-# --- checks -------------------------------------------------------------------------------------
-
-def object_refusal(ob):
-    """Why the study cannot be applied to ``ob``, or None when it can."""
-    if ob.type in _CONVERTIBLE:
-        return (f"'{ob.name}' is a {_CONVERTIBLE[ob.type]} object, not a mesh: convert it with "
-                "Object › Convert › Mesh, then apply the study again")
-    if ob.type != "MESH":
-        kind = ob.type.lower()
-        article = "an" if kind[0] in "aeiou" else "a"
-        return (f"'{ob.name}' is {article} {kind} object, not a mesh: the study shades "
-                "mesh faces only, so deselect it")
-    linked = _linked_library(ob) or _linked_library(ob.data)
-    if linked is not None:
-        return (f"'{ob.name}' is linked from library '{linked}' and cannot be edited: make it "
-                "local (Object › Relations › Make Local) and apply the study again")
-    if len(ob.data.polygons) == 0:
-        return (f"Mesh '{ob.name}' has no faces, only vertices or edges: fill it with faces "
-                "(Edit Mode › F), or leave it out (deselect it, or disable it in renders)")
-    return None
-
-
-def _linked_library(id_block):
-    """The library file path ``id_block`` is linked from (and not overridden), or None."""
-    if id_block is None or id_block.library is None:
-        return None
-    return id_block.library.filepath
-
-
-def check_objects(objects):
-    """Raise StudyError naming every object the study cannot be applied to."""
-    if not objects:
-        raise StudyError("No object selected: select one or more mesh objects in the 3D "
-                         "Viewport, then apply the study")
-    refusals = [msg for ob in objects if (msg := object_refusal(ob)) is not None]
-    if refusals:
-        raise StudyError("; ".join(refusals))
-
-
-def light_warnings(scene):
-    """Warnings (not errors) about the scene's lights for Apply: the viewport still works."""
-    from .livelinks import study_lights, unsupported_lights
-    warnings = []
-    if not study_lights(scene):
-        warnings.append(f"Scene '{scene.name}' has no point, sun or spot light: the formula "
-                        "sums over lights (ambient included), so the study renders black until "
-                        "you add one")
-    for ob in unsupported_lights(scene):
-        warnings.append(f"Light '{ob.name}' is an {ob.data.type.lower()} light, which the study "
-                        "ignores: change it to Point, Sun or Spot")
-    return warnings
-
-
-def material_value_error(material):
-    """Why ``material``'s study values cannot be rendered (NaN, negative, inf), or None."""
-    s = material.phong_study
-    for name in ("ambient", "diffuse", "specular"):
-        values = tuple(getattr(s, name))
-        if not all(math.isfinite(x) and x >= 0.0 for x in values):
-            shown = ", ".join(f"{x:g}" for x in values)
-            return (f"Material '{material.name}' has {name} ({shown}): set each channel to a "
-                    "finite value ≥ 0 in the Phong Study panel")
-    if not (math.isfinite(s.exponent) and s.exponent >= 0.0):
-        return (f"Material '{material.name}' has exponent {s.exponent:g}: set a finite value "
-                "≥ 0 in the Phong Study panel")
-    return None
-
-
-def study_materials(objects):
-    """The distinct study materials in ``objects``' slots, in name order."""
-    found = {slot.material for ob in objects if ob.type == "MESH" for slot in ob.material_slots
-             if slot.material is not None and slot.material.phong_study.is_study}
-    return sorted(found, key=lambda m: m.name)
-
-
-def study_objects(scene):
-    """The scene's visible mesh objects that show a study material, in name order."""
-    return sorted(
-        (ob for ob in scene.objects
-         if ob.type == "MESH" and not ob.hide_render
-         and any(s.material is not None and s.material.phong_study.is_study
-                 for s in ob.material_slots)),
-        key=lambda ob: ob.name)
-
-
-#: Object types that Cycles or EEVEE draw without being meshes; the evaluator would miss them.
-_DRAWN_NON_MESH = {"CURVES": "hair curves", "POINTCLOUD": "point cloud", "VOLUME": "volume",
-                   "GPENCIL": "grease pencil", "GREASEPENCIL": "grease pencil"}
-
-
-def _faces_drawn(ob, depsgraph):
-    """How many faces ``ob`` (a curve, surface, text or metaball) renders as, through its
-    evaluated mesh: a bare path or an empty text draws nothing and may stay."""
-    evaluated = ob.evaluated_get(depsgraph)
-    mesh = evaluated.to_mesh()
-    try:
-        return 0 if mesh is None else len(mesh.polygons)
-    finally:
-        evaluated.to_mesh_clear()
-
-
-def drawn_non_mesh_error(scene):
-    """Why a non-mesh object visible in renders makes the study render wrong, or None.
-
-    Empties, cameras and lights draw nothing. A curve, surface, text or metaball that evaluates
-    to faces, hair curves, point clouds, volumes and grease pencil would appear in the render
-    with the user's own material and be missing from the evaluator's scene.
-    """
-    depsgraph = None
-    for ob in sorted(scene.objects, key=lambda o: o.name):
-        if ob.hide_render:
-            continue
-        if ob.type in _DRAWN_NON_MESH:
-            kind = _DRAWN_NON_MESH[ob.type]
-        elif ob.type in _CONVERTIBLE:
-            if depsgraph is None:
-                depsgraph = bpy.context.evaluated_depsgraph_get()
-            if _faces_drawn(ob, depsgraph) == 0:
-                continue
-            kind = _CONVERTIBLE[ob.type]
-        else:
-            continue
-        return (f"'{ob.name}' is a {kind} object that renders, but the study shades meshes "
-                "only: convert it with Object › Convert › Mesh and apply the study, or "
-                "disable it in renders")
-    return None
-
-
-def check_scene(scene):
-    """The checks a study render needs before any study material exists: an active camera, only
-    supported lights, no drawn non-mesh object, and valid values in every study material already
-    in the scene's slots. Raises StudyError; changes nothing.
-
-    The headless render runs this before it applies the study, so a refusal there never runs a
-    builder on bad values.
-    """
-    _check_camera_and_lights(scene)
-    meshes = [ob for ob in scene.objects if ob.type == "MESH" and not ob.hide_render]
-    for material in study_materials(meshes):
-        if (msg := material_value_error(material)) is not None:
-            raise StudyError(msg)
-    check_drawn_objects(scene)
-
-
-def check_drawn_objects(scene):
-    """Raise StudyError when a non-mesh object would appear in the render (see
-    :func:`drawn_non_mesh_error`). Separate from :func:`check_render` because it evaluates the
-    depsgraph: the operators run it last, after the cheap checks and the output folder."""
-    if (msg := drawn_non_mesh_error(scene)) is not None:
-        raise StudyError(msg)
-
-
-def _check_camera_and_lights(scene):
-    from .livelinks import unsupported_lights
-    if scene.camera is None:
-        raise StudyError(f"Scene '{scene.name}' has no active camera: add a camera and make it "
-                         "active (View › Cameras › Set Active Object as Camera)")
-    bad_lights = unsupported_lights(scene)
-    if bad_lights:
-        names = ", ".join(f"'{ob.name}' ({ob.data.type.lower()})" for ob in bad_lights)
-        raise StudyError(f"Unsupported light {names}: the formula knows point, sun and spot "
-                         "lights only, so change its type or disable it in renders")
-
-
-def check_render(scene, engine):
-    """Raise StudyError for what makes a study render of ``scene`` impossible or wrong
-    (besides :func:`check_drawn_objects`, which callers run as well).
-
-    engine : 'CYCLES' or 'EEVEE'. Returns the list of warnings (e.g. no lights).
-    """
-    from .livelinks import study_lights
-    _check_camera_and_lights(scene)
-    objects = study_objects(scene)
-    if not objects:
-        raise StudyError(f"No object in scene '{scene.name}' shows a Phong Study material: "
-                         "select mesh objects and click Apply Study first")
-    for ob in scene.objects:
-        if ob.type == "MESH" and not ob.hide_render and ob not in objects:
-            raise StudyError(f"Mesh '{ob.name}' shows no Phong Study material, so the evaluator "
-                             "cannot reproduce it: apply the study to it or disable it in "
-                             "renders")
-        if ob in objects and any(s.material is None or not s.material.phong_study.is_study
-                                 for s in ob.material_slots):
-            raise StudyError(f"Mesh '{ob.name}' mixes study and other materials: apply the "
-                             "study to it again so every slot shows a study material")
-    for material in study_materials(objects):
-        if (msg := material_value_error(material)) is not None:
-            raise StudyError(msg)
-        if material.phong_study.backend == "OSL":
-            if engine == "EEVEE":
-                raise StudyError(f"Material '{material.name}' uses the OSL backend, which EEVEE "
-                                 "cannot run: set its backend to Nodes or the engine to Cycles")
-            if not bpy.app.build_options.cycles_osl:
-                raise StudyError(f"Material '{material.name}' uses the OSL backend, but this "
-                                 "Blender is built without OSL: set its backend to Nodes")
-    warnings = []
-    if not study_lights(scene):
-        warnings.append(f"Scene '{scene.name}' has no point, sun or spot light: the render is "
-                        "black (the formula sums over lights, ambient included)")
-    return warnings
-
-
-def output_folder(scene):
-    """The study's output folder as an absolute path, created and checked writable.
-
-    Raises StudyError when it is relative to an unsaved file or cannot be written.
-    """
-    raw = scene.phong_study.output_dir
-    if not raw:
-        raise StudyError("The Phong Study output folder is empty: choose a folder in the "
-                         "Phong panel (Output Folder)")
-    if raw.startswith("//") and not bpy.data.filepath:
-        raise StudyError(f"The output folder '{raw}' is relative to the .blend file, which is "
-                         "not saved yet: save the file or choose an absolute folder")
-    path = os.path.normpath(bpy.path.abspath(raw))
-    try:
-        os.makedirs(path, exist_ok=True)
-        probe = os.path.join(path, ".phong_study_write_test")
-        with open(probe, "w") as fh:
-            fh.write("ok")
-        os.remove(probe)
-    except OSError as exc:
-        raise StudyError(f"The output folder '{path}' is not writable ({exc.strerror}): choose "
-                         "another folder in the Phong panel (Output Folder)") from exc
-    return path
 
 
 def _uses_nodes(material):
@@ -368,16 +133,6 @@ def study_material_for(original):
     return material
 
 
-def _builder():
-    try:
-        from .builders import build_study
-    except ImportError as exc:
-        raise StudyError("The Phong Study material builders are missing from this "
-                         "installation (phong_study.builders.build_study): reinstall the "
-                         f"extension ({exc})") from exc
-    return build_study
-
-
 def _remember(ob):
     st = ob.phong_study
     st.originals.clear()
@@ -414,17 +169,18 @@ def _assign(ob):
     return assigned
 
 
-def apply_study(objects, scene):
-    """Apply the study to ``objects`` (mesh objects) and build their materials.
+def apply_study(objects, scene, settings=None):
+    """Apply the study to ``objects`` (mesh objects) and build each of their materials once.
 
+    settings : optional {``material.phong_study`` attribute: value} (e.g. ``shading_mode``,
+        ``backend``) given to every study material of ``objects`` before it is built.
     Idempotent: objects that already show the study are only rebuilt. Returns the messages to
-    show (warnings about lights, what was applied). Raises StudyError before any change.
+    show (warnings about lights, what was applied). Raises StudyError (the refusals of
+    :func:`preflight.preflight`) before any change.
     """
     objects = list(objects)
-    check_objects(objects)
-    build_study = _builder()
-    messages = [("WARNING", w) for w in light_warnings(scene)]
-    done = []
+    messages = [("WARNING", w) for w in preflight(scene, objects, None).check()]
+    done, before = [], {}
     try:
         pairs = []
         for ob in objects:
@@ -434,10 +190,20 @@ def apply_study(objects, scene):
             _remember(ob)
             done.append(ob)
             pairs += [(ob, m) for m in dict.fromkeys(_assign(ob))]
+        with properties.deferred_rebuilds():
+            for material in dict.fromkeys(m for _, m in pairs):
+                s = material.phong_study
+                before[material] = {key: getattr(s, key) for key in settings or {}}
+                for key, value in (settings or {}).items():
+                    setattr(s, key, value)
         for ob, material in pairs:
             build_study(ob, material, scene)
     except Exception:
         # A builder failed half-way: undo this call's changes, then let the caller report it.
+        with properties.deferred_rebuilds():
+            for material, values in before.items():
+                for key, value in values.items():
+                    setattr(material.phong_study, key, value)
         for ob in done:
             _restore_object(ob, [])
         _purge_unused()
@@ -555,7 +321,7 @@ def restore_study(objects):
         raise StudyError(f"{names}: the Phong Study is not applied, so there is nothing to "
                          "restore")
     for ob in applied:
-        if (lib := _linked_library(ob) or _linked_library(ob.data)) is not None:
+        if (lib := linked_library(ob) or linked_library(ob.data)) is not None:
             raise StudyError(f"'{ob.name}' is linked from library '{lib}' and cannot be "
                              "edited: make it local first")
     notes = []

@@ -122,7 +122,7 @@ def build_parser():
 
     d = sub.add_parser("demo", help="run a classroom demo (demo_scenes/NAME.py in Blender): "
                        "labelled images, each study render verified; or evaluate a built-in "
-                       "evaluator scene (sphere, modes, ortho) without Blender")
+                       "evaluator scene (ellipsoid, modes, ortho) without Blender")
     d.add_argument("name", metavar="NAME")
     d.add_argument("-o", "--output", required=True, metavar="DIR")
     d.add_argument("--resolution", nargs=2, type=positive_int, metavar=("W", "H"))

@@ -2,9 +2,10 @@
 
 ``build(name, resolution=(w, h))`` returns a fresh scene; ``NAMES`` lists the names:
 
-- ``sphere``: a low-poly smooth UV sphere (Phong shading) beside a non-uniformly scaled sphere
-  (an ellipsoid, whose normals need (M⁻¹)ᵀ), on a flat-shaded floor; one point and one sun light;
-  perspective camera;
+- ``ellipsoid``: a low-poly smooth UV sphere (Phong shading) beside a non-uniformly scaled
+  sphere (an ellipsoid, whose normals need (M⁻¹)ᵀ), on a flat-shaded floor; one point and one
+  sun light; perspective camera. (Not the Blender scene of ``blender-phong render --demo
+  sphere``, which the add-on's headless entry builds in bpy.)
 - ``modes``: three identical low-poly spheres, flat, Gouraud and Phong from left to right, under
   one point light: the lecture's comparison in one picture;
 - ``ortho``: the ``modes`` spheres through an orthographic camera with a sun light (e is then the
@@ -18,7 +19,7 @@ import numpy as np
 from . import meshgen
 from .scene import Camera, Light, Material, MeshObject, RenderInfo, Scene
 
-NAMES = ("sphere", "modes", "ortho")
+NAMES = ("ellipsoid", "modes", "ortho")
 
 
 def look_at(eye, target, up=(0.0, 0.0, 1.0)):
@@ -55,7 +56,7 @@ def _camera(resolution, C, **kw):
     return Camera(matrix_world=C, resolution_x=int(w), resolution_y=int(h), **kw)
 
 
-def _sphere(resolution):
+def _ellipsoid(resolution):
     materials = [
         Material(name="Red Phong", ambient=[0.05, 0.01, 0.01], diffuse=[0.7, 0.1, 0.1],
                  specular=[0.5, 0.5, 0.5], exponent=40.0, shading="phong"),
@@ -120,7 +121,7 @@ def _ortho(resolution):
     return Scene(camera=camera, lights=lights, materials=materials, objects=objects)
 
 
-_BUILDERS = {"sphere": _sphere, "modes": _modes, "ortho": _ortho}
+_BUILDERS = {"ellipsoid": _ellipsoid, "modes": _modes, "ortho": _ortho}
 
 
 def build(name, resolution=(640, 360)):

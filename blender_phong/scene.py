@@ -16,17 +16,18 @@ from pathlib import Path
 
 import numpy as np
 
-from . import SCHEMA_VERSION
+from . import SCHEMA_VERSION, variants
 
 SCHEMA_NAME = "phong-study-scene"
 
 CAMERA_TYPES = ("PERSP", "ORTHO")
 SENSOR_FITS = ("AUTO", "HORIZONTAL", "VERTICAL")
 LIGHT_TYPES = ("POINT", "SUN", "SPOT")
-SHADING_MODES = ("flat", "gouraud", "phong")
+SHADING_MODES = variants.MODE_NAMES
 SPECULAR_MODELS = ("phong", "blinn")
 FLAT_AT = ("centroid", "provoking")
-ENGINES = ("cycles", "eevee", "evaluator")
+#: Which engine rendered the scene (its tolerance); "evaluator" for scenes made without Blender.
+ENGINES = variants.ENGINE_NAMES + ("evaluator",)
 
 
 class SceneError(ValueError):

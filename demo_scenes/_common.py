@@ -74,10 +74,9 @@ def parse_args(name, description, resolution=(480, 360), extra=()):
 
 
 def finish(code):
-    """Leave the process: bpy 4.5 can hang in its exit handlers after a render."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    """Leave the process (``headless.finish``: bpy 4.5 can hang in its exit handlers after a
+    render)."""
+    addon("headless").finish(code)
 
 
 # --- the add-on ---------------------------------------------------------------------------------
@@ -213,57 +212,66 @@ def give_material(ob, mat):
 
 
 def apply_study(scene, objects, mode="PHONG", backend="NODES", **values):
-    """Apply the study to ``objects`` and set every study material's values.
+    """Apply the study to ``objects`` with these values, each material built once.
 
     values : ambient, diffuse, specular (linear RGB), exponent, specular_model. A value left
     out keeps the add-on's default (k_d from the base colour).
     Returns the study materials.
     """
     study = addon("study")
-    for level, text in study.apply_study(objects, scene):
+    settings = _settings(mode=mode, backend=backend, **values)
+    for level, text in study.apply_study(objects, scene, settings):
         if level != "INFO":
             print(f"{level.lower()}: {text}", file=sys.stderr)
-    materials = study.study_materials(objects)
-    for mat in materials:
-        set_study(mat, mode=mode, backend=backend, **values)
-    rebuild(scene, objects)
+    return addon("preflight").study_materials(objects)
+
+
+def set_study(scene, objects, **values):
+    """Give every study material of ``objects`` these values (``mode`` for the shading mode),
+    then build each of them once: a builder error is raised here rather than printed by
+    Blender's property-update machinery."""
+    materials = addon("preflight").study_materials(objects)
+    with addon("properties").deferred_rebuilds():
+        for mat in materials:
+            for key, value in _settings(**values).items():
+                setattr(mat.phong_study, key, value)
+    build_study = addon("builders").build_study
+    for ob in objects:
+        for mat in addon("preflight").study_materials([ob]):
+            build_study(ob, mat, scene)
     return materials
 
 
-def set_study(mat, **values):
-    s = mat.phong_study
+def _settings(**values):
+    """``material.phong_study`` attributes from the demos' keywords."""
+    out = {}
     for key, value in values.items():
-        if key in ("mode", "shading_mode"):
-            s.shading_mode = value.upper()
+        if key == "mode":
+            out["shading_mode"] = value.upper()
         elif key == "backend":
-            s.backend = value.upper()
+            out["backend"] = value.upper()
         else:
-            setattr(s, key, value)
-
-
-def rebuild(scene, objects):
-    """Build every study material once more, so a builder error is raised here rather than
-    printed by Blender's property-update machinery."""
-    study = addon("study")
-    build_study = addon("builders").build_study
-    for ob in objects:
-        for mat in study.study_materials([ob]):
-            build_study(ob, mat, scene)
+            out[key] = value
+    return out
 
 
 # --- renders, verification ----------------------------------------------------------------------
 
-def study_render(scene, out_dir):
-    """One study render (Cycles, one sample at each pixel centre) into ``out_dir``.
+def study_render(scene, out_dir, label, log):
+    """One study render (Cycles, one sample at each pixel centre) into ``out_dir``, verified
+    against the evaluator (:func:`verify`, recorded in ``log``).
 
     Returns the add-on's result dict (paths, 'render_seconds', ...).
     """
-    study = addon("study")
-    for warning in study.check_render(scene, "CYCLES"):
+    preflight = addon("preflight")
+    checked = preflight.preflight(scene, preflight.study_objects(scene), "CYCLES")
+    for warning in checked.check():
         print(f"warning: {warning}", file=sys.stderr)
     os.makedirs(out_dir, exist_ok=True)
     with quiet(os.path.join(out_dir, "blender.log")):
-        return addon("render").render_study(scene, out_dir, "CYCLES", 1)
+        result = addon("render").render_study(scene, out_dir, "CYCLES", 1)
+    verify(out_dir, label, log)
+    return result
 
 
 @contextlib.contextmanager
@@ -443,12 +451,12 @@ def _fmt(v):
 def run(main):
     """Run a demo's ``main()`` (returns an exit code) and leave the process with it. Bad
     input the add-on reports (StudyError, ValueError) is one stderr line and exit 2."""
-    study = addon("study")
+    from blender_phong.arguments import one_line
+
     try:
         code = main()
-    except (study.StudyError, ValueError, OSError) as exc:
-        print(f"demo: error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}",
-              file=sys.stderr)
+    except (addon("preflight").StudyError, ValueError, OSError) as exc:
+        print(f"demo: error: {one_line(exc)}", file=sys.stderr)
         code = BAD_INPUT
     except Exception:  # noqa: BLE001 - a bug: show it, then still leave without hanging
         import traceback

@@ -40,16 +40,13 @@ def main():
     demo.give_material(sphere, demo.material("Green", DIFFUSE))
     demo.point_light(scene, "Key", (2.0, -3.5, 2.5), (1.0, 1.0, 1.0))
     demo.camera(scene, (0.05, -4.0, 0.3), (0.0, 0.0, 0.0), lens=60, resolution=args.resolution)
-    materials = demo.apply_study(scene, [sphere], mode="PHONG", ambient=AMBIENT, diffuse=DIFFUSE,
-                                 specular=(K_S, K_S, K_S), exponent=EXPONENTS[0])
+    demo.apply_study(scene, [sphere], mode="PHONG", ambient=AMBIENT, diffuse=DIFFUSE,
+                     specular=(K_S, K_S, K_S), exponent=EXPONENTS[0])
     checks, tiles, areas = [], [], []
     for p in EXPONENTS:
-        for mat in materials:
-            demo.set_study(mat, exponent=p)
-        demo.rebuild(scene, [sphere])
+        demo.set_study(scene, [sphere], exponent=p)
         out = os.path.join(args.out, f"p{int(p)}")
-        result = demo.study_render(scene, out)
-        demo.verify(out, f"p = {p:g}", checks)
+        result = demo.study_render(scene, out, f"p = {p:g}", checks)
         layers = demo.read_layers(result["render"])
         # Highlight area: pixels brighter (green) than diffuse + ambient can make them by more
         # than half of k_s (read from the combined image: not every Blender writes the AOVs).

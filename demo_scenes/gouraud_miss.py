@@ -35,16 +35,13 @@ def main():
     light = centre + np.array([0.0, 2.6, 4.6])
     demo.point_light(scene, "Key", tuple(light), (1.0, 1.0, 1.0))
     demo.camera(scene, tuple(eye), tuple(centre), lens=35, resolution=args.resolution)
-    materials = demo.apply_study(scene, [tri], ambient=AMBIENT, diffuse=DIFFUSE,
-                                 specular=(K_S, K_S, K_S), exponent=150.0)
+    demo.apply_study(scene, [tri], ambient=AMBIENT, diffuse=DIFFUSE,
+                     specular=(K_S, K_S, K_S), exponent=150.0)
     checks, renders = [], {}
     for mode in ("GOURAUD", "PHONG"):
-        for mat in materials:
-            demo.set_study(mat, mode=mode)
-        demo.rebuild(scene, [tri])
+        demo.set_study(scene, [tri], mode=mode)
         out = os.path.join(args.out, mode.lower())
-        result = demo.study_render(scene, out)
-        demo.verify(out, mode.lower(), checks)
+        result = demo.study_render(scene, out, mode.lower(), checks)
         renders[mode] = (demo.read_layers(result["render"]), result["render_seconds"])
     g, p = renders["GOURAUD"][0], renders["PHONG"][0]
     # Read from the combined image (the AOVs are not in every Blender's EXR): the brightest

@@ -84,8 +84,7 @@ def main():
                      specular=(0.25, 0.25, 0.25), exponent=40.0)
     checks = []
     out_local = os.path.join(args.out, "local")
-    local = demo.study_render(scene, out_local)
-    demo.verify(out_local, "local (study, Phong)", checks)
+    local = demo.study_render(scene, out_local, "local (study, Phong)", checks)
     local_rgb = demo.read_layers(local["render"])["Combined"][..., :3]
 
     # The same objects with their own (Principled) materials back, path traced.

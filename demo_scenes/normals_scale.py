@@ -73,8 +73,7 @@ def main():
                                 (right, wrong, "right: n' = (M⁻¹)ᵀ n")):
         shown.hide_render, hidden.hide_render = False, True
         out = os.path.join(args.out, shown.name.lower())
-        result = demo.study_render(scene, out)
-        demo.verify(out, text, checks)
+        result = demo.study_render(scene, out, text, checks)
         angles[shown.name] = _angles_to_truth(Scene.load(result["scene"]), shown.name)
         rgb = demo.read_layers(result["render"])["Combined"][..., :3]
         tiles.append((rgb, [text, f"normal error max {angles[shown.name][0]:.1f}°, "

@@ -31,9 +31,8 @@ def main():
     demo.apply_study(scene, [sphere], mode="PHONG", backend="NODES",
                      ambient=(0.08, 0.08, 0.1), specular=(0.7, 0.7, 0.7), exponent=24.0)
     out = os.path.join(args.out, "render")
-    result = demo.study_render(scene, out)
     checks = []
-    demo.verify(out, "phong, combined and the three AOVs", checks)
+    result = demo.study_render(scene, out, "phong, combined and the three AOVs", checks)
     layers = demo.read_layers(result["render"])
     combined = layers["Combined"][..., :3]
     missing = [t for t in ("ambient", "diffuse", "specular") if t not in layers]

@@ -38,20 +38,17 @@ def main():
         spheres.append(demo.give_material(ob, demo.material(ob.name, (0.75, 0.35, 0.2))))
     demo.point_light(scene, "Key", (2.5, -3.0, 3.0), (1.0, 0.97, 0.92))
     demo.camera(scene, (0.05, -4.2, 0.6), (0.0, 0.0, 0.0), lens=60, resolution=args.resolution)
-    materials = demo.apply_study(scene, spheres, ambient=(0.03, 0.02, 0.02),
-                                 specular=(0.6, 0.6, 0.6), exponent=40.0)
+    demo.apply_study(scene, spheres, ambient=(0.03, 0.02, 0.02),
+                     specular=(0.6, 0.6, 0.6), exponent=40.0)
     checks, rows, table, truth = [], [], [], None
     for mode in MODES:
-        for mat in materials:
-            demo.set_study(mat, mode=mode)
+        demo.set_study(scene, spheres, mode=mode)
         row = []
         for ob, (segments, rings) in zip(spheres, LEVELS):
             for other in spheres:
                 other.hide_render = other is not ob
-            demo.rebuild(scene, [ob])
             out = os.path.join(args.out, f"{mode.lower()}_{segments}x{rings}")
-            result = demo.study_render(scene, out)
-            demo.verify(out, f"{mode.lower()} {segments}×{rings}", checks)
+            result = demo.study_render(scene, out, f"{mode.lower()} {segments}×{rings}", checks)
             if truth is None:
                 exported = Scene.load(result["scene"])
                 truth = rays.shade_sphere(exported.camera, exported.lights,

@@ -51,9 +51,8 @@ def main():
     demo.apply_study(scene, [box], mode="PHONG", ambient=(0.04, 0.04, 0.04),
                      specular=(0.3, 0.3, 0.3), exponent=20.0)
     out = os.path.join(args.out, "render")
-    result = demo.study_render(scene, out)
     checks = []
-    demo.verify(out, "phong", checks)
+    result = demo.study_render(scene, out, "phong", checks)
 
     # The chain, from the files the evaluator reads (the same numbers it projects with).
     exported = Scene.load(result["scene"])

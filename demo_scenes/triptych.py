@@ -29,16 +29,13 @@ def main():
     demo.point_light(scene, "Key", (2.5, -3.0, 3.0), (1.0, 0.97, 0.92))
     demo.sun_light(scene, "Fill", (0.9, 0.0, -2.2), (0.15, 0.18, 0.25))
     demo.camera(scene, (0.0, -5.2, 1.2), (0.0, 0.0, 0.0), lens=60, resolution=args.resolution)
-    materials = demo.apply_study(scene, [sphere], ambient=(0.04, 0.02, 0.02),
-                                 specular=(0.6, 0.6, 0.6), exponent=40.0)
+    demo.apply_study(scene, [sphere], ambient=(0.04, 0.02, 0.02),
+                     specular=(0.6, 0.6, 0.6), exponent=40.0)
     checks, tiles = [], []
     for mode in MODES:
-        for mat in materials:
-            demo.set_study(mat, mode=mode)
-        demo.rebuild(scene, [sphere])
+        demo.set_study(scene, [sphere], mode=mode)
         out = os.path.join(args.out, mode.lower())
-        result = demo.study_render(scene, out)
-        demo.verify(out, mode.lower(), checks)
+        result = demo.study_render(scene, out, mode.lower(), checks)
         rgb = demo.read_layers(result["render"])["Combined"][..., :3]
         tiles.append((rgb, [f"{mode.title()}  {result['render_seconds'] * 1000:.0f} ms"]))
     images = []
@@ -47,9 +44,7 @@ def main():
                      log=images)
     # The scene itself, to open in Blender (with the extension installed) and explore: switch
     # modes in the sidebar's Phong tab, move the light, Render Comparison.
-    for mat in materials:
-        demo.set_study(mat, mode="PHONG")
-    demo.rebuild(scene, [sphere])
+    demo.set_study(scene, [sphere], mode="PHONG")
     blend = os.path.join(args.out, f"{NAME}.blend")
     bpy.ops.wm.save_as_mainfile(filepath=blend, copy=True)
     print(f"wrote {blend}")

@@ -314,7 +314,7 @@ def test_demo_unknown_name(capsys, tmp_path):
     pytest.importorskip("blender_phong.demo")
     # The message lists both kinds of demo: the classroom scripts and the evaluator scenes.
     assert_bad_input(run(capsys, "demo", "no-such-demo", "-o", tmp_path), "no-such-demo",
-                     "triptych", "sphere")
+                     "triptych", "ellipsoid")
 
 
 def test_demo_scripts_are_the_checkout_files(monkeypatch, tmp_path):
@@ -385,9 +385,9 @@ def test_render_then_verify_with_real_blender(capsys, tmp_path):
 
     if importlib.util.find_spec("phong_study.headless") is None:
         pytest.skip("phong_study.headless (the add-on's headless entry) is not there yet")
-    demo = pytest.importorskip("blender_phong.demo")
     out = tmp_path / "out"
-    proc = subprocess.run([console_script(), "render", "--demo", demo.NAMES[0], "--mode",
+    # --demo sphere is the headless entry's Blender scene (not an evaluator scene of demo.py)
+    proc = subprocess.run([console_script(), "render", "--demo", "sphere", "--mode",
                            "phong", "--backend", "nodes", "--engine", "cycles", "-o", str(out),
                            "--resolution", "160", "120"], capture_output=True, text=True,
                           timeout=900)

@@ -46,7 +46,7 @@ def test_demo_scenes_evaluate(name):
 
 
 def test_sphere_demo_has_the_promised_parts():
-    sc = demo.build("sphere", resolution=(64, 36))
+    sc = demo.build("ellipsoid", resolution=(64, 36))
     assert {light.type for light in sc.lights} == {"POINT", "SUN"}
     assert sc.camera.type == "PERSP" and sc.camera.size == (64, 36)
     scales = [np.linalg.svd(ob.matrix_world[:3, :3], compute_uv=False) for ob in sc.objects]

@@ -36,15 +36,8 @@ MODIFIER_NAME = "Phong Study"
 #: Coefficients at or below this are treated as zero: the term is left out of the shader.
 ZERO_COEFFICIENT = 0.0
 
-#: Smallest spot smoothstep width (in cosine): stands in for 0 so blend = 0 is a hard edge.
-SPOT_MIN_WIDTH = 1e-12
-
 _COLUMN = 200
 _ROW = 170
-
-
-def is_blender5():
-    return bpy.app.version >= (5, 0, 0)
 
 
 def present_terms(settings, n_lights):
@@ -158,21 +151,19 @@ def light_terms(g, P, N, E, light, coeffs, terms, specular_model, exponent):
     g : Graph
     P, N, E : sockets, world position, unit normal, unit vector towards the viewer (e)
     light : dict with
-        'type'      : 'POINT' | 'SUN' | 'SPOT'
-        'position'  : socket, world light position (POINT, SPOT)
-        'axis'      : socket, the light's world +Z axis, any length (SUN: towards the sun;
-                      SPOT: opposite to the beam)
+        'type'      : 'POINT' | 'SUN' (livelinks.SUPPORTED_LIGHT_TYPES)
+        'position'  : socket, world light position (POINT)
+        'axis'      : socket, the light's world +Z axis, any length (SUN: towards the sun)
         'radiance'  : socket, c_l (colour × intensity)
         'attenuation' : None or (k_c, k_l, k_q) floats (not for SUN)
-        'spot'      : SPOT only: (spot_size, spot_blend), sockets or floats
     coeffs : dict term → (r, g, b) floats, k_a / k_d / k_s
     terms : the present terms (a subset of TERMS)
     specular_model : 'PHONG' (max(R·e,0)^p) or 'BLINN' (max(n·h,0)^p)
     exponent : p ≥ 0
 
-    Returns dict term → socket. The whole light (ambient too) is scaled by attenuation and the
-    spot cone, as OpenGL does; the specular term only lights the side facing the light
-    (n·L > 0), as in the lecture's "lit side".
+    Returns dict term → socket. The whole light (ambient too) is scaled by attenuation, as
+    OpenGL does; the specular term only lights the side facing the light (n·L > 0), as in the
+    lecture's "lit side".
     """
     if light["type"] == "SUN":
         L = g.vmath("NORMALIZE", light["axis"], label="L")
@@ -182,8 +173,8 @@ def light_terms(g, P, N, E, light, coeffs, terms, specular_model, exponent):
         L = g.vmath("NORMALIZE", to_light, label="L")
         dist = g.vmath("LENGTH", to_light, label="d") if light.get("attenuation") else None
 
-    # c: the light's colour after attenuation and spot cone (a scalar factor on c_l).
-    factor = None
+    # c: the light's colour after attenuation (a scalar factor on c_l).
+    c = light["radiance"]
     if light.get("attenuation"):
         kc, kl, kq = light["attenuation"]
         # k_c + k_l d + k_q d², evaluated Horner-style as k_c + d (k_l + k_q d).
@@ -192,10 +183,6 @@ def light_terms(g, P, N, E, light, coeffs, terms, specular_model, exponent):
         denom = g.math("MULTIPLY", inner, dist)
         denom = g.math("ADD", denom, kc, label="k_c + k_l d + k_q d²")
         factor = g.math("DIVIDE", 1.0, denom, label="attenuation")
-    if light["type"] == "SPOT":
-        factor = _times(g, factor, _spot_cone(g, L, light["axis"], *light["spot"]))
-    c = light["radiance"]
-    if factor is not None:
         c = g.vmath("SCALE", c, scale=factor, label="c_l (attenuated)")
 
     out = {}
@@ -223,26 +210,6 @@ def light_terms(g, P, N, E, light, coeffs, terms, specular_model, exponent):
         ks_c = g.vmath("MULTIPLY", c, coeffs["specular"], label="c_l k_s")
         out["specular"] = g.vmath("SCALE", ks_c, scale=lobe, label="specular")
     return out
-
-
-def _times(g, a, b):
-    return b if a is None else g.math("MULTIPLY", a, b)
-
-
-def _spot_cone(g, L, axis, size, blend):
-    """Blender's spot cone factor smoothstep(0, 1, (cos θ − cos(size/2)) / width), with θ the
-    angle between the beam (−axis) and the ray to the point (−L), width = (1 − cos(size/2)) ·
-    blend. size, blend: sockets (driven by the light) or floats."""
-    cos_t = g.vmath("DOT_PRODUCT", L, g.vmath("NORMALIZE", axis), label="cos θ to spot axis")
-    cos_half = g.math("COSINE", g.math("MULTIPLY", size, 0.5), label="cos(size/2)")
-    width = g.math("MULTIPLY", g.math("SUBTRACT", 1.0, cos_half), blend)
-    # blend = 0 is a hard edge: a vanishing width sends t to ±huge, which the clamp turns into
-    # the step (Math DIVIDE would return 0 for a zero width).
-    width = g.math("MAXIMUM", width, SPOT_MIN_WIDTH, label="smooth width")
-    t = g.math("DIVIDE", g.math("SUBTRACT", cos_t, cos_half), width)
-    x = g.math("MINIMUM", g.math("MAXIMUM", t, 0.0), 1.0)
-    poly = g.math("SUBTRACT", 3.0, g.math("MULTIPLY", x, 2.0))
-    return g.math("MULTIPLY", g.math("MULTIPLY", x, x), poly, label="spot smoothstep")
 
 
 def light_attenuation(light_data):

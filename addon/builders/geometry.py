@@ -296,11 +296,8 @@ def _shared_inputs(g, scene, lights):
         light = {"type": ltype, "radiance": radiance.outputs["Vector"],
                  "attenuation": common.light_attenuation(light_obj.data),
                  "position": info.outputs["Location"]}
-        if ltype in ("SUN", "SPOT"):
+        if ltype == "SUN":
             light["axis"] = _axis_z(g, info)
-        if ltype == "SPOT":
-            light["spot"] = (_driven_value(g, light_obj, "spot_size"),
-                             _driven_value(g, light_obj, "spot_blend"))
         light_specs.append(light)
     return {"nmat": nmat.outputs["Matrix"], "P": P, "E": E, "lights": light_specs}
 
@@ -405,10 +402,3 @@ def _axis_z(g, info):
     g.tree.links.new(info.outputs["Transform"], node.inputs["Transform"])
     return node.outputs[0]
 
-
-def _driven_value(g, light_obj, prop):
-    node = g.node("ShaderNodeValue", label=f"{light_obj.name} {prop}")
-    node.outputs[0].default_value = getattr(light_obj.data, prop)
-    livelinks.drive_from_property(node.outputs[0], "default_value", -1, "LIGHT",
-                                  light_obj.data, prop)
-    return node.outputs[0]

@@ -11,8 +11,8 @@ attribute instead, which both engines interpolate exactly with the triangle's ba
 it is renormalised, flipped towards the viewer on back faces (as Cycles and EEVEE flip N) and
 replaced by the true normal where it interpolates to zero (as Cycles falls back to Ng).
 
-Live data: the light's world location, world rotation (Euler XYZ), colour, study intensity and
-spot cone reach the group node's inputs through SUM drivers (livelinks), so moving or recolouring
+Live data: the light's world location, world rotation (Euler XYZ), colour and study intensity
+reach the group node's inputs through SUM drivers (livelinks), so moving or recolouring
 a light needs no rebuild and works with Python auto-execution disabled. Material coefficients
 and attenuation are constants inside the group: changing them re-runs the builder (property
 update callbacks), which is how a zero coefficient drops its nodes.
@@ -53,15 +53,12 @@ def build_light_group(material, light_obj, terms):
     _interface_input(tree, "Position", "NodeSocketVector")
     _interface_input(tree, "Normal", "NodeSocketVector")
     _interface_input(tree, "Incoming", "NodeSocketVector")
-    if ltype in ("POINT", "SPOT"):
+    if ltype == "POINT":
         _interface_input(tree, "Light Location", "NodeSocketVector")
-    if ltype in ("SUN", "SPOT"):
+    else:
         _interface_input(tree, "Light Rotation", "NodeSocketVector")
     _interface_input(tree, "Light Color", "NodeSocketColor", (1.0, 1.0, 1.0, 1.0))
     _interface_input(tree, "Intensity", "NodeSocketFloat", 1.0)
-    if ltype == "SPOT":
-        _interface_input(tree, "Spot Size", "NodeSocketFloat", light_obj.data.spot_size)
-        _interface_input(tree, "Spot Blend", "NodeSocketFloat", light_obj.data.spot_blend)
     for term in terms:
         tree.interface.new_socket(term.capitalize(), in_out="OUTPUT",
                                   socket_type="NodeSocketColor")
@@ -74,18 +71,16 @@ def build_light_group(material, light_obj, terms):
     radiance = g.vmath("SCALE", ins["Light Color"], scale=ins["Intensity"], label="c_l")
     light = {"type": ltype, "radiance": radiance,
              "attenuation": common.light_attenuation(light_obj.data)}
-    if ltype in ("POINT", "SPOT"):
+    if ltype == "POINT":
         light["position"] = ins["Light Location"]
-    if ltype in ("SUN", "SPOT"):
-        # The light's world +Z axis = its world rotation applied to (0, 0, 1).
+    else:
+        # A sun: its world +Z axis = its world rotation applied to (0, 0, 1).
         rot = g.node("ShaderNodeVectorRotate", (ins["Light Rotation"],), label="+Z axis",
                      rotation_type="EULER_XYZ")
         rot.inputs["Vector"].default_value = (0.0, 0.0, 1.0)
         rot.inputs["Center"].default_value = (0.0, 0.0, 0.0)
         tree.links.new(ins["Light Rotation"], rot.inputs["Rotation"])
         light["axis"] = rot.outputs["Vector"]
-    if ltype == "SPOT":
-        light["spot"] = (ins["Spot Size"], ins["Spot Blend"])
     out = common.light_terms(g, ins["Position"], N, ins["Incoming"], light,
                              common.material_coefficients(settings), terms,
                              settings.specular_model, settings.exponent)
@@ -98,18 +93,12 @@ def build_light_group(material, light_obj, terms):
 
 def _drive_group_inputs(node, light_obj):
     ins = node.inputs
-    ltype = light_obj.data.type
-    if ltype in ("POINT", "SPOT"):
+    if light_obj.data.type == "POINT":
         livelinks.drive_location(ins["Light Location"], "default_value", light_obj)
-    if ltype in ("SUN", "SPOT"):
+    else:
         livelinks.drive_rotation_euler(ins["Light Rotation"], "default_value", light_obj)
     livelinks.drive_light_color(ins["Light Color"], "default_value", light_obj)
     livelinks.drive_light_intensity(ins["Intensity"], "default_value", light_obj)
-    if ltype == "SPOT":
-        livelinks.drive_from_property(ins["Spot Size"], "default_value", -1, "LIGHT",
-                                      light_obj.data, "spot_size")
-        livelinks.drive_from_property(ins["Spot Blend"], "default_value", -1, "LIGHT",
-                                      light_obj.data, "spot_blend")
 
 
 def shading_normal(g, geo):

@@ -91,19 +91,15 @@ def _used_blocks(body, blocks):
     return [blocks[name] for name in blocks if name in used]
 
 
-def _osl_float(x):
-    return repr(float(x))
-
-
 def _light_block(i, light, terms, specular_model, exponent_zero):
     """OSL lines (8-space indent) adding light ``i``'s terms to amb / dif / spe.
 
-    light : dict with 'name', 'type' ('POINT'/'SUN'/'SPOT'), 'attenuation' (bool)
+    light : dict with 'name', 'type' ('POINT'/'SUN'), 'attenuation' (bool)
     """
     pre = f"L{i}_"
     kind = light["type"]
     lit_terms = [t for t in terms if t in ("diffuse", "specular")]
-    need_L = bool(lit_terms) or kind == "SPOT"
+    need_L = bool(lit_terms)
     lines = [f"// light {i}: '{light['name']}' ({kind})", "{"]
     body = []
     if kind == "SUN":
@@ -118,9 +114,6 @@ def _light_block(i, light, terms, specular_model, exponent_zero):
     body.append(f"color c = {pre}color * {pre}intensity;")
     if light["attenuation"]:
         body.append(f"c *= phong_study_attenuation(d, {pre}attenuation);")
-    if kind == "SPOT":
-        body.append(f"c *= phong_study_spot_cone(L, normalize(phong_study_euler_z({pre}rotation)),"
-                    f" {pre}spot_size, {pre}spot_blend);")
     if "ambient" in terms:
         body.append("amb += c * k_a;")
     if lit_terms:
@@ -153,17 +146,14 @@ def _parameters(lights, terms, exponent_zero):
             params.append("float exponent = 1,")
     for i, light in enumerate(lights):
         pre = f"L{i}_"
-        if light["type"] in ("POINT", "SPOT"):
+        if light["type"] == "POINT":
             params.append(f"point {pre}position = 0,")
-        if light["type"] in ("SUN", "SPOT"):
+        else:
             params.append(f"vector {pre}rotation = 0,")
         params.append(f"color {pre}color = 1,")
         params.append(f"float {pre}intensity = 1,")
         if light["attenuation"]:
             params.append(f"vector {pre}attenuation = vector(1, 0, 0),")
-        if light["type"] == "SPOT":
-            params.append(f"float {pre}spot_size = {_osl_float(0.785398)},")
-            params.append(f"float {pre}spot_blend = 0.15,")
     return params
 
 
@@ -298,11 +288,6 @@ def _wire_light(node, i, light_obj):
         for j in range(3):
             livelinks.drive_from_property(sock, "default_value", j, "LIGHT", data,
                                           f"phong_study.attenuation[{j}]")
-    for prop in ("spot_size", "spot_blend"):
-        if pre + prop in inputs:
-            inputs[pre + prop].default_value = getattr(data, prop)
-            livelinks.drive_from_property(inputs[pre + prop], "default_value", -1, "LIGHT",
-                                          data, prop)
 
 
 def _build_tree(material, text, settings, terms, lights):

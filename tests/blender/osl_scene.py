@@ -6,8 +6,8 @@ pytest):  osl_scene.py SPEC.json OUT_DIR
 
 SPEC keys: mesh {vertices, faces, smooth, custom_normals (per face corner, optional)},
 matrix_world (4×4 rows), material {ambient, diffuse, specular, exponent, specular_model,
-shading_mode}, lights [{name, type, matrix_world, color, intensity, attenuation|null, spot_size,
-spot_blend}], camera {type, matrix_world, ortho_scale, lens, sensor_width}, resolution [w, h],
+shading_mode}, lights [{name, type, matrix_world, color, intensity, attenuation|null}],
+camera {type, matrix_world, ortho_scale, lens, sensor_width}, resolution [w, h],
 renders: list of light edits applied before each render ({light_index: {matrix_world, ...}}).
 
 OUT_DIR receives render_K.exr per render, shader.osl (the generated text), mesh.npz (the
@@ -49,9 +49,6 @@ def _mesh_object(spec):
 def _light(spec):
     data = bpy.data.lights.new(spec["name"], spec["type"])
     data.color = spec.get("color", (1.0, 1.0, 1.0))
-    if spec["type"] == "SPOT":
-        data.spot_size = spec.get("spot_size", 0.785398)
-        data.spot_blend = spec.get("spot_blend", 0.15)
     data.phong_study.intensity = spec.get("intensity", 1.0)
     if spec.get("attenuation") is not None:
         data.phong_study.attenuation = spec["attenuation"]

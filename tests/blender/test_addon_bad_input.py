@@ -54,7 +54,7 @@ case("render_no_study", bpy.ops.phong.render_study)
 # From here the Sphere shows the study; each render-side check runs on a valid setup but one.
 case("render_unstudied_mesh", bpy.ops.phong.render_study,
      setup=lambda: (select("Sphere"), call(A)))
-for name in ("Box", "Bare", "Twin1", "Twin2", "Wire", "LibCube"):
+for name in ("Box", "Bare", "Twin1", "Twin2", "Wire", "LibCube", "Text"):
     bpy.data.objects[name].hide_render = True
 select("Sphere")
 call(A)
@@ -70,6 +70,9 @@ for op, tag in ((R, "render"), (V, "verify"), (C, "compare")):
 area = light("Panel", "AREA", (0.0, 0.0, 3.0))
 case("area_light", R)
 area.hide_render = True
+spot = light("Beam", "SPOT", (0.0, 0.0, 3.0))
+case("spot_light", V)
+spot.hide_render = True
 mat = bpy.data.materials["Red · Phong Study"]
 def osl_eevee():
     mat.phong_study.backend = "OSL"
@@ -105,6 +108,8 @@ EXPECT = {
     "verify_no_camera": "Scene 'Scene' has no active camera",
     "compare_no_camera": "Scene 'Scene' has no active camera",
     "area_light": "Unsupported light 'Panel' (area)",
+    "spot_light": "Unsupported light 'Beam' (spot): the study lights with point and sun lights "
+                  "only",
     "osl_eevee": "Material 'Red · Phong Study' uses the OSL backend, which EEVEE cannot run",
     "unwritable": "is not writable",
     "relative_unsaved": "is relative to the .blend file, which is not saved yet",
@@ -135,4 +140,4 @@ def test_no_lights_is_a_warning_not_an_error(tmp_path):
     ''', tmp_path)
     assert result["res"] == [["FINISHED"], None]
     assert result["applied"]
-    assert "Warning: Scene 'Scene' has no point, sun or spot light" in stdout
+    assert "Warning: Scene 'Scene' has no point or sun light" in stdout

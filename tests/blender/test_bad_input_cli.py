@@ -114,6 +114,7 @@ wire.from_pydata([(0, 0, 0), (1, 0, 0)], [(0, 1)], [])
 s.collection.objects.link(bpy.data.objects.new("Wire", wire))
 save("no_faces")
 s = base(); add_light("Panel", "AREA", (0.0, -2.0, 3.0)); save("area_light")
+s = base(); add_light("Beam", "SPOT", (0.0, -2.0, 3.0)); save("spot_light")
 base(); study_with("diffuse", (-1.0, 0.0, 0.0)); save("negative_diffuse")
 base(); study_with("specular", (0.5, float("nan"), 0.5)); save("nan_specular")
 base(); study_with("exponent", float("nan")); save("nan_exponent")
@@ -193,6 +194,8 @@ REFUSED = {
     "bevelled_curve": ("'Tube' is a curve object that renders", "Object › Convert › Mesh"),
     "no_faces": ("Mesh 'Wire' has no faces", "fill it with faces", "disable it in renders"),
     "area_light": ("Unsupported light 'Panel' (area)", "change its type or disable it"),
+    # spot cones are evaluated by blender_phong but not built into study materials
+    "spot_light": ("Unsupported light 'Beam' (spot)", "point and sun lights only"),
     "negative_diffuse": ("Material 'Clay · Phong Study' has diffuse (-1, 0, 0)",
                          "finite value ≥ 0"),
     "nan_specular": ("Material 'Clay · Phong Study' has specular (0.5, nan, 0.5)",
@@ -244,7 +247,7 @@ def test_no_lights_warns_and_renders_black(blends, tmp_path):
 
     out, _, err = render_ok(blends, tmp_path, "no_lights")
     warnings = [ln for ln in err.splitlines() if ln.startswith("warning: ")]
-    assert warnings == ["warning: Scene 'Scene' has no point, sun or spot light: the render is "
+    assert warnings == ["warning: Scene 'Scene' has no point or sun light: the render is "
                         "black (the formula sums over lights, ambient included)"]
     # Σ over no lights is 0: ambient is per light in the lecture's formula, so black everywhere.
     render = imageio.read_render(out / "render.exr")

@@ -282,7 +282,7 @@ def test_no_lights_render_warns_and_is_black(tmp_path):
         emit({"res": call(bpy.ops.phong.render_study)})
     ''', tmp_path, args=[str(tmp_path)])
     assert result["res"] == [["FINISHED"], None]
-    assert ("Warning: Scene 'Scene' has no point, sun or spot light: the render is black "
+    assert ("Warning: Scene 'Scene' has no point or sun light: the render is black "
             "(the formula sums over lights, ambient included)") in stdout
     render = imageio.read_render(tmp_path / "render" / "render.exr")
     assert np.all(render.rgb == 0.0)
