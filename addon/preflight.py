@@ -17,6 +17,7 @@ import bpy
 
 from blender_phong import variants
 
+from . import environment
 from .livelinks import study_lights, unsupported_lights
 
 #: Object types Blender can turn into a mesh; refused with the menu path to convert them.
@@ -186,9 +187,9 @@ def _render_checks(scene, objects, engine, backend, found):
             if not variants.renders_in("osl", engine):
                 refuse(f"Material '{material.name}' uses the OSL backend, which EEVEE cannot "
                        "run: set its backend to Nodes or the engine to Cycles")
-            elif not bpy.app.build_options.cycles_osl:
-                refuse(f"Material '{material.name}' uses the OSL backend, but this Blender is "
-                       "built without OSL: set its backend to Nodes")
+            elif (why := environment.osl_unavailable_reason()) is not None:
+                refuse(f"Material '{material.name}' uses the OSL backend, but {why}: set its "
+                       "backend to Nodes")
     if not study_lights(scene):
         found.warnings.append(f"Scene '{scene.name}' has no point or sun light: the render is "
                               "black (the formula sums over lights, ambient included)")
