@@ -13,33 +13,37 @@ measured to update between two headless renders as a light moved.
 SUPPORTED_LIGHT_TYPES = ("POINT", "SUN")
 
 
+def _rendered_lights(scene):
+    """The scene's lights visible in renders, in a stable (name) order."""
+    return sorted((ob for ob in scene.objects if ob.type == "LIGHT" and not ob.hide_render),
+                  key=lambda ob: ob.name)
+
+
 def study_lights(scene):
-    """The scene's visible lights of a supported type, in a stable (name) order."""
-    lights = [
-        ob
-        for ob in scene.objects
-        if ob.type == "LIGHT" and ob.data.type in SUPPORTED_LIGHT_TYPES and not ob.hide_render
-    ]
-    return sorted(lights, key=lambda ob: ob.name)
+    """The scene's visible lights of a supported type: the lights the formula sums over."""
+    return [ob for ob in _rendered_lights(scene) if ob.data.type in SUPPORTED_LIGHT_TYPES]
 
 
 def unsupported_lights(scene):
-    """Visible lights the study cannot use (e.g. AREA), for a clear message."""
-    return [
-        ob
-        for ob in scene.objects
-        if ob.type == "LIGHT" and ob.data.type not in SUPPORTED_LIGHT_TYPES and not ob.hide_render
-    ]
+    """Visible lights the study cannot use (spot, area), for a clear message."""
+    return [ob for ob in _rendered_lights(scene) if ob.data.type not in SUPPORTED_LIGHT_TYPES]
 
 
-def _single_var_driver(owner, data_path, index):
+def _single_var_driver(owner, data_path, index, var_type, target):
+    """A SUM driver on ``owner.data_path[index]`` (``index`` −1: the whole property) with one
+    variable of ``var_type`` whose target gets the ``target`` attributes, in order (a
+    SINGLE_PROP target needs its ``id_type`` before its ``id``). Returns the variable."""
     fcurve = owner.driver_add(data_path, index) if index >= 0 else owner.driver_add(data_path)
     driver = fcurve.driver
     driver.type = "SUM"
     while driver.variables:
         driver.variables.remove(driver.variables[0])
     # A driver fcurve may carry a default generator modifier; it is the identity, keep it.
-    return driver.variables.new()
+    var = driver.variables.new()
+    var.type = var_type
+    for key, value in target.items():
+        setattr(var.targets[0], key, value)
+    return var
 
 
 def drive_from_transform(owner, data_path, index, obj, transform_type, space="WORLD_SPACE",
@@ -48,25 +52,15 @@ def drive_from_transform(owner, data_path, index, obj, transform_type, space="WO
 
     transform_type : 'LOC_X'..'LOC_Z', 'ROT_X'..'ROT_Z' (radians), 'SCALE_X'..
     """
-    var = _single_var_driver(owner, data_path, index)
-    var.type = "TRANSFORMS"
-    target = var.targets[0]
-    target.id = obj
-    target.transform_type = transform_type
-    target.transform_space = space
-    target.rotation_mode = rotation_mode
-    return var
+    return _single_var_driver(owner, data_path, index, "TRANSFORMS",
+                              {"id": obj, "transform_type": transform_type,
+                               "transform_space": space, "rotation_mode": rotation_mode})
 
 
 def drive_from_property(owner, data_path, index, id_type, id_block, prop_path):
     """Drive ``owner.data_path[index]`` by ``id_block.prop_path`` (e.g. a light's ``color[0]``)."""
-    var = _single_var_driver(owner, data_path, index)
-    var.type = "SINGLE_PROP"
-    target = var.targets[0]
-    target.id_type = id_type
-    target.id = id_block
-    target.data_path = prop_path
-    return var
+    return _single_var_driver(owner, data_path, index, "SINGLE_PROP",
+                              {"id_type": id_type, "id": id_block, "data_path": prop_path})
 
 
 def drive_location(owner, data_path, obj):

@@ -47,8 +47,6 @@ class Progress:
             self.fraction = min(max(fraction, 0.0), 1.0)
         self._draw(force=self.fraction >= 1.0)
 
-    update = __call__
-
     def _draw(self, force=False):
         if not self.enabled:
             return

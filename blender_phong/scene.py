@@ -118,6 +118,14 @@ def _fields(data, name, required, optional=()):
                          f"(see docs/scene-format.md)")
 
 
+def _named_fields(data, kind, i, required, optional=()):
+    """``data`` (the i-th entry of the scene's ``kind`` list) checked by :func:`_fields`, as a
+    new dict whose ``name`` defaults to ``#i``."""
+    name = data.get("name", f"#{i}") if isinstance(data, dict) else f"#{i}"
+    _fields(data, f"{kind}[{name!r}]", required, ("name",) + tuple(optional))
+    return {"name": name, **data}
+
+
 def _vec_list(arr):
     return [float(x) for x in arr]
 
@@ -274,12 +282,9 @@ class Light:
 
     @classmethod
     def from_dict(cls, d, i=0):
-        name = d.get("name", f"#{i}") if isinstance(d, dict) else f"#{i}"
-        _fields(d, f"lights[{name!r}]", ("type", "color", "intensity", "matrix_world"),
-                ("name", "attenuation", "spot_size", "spot_blend"))
-        d = dict(d)
-        d.setdefault("name", name)
-        return cls(**d)
+        return cls(**_named_fields(d, "lights", i, ("type", "color", "intensity",
+                                                    "matrix_world"),
+                                   ("attenuation", "spot_size", "spot_blend")))
 
 
 @dataclass
@@ -315,12 +320,9 @@ class Material:
 
     @classmethod
     def from_dict(cls, d, i=0):
-        name = d.get("name", f"#{i}") if isinstance(d, dict) else f"#{i}"
-        _fields(d, f"materials[{name!r}]", ("ambient", "diffuse", "specular", "exponent"),
-                ("name", "specular_model", "shading", "flat_at"))
-        d = dict(d)
-        d.setdefault("name", name)
-        return cls(**d)
+        return cls(**_named_fields(d, "materials", i, ("ambient", "diffuse", "specular",
+                                                       "exponent"),
+                                   ("specular_model", "shading", "flat_at")))
 
 
 @dataclass
@@ -511,8 +513,8 @@ class Scene:
             if doc["objects"] else {}
         objects = []
         for i, d in enumerate(doc["objects"]):
-            name = d.get("name", f"#{i}") if isinstance(d, dict) else f"#{i}"
-            _fields(d, f"objects[{name!r}]", ("matrix_world", "materials", "key"), ("name",))
+            d = _named_fields(d, "objects", i, ("matrix_world", "materials", "key"))
+            name = d["name"]
             key = _string(d["key"], f"objects[{name!r}].key")
             need = ("positions", "triangles", "corner_normals", "material_index")
             absent = [a for a in need if f"{key}.{a}" not in arrays]

@@ -40,6 +40,22 @@ _COLUMN = 200
 _ROW = 170
 
 
+def set_triangulate_methods(node):
+    """Quads FIXED, n-gons CLIP on a Triangulate node: the triangles Cycles renders are then the
+    evaluated mesh's loop triangles, which the export reads. 4.5 has enum properties; 5.x made
+    them menu input sockets (display names, upper case in some builds)."""
+    if hasattr(node, "quad_method"):
+        node.quad_method = "FIXED"
+        node.ngon_method = "CLIP"
+        return
+    for sock_name, value in (("Quad Method", "Fixed"), ("N-gon Method", "Clip")):
+        sock = node.inputs[sock_name]
+        try:
+            sock.default_value = value
+        except TypeError:
+            sock.default_value = value.upper()
+
+
 def present_terms(settings, n_lights):
     """The terms the formula needs for this material: a zero coefficient drops its term, and
     with no light there is no term at all (Σ over no lights is black).

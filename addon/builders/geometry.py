@@ -65,20 +65,6 @@ def _needs_triangulate(obj, flat, per_corner):
     return False
 
 
-def _set_triangulate_methods(node):
-    # 4.5 has enum properties; 5.x turned them into menu input sockets.
-    if hasattr(node, "quad_method"):
-        node.quad_method = "FIXED"
-        node.ngon_method = "CLIP"
-        return
-    for sock_name, value in (("Quad Method", "Fixed"), ("N-gon Method", "Clip")):
-        sock = node.inputs[sock_name]
-        try:
-            sock.default_value = value
-        except TypeError:
-            sock.default_value = value.upper()
-
-
 def _object_info(g, obj_socket_or_obj, label):
     node = g.node("GeometryNodeObjectInfo", label=label, transform_space="ORIGINAL")
     if isinstance(obj_socket_or_obj, bpy.types.NodeSocket):
@@ -194,7 +180,7 @@ def rebuild(obj, scene, lights, material=None):
     per_pixel = any(reads_corner_normals(m) for m in slots)
     if _needs_triangulate(obj, "FLAT" in modes, per_pixel or "GOURAUD" in modes):
         tri = g.node("GeometryNodeTriangulate", label="triangles")
-        _set_triangulate_methods(tri)
+        common.set_triangulate_methods(tri)
         group.links.new(geometry, tri.inputs["Mesh"])
         geometry = tri.outputs["Mesh"]
 

@@ -30,7 +30,14 @@ import tempfile
 import bpy
 
 from .. import livelinks
-from .common import NORMAL_ATTRIBUTE, TERMS, light_attenuation, new_material_tree, present_terms
+from .common import (
+    NORMAL_ATTRIBUTE,
+    TERMS,
+    light_attenuation,
+    new_material_tree,
+    present_terms,
+    set_triangulate_methods,
+)
 
 #: The folder of the shipped .osl templates.
 OSL_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "osl")
@@ -336,16 +343,6 @@ def _build_tree(material, text, settings, terms, lights):
 
 # --- geometry nodes: the corners a Gouraud shading point cannot see ---------------------------
 
-def _set_triangulate_methods(node):
-    # 4.5 has enum properties; 5.x turned them into menu sockets with display names.
-    if hasattr(node, "quad_method"):
-        node.quad_method = "FIXED"
-        node.ngon_method = "CLIP"
-    else:
-        node.inputs["Quad Method"].default_value = "Fixed"
-        node.inputs["N-gon Method"].default_value = "Clip"
-
-
 def prep_node_group():
     """The shared geometry-node group: triangulate (quads FIXED, n-gons CLIP: the triangles Cycles
     renders are then the evaluated mesh's loop triangles), then store per face the object-space
@@ -362,7 +359,7 @@ def prep_node_group():
     gin.location = (-600, 0)
     tri = nodes.new("GeometryNodeTriangulate")
     tri.location = (-400, 0)
-    _set_triangulate_methods(tri)
+    set_triangulate_methods(tri)
     links.new(gin.outputs[0], tri.inputs["Mesh"])
     position = nodes.new("GeometryNodeInputPosition")
     position.location = (-400, -200)

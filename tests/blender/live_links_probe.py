@@ -48,6 +48,5 @@ for variant in sys.argv[2:]:
     report[variant] = {"drivers": drivers,
                        "autoexec": bpy.context.preferences.filepaths.use_scripts_auto_execute}
 print(json.dumps(report))
-sys.stdout.flush()
 phong_study.unregister()
-os._exit(0)
+headless.finish(0)

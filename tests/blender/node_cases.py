@@ -18,7 +18,7 @@ import sys
 
 import bpy
 import phong_study
-from phong_study import render
+from phong_study import headless, render
 from phong_study.builders import build_study
 
 CASE, MODE, ENGINE, OUT = sys.argv[1:5]
@@ -170,5 +170,4 @@ else:
     raise SystemExit(f"unknown case {CASE}")
 
 emit(result)
-sys.stdout.flush()
-os._exit(0)
+headless.finish(0)

@@ -135,7 +135,8 @@ s.collection.objects.link(dst.objects[0])
 save("linked")
 phong_study.unregister()
 print("BUILT", flush=True)
-os._exit(0)
+from phong_study import headless
+headless.finish(0)
 '''
 
 

@@ -20,8 +20,8 @@ pytestmark = [pytest.mark.blender]
 #: registered, so unregister and leave without them once the result is out.
 EXIT = r'''
 phong_study.unregister()
-sys.stdout.flush()
-os._exit(0)
+from phong_study import headless
+headless.finish(0)
 '''
 
 

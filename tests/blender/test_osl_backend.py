@@ -10,11 +10,11 @@ process only writes specs and reads the EXRs (PyPI OpenImageIO, never with bpy).
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from study_scenes import euler_matrix
 
 from blender_phong.blender_runner import run_script
 from blender_phong.imageio import read_render
@@ -26,19 +26,6 @@ pytestmark = [pytest.mark.slow, pytest.mark.blender]
 
 
 # --- scene helpers ---------------------------------------------------------------------------
-
-def euler_matrix(rx, ry, rz, loc=(0.0, 0.0, 0.0), scale=(1.0, 1.0, 1.0)):
-    """4×4 world matrix T · Rz Ry Rx · S, Blender's XYZ Euler convention."""
-    cx, sx, cy, sy, cz, sz = (math.cos(rx), math.sin(rx), math.cos(ry), math.sin(ry),
-                              math.cos(rz), math.sin(rz))
-    rot_x = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
-    rot_y = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
-    rot_z = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
-    m = np.eye(4)
-    m[:3, :3] = rot_z @ rot_y @ rot_x @ np.diag(scale)
-    m[:3, 3] = loc
-    return m
-
 
 def plane(size=2.0):
     h = size / 2
@@ -323,19 +310,28 @@ def test_phong_interpolates_normals_per_pixel(tmp_path):
     assert source.count("// light ") == 2
 
 
-def test_phong_back_face_flips_the_interpolated_normal(tmp_path):
-    """One triangle wound clockwise as the camera sees it (its normals point away, −Z), with
-    hand-set corner normals: every pixel sees its back, so the shading normal is
-    −normalise(Σ b_k n_k), towards the viewer, as Cycles flips N."""
-    verts = [[-0.9, -0.8, 0.0], [0.1, 0.9, 0.0], [0.9, -0.7, 0.0]]
-    normals = unit([[0.3, -0.2, -1.0], [0.0, 0.5, -0.8], [-0.4, 0.1, -1.0]])
-    mat = material("PHONG", exponent=5.0)
+def render_triangle(tmp_path, mode, verts, normals):
+    """One smooth triangle with hand-set corner normals under a sun, seen from above by an
+    orthographic camera at 24²: returns (spec, images, mesh) after checking that Blender kept
+    the corner normals."""
+    mat = material(mode, exponent=5.0)
     sun = light("Sun", "SUN", euler_matrix(0.25, -0.35, 0.0), (1.0, 1.0, 1.0), 1.0)
     spec = {"mesh": {"vertices": verts, "faces": [[0, 1, 2]], "smooth": True,
                      "custom_normals": normals.tolist()},
             "material": mat, "camera": ortho_camera(), "lights": [sun], "resolution": [24, 24]}
     images, _, mesh = render(tmp_path, spec)
     assert np.allclose(mesh["corner_normals"][0], normals, atol=1e-4)
+    return spec, images, mesh
+
+
+def test_phong_back_face_flips_the_interpolated_normal(tmp_path):
+    """One triangle wound clockwise as the camera sees it (its normals point away, −Z), with
+    hand-set corner normals: every pixel sees its back, so the shading normal is
+    −normalise(Σ b_k n_k), towards the viewer, as Cycles flips N."""
+    verts = [[-0.9, -0.8, 0.0], [0.1, 0.9, 0.0], [0.9, -0.7, 0.0]]
+    normals = unit([[0.3, -0.2, -1.0], [0.0, 0.5, -0.8], [-0.4, 0.1, -1.0]])
+    spec, images, mesh = render_triangle(tmp_path, "PHONG", verts, normals)
+    mat, sun = spec["material"], spec["lights"][0]
     tris = np.array([verts], dtype=np.float64)
     pts = ortho_pixel_points(spec["camera"], 24, 24)
     index, bary, hit = ortho_raycast(pts, tris)
@@ -352,13 +348,8 @@ def test_gouraud_single_triangle_custom_normals(tmp_path):
     barycentric mix of the three corner colours computed here by hand."""
     verts = [[-0.9, -0.8, 0.0], [0.9, -0.7, 0.0], [0.1, 0.9, 0.0]]
     normals = unit([[0.3, -0.2, 1.0], [-0.4, 0.1, 1.0], [0.0, 0.5, 0.8]])
-    mat = material("GOURAUD", exponent=5.0)
-    sun = light("Sun", "SUN", euler_matrix(0.25, -0.35, 0.0), (1.0, 1.0, 1.0), 1.0)
-    spec = {"mesh": {"vertices": verts, "faces": [[0, 1, 2]], "smooth": True,
-                     "custom_normals": normals.tolist()},
-            "material": mat, "camera": ortho_camera(), "lights": [sun], "resolution": [24, 24]}
-    images, _, mesh = render(tmp_path, spec)
-    assert np.allclose(mesh["corner_normals"][0], normals, atol=1e-4)
+    spec, images, mesh = render_triangle(tmp_path, "GOURAUD", verts, normals)
+    mat, sun = spec["material"], spec["lights"][0]
     L = unit(np.asarray(sun["matrix_world"])[:3, 2])
     e = np.array([0.0, 0.0, 1.0])
     corner = []

@@ -5,29 +5,17 @@ shift and pixel aspect applied, which is a different code path from our D P C⁻
 """
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from study_scenes import euler_matrix
 
 from blender_phong import blender_runner
 from blender_phong import transform as T
 from blender_phong.scene import Camera
 
 pytestmark = [pytest.mark.blender]
-
-
-def euler_matrix(rx, ry, rz, t):
-    cx, sx, cy, sy, cz, sz = (math.cos(rx), math.sin(rx), math.cos(ry), math.sin(ry),
-                              math.cos(rz), math.sin(rz))
-    Rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
-    Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
-    Rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
-    M = np.eye(4)
-    M[:3, :3] = Rz @ Ry @ Rx
-    M[:3, 3] = t
-    return M
 
 
 CASES = [
