@@ -1,16 +1,20 @@
-"""Compare a render with the evaluator: metrics on non-edge pixels, an error heat-map, a report.
+"""Compare a render with the evaluator: every pixel judged against its candidates, an error
+heat-map, a report.
 
-Pixels are split by the evaluation's masks (all (H, W) bool):
+The rule (``docs/verdict.md``): a pixel passes when the render matches, within the tolerance,
+**any** colour a correct renderer may produce there: the evaluator's value for the nearest hit
+(or the background), or one of the pixel's other candidates (``Evaluation.candidates``: the
+triangles whose edge band holds the pixel centre, what lies behind an open edge within that
+band, the lit/unlit variant at a float32 terminator tie). A render passes when
 
-- *object pixels* ``coverage & ~edge``: the render must match the formula there;
-- *background pixels* ``~coverage & ~edge``: must show the background colour (an object the
-  evaluator does not know about shows up here);
-- *edge pixels* ``edge``: a pixel centre within ``EDGE_PIXELS`` of a triangle edge or silhouette,
-  where Blender may legitimately hit the neighbouring triangle; counted, never judged.
+1. no pixel is NaN or inf (rule ``nonfinite``),
+2. every object pixel is within the tolerance of one of its candidates (``beyond_tolerance``),
+3. every background pixel likewise (``background``: the render shows something where the
+   scene has nothing).
 
-The error of a pixel is its largest absolute channel difference (linear RGB). A render passes
-when it has no NaN/inf pixel and at least ``min_share`` of the object pixels, and of the
-background pixels, are within the tolerance (``MIN_WITHIN_SHARE`` = 99% by default).
+No pixel is excused and there is no share threshold. The error of a pixel is the largest
+absolute channel difference (linear RGB) to its best candidate; pixels whose best match is not
+the nearest hit's own value are counted as *second-candidate* pixels.
 """
 
 from __future__ import annotations
@@ -22,12 +26,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .tolerances import CYCLES_MAX_ABS, EEVEE_MAX_ABS, MIN_WITHIN_SHARE
-
-AOV_NAMES = ("ambient", "diffuse", "specular")
+from .imageio import AOV_NAMES
+from .tolerances import CYCLES_MAX_ABS, EEVEE_MAX_ABS
 
 #: PSNR peak: 1.0, the display white of a linear image (values may exceed it; PSNR is a summary).
 PSNR_PEAK = 1.0
+
+#: Machine ids of the pass rules, in the order they are checked (``Metrics.rule``).
+RULES = ("nonfinite", "beyond_tolerance", "background")
 
 
 class CompareError(ValueError):
@@ -35,93 +41,191 @@ class CompareError(ValueError):
 
 
 def default_tolerance(engine):
-    """The max abs error a study render from ``engine`` is allowed (tolerances.py)."""
+    """The max abs error a study render from ``engine`` is allowed (tolerances.py): the one
+    place the per-engine tolerance is chosen."""
     return EEVEE_MAX_ABS if str(engine).lower() == "eevee" else CYCLES_MAX_ABS
 
 
 # ---------------------------------------------------------------------------------------------
-# metrics
+# judging
+
+
+@dataclass
+class Judgement:
+    """Per-pixel result of judging one image against the evaluation, all (H, W) top row first.
+
+    primary : error to the nearest hit's own value (or the background); NaN where the render is
+        not finite
+    best : error to the best candidate (≤ primary; inf where the render is not finite)
+    matched : (H, W, 3) the colour of that best candidate
+    """
+
+    primary: np.ndarray
+    best: np.ndarray
+    matched: np.ndarray
+
+    def second(self, tol):
+        """Pixels that match only a second candidate at tolerance ``tol``."""
+        with np.errstate(invalid="ignore"):
+            return (self.best <= tol) & ~(self.primary <= tol)
+
+
+def _candidate_values(evaluation, name):
+    cand = getattr(evaluation, "candidates", None)
+    if cand is None or not len(cand):
+        return None, None
+    return np.asarray(cand.pixel, np.int64), np.asarray(getattr(cand, name), np.float64)
+
+
+def judge(render, reference, pixel=None, values=None):
+    """Judge ``render`` (H, W, 3) against ``reference`` (H, W, 3) and the candidate rows
+    (``pixel`` (k,) flat indices, ``values`` (k, 3)). Returns :class:`Judgement`."""
+    render = np.asarray(render, dtype=np.float64)
+    reference = np.asarray(reference, dtype=np.float64)
+    h, w = reference.shape[:2]
+    finite = np.isfinite(render).all(axis=2)
+    with np.errstate(invalid="ignore"):
+        primary = np.abs(render - reference).max(axis=2)
+    primary[~finite] = np.nan
+    best = np.where(finite, primary, np.inf).reshape(-1)
+    matched = reference.reshape(-1, 3).copy()
+    if pixel is not None and len(pixel):
+        flat = render.reshape(-1, 3)
+        with np.errstate(invalid="ignore"):
+            err = np.abs(flat[pixel] - values).max(axis=1)
+        err = np.where(finite.reshape(-1)[pixel], err, np.inf)
+        np.minimum.at(best, pixel, err)
+        better = (err <= best[pixel]) & (err < np.where(finite.reshape(-1)[pixel],
+                                                        primary.reshape(-1)[pixel], np.inf))
+        matched[pixel[better]] = values[better]
+    return Judgement(primary, best.reshape(h, w), matched.reshape(h, w, 3))
 
 
 @dataclass
 class Metrics:
     """Agreement of one image (the combined render or one AOV) with the evaluator.
 
-    Errors are max-over-channels absolute differences in linear RGB. ``max_abs``, ``rmse``
-    (over pixels × channels) and ``psnr`` (dB, peak ``PSNR_PEAK``; inf when identical) are over
-    the non-edge object pixels; the ``background_*`` ones over the non-edge background pixels.
-    ``worst`` is the (x, y) of the largest object-pixel error, x right, y down from the top-left.
+    Errors are max-over-channels absolute differences in linear RGB, each pixel's to its best
+    candidate. ``max_abs``, ``rmse`` (over pixels × channels) and ``psnr`` (dB, peak
+    ``PSNR_PEAK``; inf when identical) are over the object pixels; the ``background_*`` ones
+    over the background pixels. Positions are (x, y), x right, y down from the top-left.
     """
 
     width: int
     height: int
     tol: float
-    object_pixels: int  # all covered pixels, edge or not
-    compared_pixels: int  # covered and not edge: the judged object pixels
-    edge_pixels: int  # edge pixels, object or background
-    background_pixels: int  # not covered and not edge
+    object_pixels: int            # covered pixels: every one is judged
+    background_pixels: int        # not covered: every one is judged
+    candidate_pixels: int         # pixels with more than one candidate (edges, ties)
     max_abs: float
     rmse: float
     psnr: float
-    within: int  # judged object pixels with error <= tol
+    within: int                   # object pixels within tol of a candidate
     background_max_abs: float
     background_rmse: float
     background_within: int
-    nonfinite: int  # render pixels (whole image) with a NaN or inf channel
-    worst: tuple | None = None
-    tie_pixels: int = 0  # object pixels excused as float32 terminator ties (within edge_pixels)
+    nonfinite: int                # render pixels (whole image) with a NaN or inf channel
+    second_candidate_pixels: int = 0
+    worst: tuple | None = None    # the worst object pixel
+    worst_triangle: tuple | None = None   # (object name, triangle index in it) at ``worst``
+    background_worst: tuple | None = None
+    first_nonfinite: tuple | None = None
+    first_nonfinite_triangle: tuple | None = None
+    tie_pixels: int = 0           # object pixels at a float32 terminator tie
     aovs: dict = field(default_factory=dict)  # AOV name → Metrics
     _object_errors: np.ndarray = field(default=None, repr=False, compare=False)
     _background_errors: np.ndarray = field(default=None, repr=False, compare=False)
+    _second: tuple = field(default=None, repr=False, compare=False)
+
+    @property
+    def compared_pixels(self):
+        """The judged object pixels: all of them (kept for readers of older reports)."""
+        return self.object_pixels
 
     @property
     def share_within(self):
-        """Share of the judged object pixels within ``tol`` (1.0 when there are none)."""
-        return self.within / self.compared_pixels if self.compared_pixels else 1.0
+        """Share of the object pixels within ``tol`` of a candidate (1.0 when there are
+        none)."""
+        return self.within / self.object_pixels if self.object_pixels else 1.0
 
     @property
     def background_share_within(self):
         return self.background_within / self.background_pixels if self.background_pixels else 1.0
 
-    @property
-    def non_edge_share(self):
-        """Share of object pixels that are judged (not edge pixels). Terminator ties are left
-        out of the count: they are a property of the scene (a light in a surface's plane), not
-        of how finely the renderer places edges, and can cover a whole surface."""
-        total = self.object_pixels - self.tie_pixels
-        return self.compared_pixels / total if total else 1.0
+    def counts(self, tol=None):
+        """(object pixels beyond tol, background pixels beyond tol, second-candidate pixels),
+        recounted from the stored errors for a tolerance other than the metrics' own."""
+        tol = self.tol if tol is None else tol
+        if tol == self.tol or self._object_errors is None:
+            return (self.object_pixels - self.within,
+                    self.background_pixels - self.background_within,
+                    self.second_candidate_pixels)
+        obj = self.object_pixels - _count_within(self._object_errors, tol)
+        bg = self.background_pixels - _count_within(self._background_errors, tol)
+        primary, best = self._second
+        with np.errstate(invalid="ignore"):
+            second = int(((best <= tol) & ~(primary <= tol)).sum())
+        return obj, bg, second
 
     def shares(self, tol):
-        """(object share, background share) within ``tol``: recounted from the stored errors."""
-        if tol == self.tol or self._object_errors is None:
-            return self.share_within, self.background_share_within
-        obj = _count_within(self._object_errors, tol)
-        bg = _count_within(self._background_errors, tol)
-        return (obj / self.compared_pixels if self.compared_pixels else 1.0,
-                bg / self.background_pixels if self.background_pixels else 1.0)
+        """(object share, background share) within ``tol``."""
+        obj, bg, _ = self.counts(tol)
+        return (1.0 - obj / self.object_pixels if self.object_pixels else 1.0,
+                1.0 - bg / self.background_pixels if self.background_pixels else 1.0)
 
-    def passed(self, tol=None, min_share=MIN_WITHIN_SHARE):
-        """True when no pixel is NaN/inf, the judged (non-edge) pixels cover at least
-        ``min_share`` of the object pixels, and *every* judged pixel, object and background, is
-        within ``tol`` (default: the tolerance the metrics were made with).
+    def rule(self, tol=None):
+        """The machine id of the first rule the render breaks (``RULES``), or None."""
+        obj, bg, _ = self.counts(tol)
+        if self.nonfinite:
+            return "nonfinite"
+        if obj:
+            return "beyond_tolerance"
+        if bg:
+            return "background"
+        return None
 
-        Stricter than Blender's render tests (a fail percentage of 1%): we know the exact answer,
-        so the only pixels excused are the edge pixels, where a renderer may pick the neighbour.
-        """
+    def passed(self, tol=None):
+        """True when no pixel is NaN/inf and *every* pixel, object and background, is within
+        ``tol`` (default: the metrics' own) of one of its candidates. No share threshold: we
+        know every colour a correct renderer may produce, so nothing is excused."""
+        return self.rule(tol) is None
+
+    def summary(self, tol=None):
+        """The one-line verdict: PASS with counts, or FAIL naming each broken rule and where."""
         tol = self.tol if tol is None else tol
-        obj, bg = self.shares(tol)
-        return (self.nonfinite == 0 and self.non_edge_share >= min_share
-                and obj >= 1.0 and bg >= 1.0)
+        obj, bg, second = self.counts(tol)
+        t = _sci(tol)
+        if self.rule(tol) is None:
+            tail = (f"{second} matched a second candidate (edge, silhouette or terminator tie)"
+                    if second else "no pixel needed a second candidate")
+            return (f"PASS: {self.object_pixels} object and {self.background_pixels} background "
+                    f"pixels within {t} (max abs {_sci(self.max_abs)}); {tail}")
+        reasons = []
+        if self.nonfinite:
+            where = _where(self.first_nonfinite, self.first_nonfinite_triangle)
+            reasons.append(f"{self.nonfinite} pixel{'s' * (self.nonfinite != 1)} NaN or inf "
+                           f"(first {where})")
+        if obj:
+            worst = self.max_abs if tol == self.tol else float(self._object_errors[-1])
+            reasons.append(f"{obj} pixel{'s' * (obj != 1)} beyond {t} (worst {_sci(worst)} "
+                           f"{_where(self.worst, self.worst_triangle)})")
+        if bg:
+            worst = self.background_max_abs if tol == self.tol else \
+                float(self._background_errors[-1])
+            reasons.append(f"{bg} background pixel{'s' * (bg != 1)} beyond {t} (worst "
+                           f"{_sci(worst)} {_where(self.background_worst, None)}, where the "
+                           f"scene has no object)")
+        return "FAIL: " + "; ".join(reasons)
 
-    def to_dict(self, min_share=MIN_WITHIN_SHARE):
+    def to_dict(self):
         """JSON-ready dict (inf PSNR as null: JSON has no infinity)."""
         d = {
-            "passed": self.passed(min_share=min_share),
+            "passed": self.passed(), "summary": self.summary(), "rule": self.rule(),
+            "second_candidate_pixels": self.second_candidate_pixels,
             "width": self.width, "height": self.height, "tolerance": self.tol,
-            "min_share": min_share,
             "object_pixels": self.object_pixels, "compared_pixels": self.compared_pixels,
-            "edge_pixels": self.edge_pixels, "background_pixels": self.background_pixels,
-            "non_edge_share": self.non_edge_share, "tie_pixels": self.tie_pixels,
+            "background_pixels": self.background_pixels,
+            "candidate_pixels": self.candidate_pixels, "tie_pixels": self.tie_pixels,
             "max_abs": self.max_abs, "rmse": self.rmse, "psnr": _finite_or_none(self.psnr),
             "within": self.within, "share_within": self.share_within,
             "background_max_abs": self.background_max_abs,
@@ -129,22 +233,42 @@ class Metrics:
             "background_within": self.background_within,
             "background_share_within": self.background_share_within,
             "nonfinite": self.nonfinite,
-            "worst": None if self.worst is None else {"x": self.worst[0], "y": self.worst[1]},
+            "worst": _xy(self.worst), "worst_triangle": _tri(self.worst_triangle),
+            "background_worst": _xy(self.background_worst),
+            "first_nonfinite": _xy(self.first_nonfinite),
         }
         if self.aovs:
-            d["aovs"] = {k: v.to_dict(min_share) for k, v in self.aovs.items()}
+            d["aovs"] = {k: v.to_dict() for k, v in self.aovs.items()}
         return d
 
-    def summary(self):
-        """One line for people: max error, share within tolerance, counts."""
-        verdict = "PASS" if self.passed() else "FAIL"
-        return (f"{verdict}: max abs {self.max_abs:.3g} (tol {self.tol:g}), "
-                f"{self.share_within:.2%} of {self.compared_pixels} object pixels within, "
-                f"RMSE {self.rmse:.3g}, PSNR {_fmt_psnr(self.psnr)}, background max abs "
-                f"{self.background_max_abs:.3g} over {self.background_pixels} px, "
-                f"{self.edge_pixels} edge px skipped"
-                + (f" ({self.tie_pixels} of them terminator ties)" if self.tie_pixels else "")
-                + f", {self.nonfinite} NaN/inf px")
+
+def _xy(p):
+    return None if p is None else {"x": p[0], "y": p[1]}
+
+
+def _tri(t):
+    return None if t is None else {"object": t[0], "triangle": t[1]}
+
+
+def _where(xy, tri):
+    if xy is None:
+        return "nowhere"
+    text = f"at x={xy[0]} y={xy[1]}"
+    if tri is not None:
+        text += f", triangle {tri[1]} of {tri[0]!r}"
+    return text
+
+
+def _sci(x):
+    """Short number: 1e-4, 3.1e-3, 0.25, 12."""
+    x = float(x)
+    if x == 0 or not math.isfinite(x):
+        return f"{x:g}"
+    if 1e-2 <= abs(x) < 1e4:
+        return f"{x:.3g}"
+    mant, exp = f"{x:.2e}".split("e")
+    mant = mant.rstrip("0").rstrip(".")
+    return f"{mant}e{int(exp)}"
 
 
 def _finite_or_none(x):
@@ -162,12 +286,7 @@ def _count_within(sorted_errors, tol):
 def pixel_errors(render, reference):
     """(H, W) float64 max-over-channels |render − reference|; NaN where the render is not
     finite."""
-    render = np.asarray(render, dtype=np.float64)
-    reference = np.asarray(reference, dtype=np.float64)
-    with np.errstate(invalid="ignore"):
-        err = np.abs(render - reference).max(axis=2)
-    err[~np.isfinite(render).all(axis=2)] = np.nan
-    return err
+    return judge(render, reference).primary
 
 
 def _check_shapes(render, evaluation):
@@ -187,36 +306,65 @@ def _check_shapes(render, evaluation):
                                f"{ref.shape[:2]}")
 
 
-def _metrics(render, reference, coverage, edge, tol, ties=None):
+def _triangle_at(evaluation, xy):
+    """(object name, triangle index within the object) of the nearest hit at pixel xy."""
+    tri_img = getattr(evaluation, "triangle", None)
+    offsets = getattr(evaluation, "offsets", None)
+    if xy is None or tri_img is None or offsets is None:
+        return None
+    t = int(np.asarray(tri_img)[xy[1], xy[0]])
+    if t < 0:
+        return None
+    o = int(np.searchsorted(offsets, t, side="right") - 1)
+    names = getattr(evaluation, "object_names", ()) or ()
+    name = names[o] if o < len(names) else f"object {o}"
+    return name, t - int(offsets[o])
+
+
+def _argmax_xy(err, mask):
+    if not mask.any():
+        return None
+    flat = np.where(mask, err, -1.0)
+    y, x = np.unravel_index(int(np.argmax(flat)), flat.shape)
+    return int(x), int(y)
+
+
+def _metrics(render, reference, coverage, tol, evaluation, name="image"):
     h, w = reference.shape[:2]
-    err = pixel_errors(render, reference)
-    finite = np.isfinite(err)
-    obj_mask = coverage & ~edge
-    bg_mask = ~coverage & ~edge
-    # NaN/inf pixels count as infinitely wrong wherever they are.
-    judged = np.where(finite, err, np.inf)
-    obj_err = np.sort(judged[obj_mask])
-    bg_err = np.sort(judged[bg_mask])
-    sq = np.where(finite[..., None], (np.asarray(render, np.float64) - reference) ** 2, np.inf)
+    pixel, values = _candidate_values(evaluation, name)
+    j = judge(render, reference, pixel, values)
+    finite = np.isfinite(j.best)
+    obj_mask, bg_mask = coverage, ~coverage
+    obj_err = np.sort(j.best[obj_mask])
+    bg_err = np.sort(j.best[bg_mask])
+    render = np.asarray(render, np.float64)
+    with np.errstate(invalid="ignore"):
+        sq = np.where(finite[..., None], (render - j.matched) ** 2, np.inf)
     rmse = float(np.sqrt(sq[obj_mask].mean())) if obj_err.size else 0.0
     bg_rmse = float(np.sqrt(sq[bg_mask].mean())) if bg_err.size else 0.0
-    worst = None
-    if obj_err.size:
-        flat = np.where(obj_mask, judged, -1.0)
-        y, x = np.unravel_index(int(np.argmax(flat)), flat.shape)
-        worst = (int(x), int(y))
+    worst = _argmax_xy(np.where(finite, j.best, np.inf), obj_mask)
+    bg_worst = _argmax_xy(np.where(finite, j.best, np.inf), bg_mask)
+    bad = ~finite
+    first_bad = None
+    if bad.any():
+        y, x = np.argwhere(bad)[0]
+        first_bad = (int(x), int(y))
+    ties = getattr(evaluation, "ambiguous", None)
+    edge = np.asarray(getattr(evaluation, "edge", np.zeros_like(coverage)), bool)
     return Metrics(
         width=w, height=h, tol=float(tol),
-        object_pixels=int(coverage.sum()), compared_pixels=int(obj_mask.sum()),
-        edge_pixels=int(edge.sum()), background_pixels=int(bg_mask.sum()),
-        max_abs=float(obj_err[-1]) if obj_err.size else 0.0, rmse=rmse,
-        psnr=_psnr(rmse),
+        object_pixels=int(obj_mask.sum()), background_pixels=int(bg_mask.sum()),
+        candidate_pixels=int(edge.sum()),
+        max_abs=float(obj_err[-1]) if obj_err.size else 0.0, rmse=rmse, psnr=_psnr(rmse),
         within=_count_within(obj_err, tol),
         background_max_abs=float(bg_err[-1]) if bg_err.size else 0.0,
         background_rmse=bg_rmse, background_within=_count_within(bg_err, tol),
-        nonfinite=int((~finite).sum()), worst=worst,
-        tie_pixels=0 if ties is None else int((coverage & ties).sum()),
-        _object_errors=obj_err, _background_errors=bg_err)
+        nonfinite=int(bad.sum()), second_candidate_pixels=int(j.second(tol).sum()),
+        worst=worst, worst_triangle=_triangle_at(evaluation, worst),
+        background_worst=bg_worst, first_nonfinite=first_bad,
+        first_nonfinite_triangle=_triangle_at(evaluation, first_bad),
+        tie_pixels=0 if ties is None else int((coverage & np.asarray(ties, bool)).sum()),
+        _object_errors=obj_err, _background_errors=bg_err, _second=(j.primary, j.best))
 
 
 def _psnr(rmse):
@@ -231,19 +379,16 @@ def compare(render, evaluation, tol, aovs=None):
     """Metrics of ``render`` against ``evaluation``.
 
     render : (H, W, 3) linear RGB (any float dtype)
-    evaluation : an evaluate.Evaluation (uses image, coverage, edge and, for AOVs, the
-        ambient/diffuse/specular arrays, all (H, W[, 3]))
+    evaluation : an evaluate.Evaluation (uses image, coverage, edge, candidates, triangle ids
+        and, for AOVs, the ambient/diffuse/specular arrays, all (H, W[, 3]))
     tol : max abs error allowed per pixel
-    aovs : optional name → (H, W, 3) render AOVs; each present in the evaluation is compared
-        on the same pixels and lands in ``Metrics.aovs``
+    aovs : optional name → (H, W, 3) render AOVs; each present in the evaluation is judged the
+        same way (against the candidates' own terms) and lands in ``Metrics.aovs``
     """
     _check_shapes(render, evaluation)
     coverage = np.asarray(evaluation.coverage, dtype=bool)
-    edge = np.asarray(evaluation.edge, dtype=bool)
-    ties = getattr(evaluation, "ambiguous", None)
-    ties = None if ties is None else np.asarray(ties, dtype=bool) & edge
     reference = np.asarray(evaluation.image, dtype=np.float64)
-    metrics = _metrics(render, reference, coverage, edge, tol, ties)
+    metrics = _metrics(render, reference, coverage, tol, evaluation)
     for name, arr in (aovs or {}).items():
         ref = getattr(evaluation, name, None)
         if ref is None:
@@ -252,8 +397,8 @@ def compare(render, evaluation, tol, aovs=None):
         if arr.shape != reference.shape:
             raise CompareError(f"the render's {name} AOV is {arr.shape[1]}x{arr.shape[0]}, the "
                                f"scene renders {reference.shape[1]}x{reference.shape[0]}")
-        metrics.aovs[name] = _metrics(arr, np.asarray(ref, np.float64), coverage, edge, tol,
-                                      ties)
+        metrics.aovs[name] = _metrics(arr, np.asarray(ref, np.float64), coverage, tol,
+                                      evaluation, name)
     return metrics
 
 
@@ -276,8 +421,10 @@ VIRIDIS = np.array([
     (0.8456, 0.8873, 0.0997), (0.9261, 0.8973, 0.1041), (0.9932, 0.9062, 0.1439),
 ])
 
-EDGE_GREY = (0.5, 0.5, 0.5)
-NONFINITE_COLOUR = (1.0, 0.0, 1.0)  # magenta: not in viridis, so a NaN pixel cannot hide
+#: Marks, none of them in viridis, so they cannot hide among the errors.
+FAILED_COLOUR = (1.0, 0.0, 0.0)      # red: beyond the tolerance of every candidate
+SECOND_COLOUR = (1.0, 1.0, 1.0)      # white: within tolerance of a second candidate only
+NONFINITE_COLOUR = (1.0, 0.0, 1.0)   # magenta: NaN or inf in the render
 
 #: The heat-map spans this many decades below and above the tolerance (log scale), so the
 #: tolerance always sits at the middle colour and maps from different runs read the same.
@@ -308,7 +455,8 @@ _FONT = {
     "8": (7, 5, 7, 5, 7), "9": (7, 5, 7, 1, 7), "e": (0, 7, 7, 4, 7), "-": (0, 0, 7, 0, 0),
     "+": (0, 2, 7, 2, 0), ".": (0, 0, 0, 0, 2), "t": (2, 7, 2, 2, 3), "o": (0, 0, 7, 5, 7),
     "l": (6, 2, 2, 2, 7), " ": (0, 0, 0, 0, 0), "<": (1, 2, 4, 2, 1), ">": (4, 2, 1, 2, 4),
-    "=": (0, 7, 0, 7, 0),
+    "=": (0, 7, 0, 7, 0), "a": (0, 6, 1, 7, 7), "d": (1, 1, 7, 5, 7), "f": (3, 4, 6, 4, 4),
+    "i": (2, 0, 2, 2, 2), "n": (0, 6, 5, 5, 5),
 }
 
 
@@ -334,24 +482,30 @@ def _label(value):
 def heatmap(render, evaluation, tol):
     """The error heat-map with its colour bar: (H', W', 3) uint8 display colours.
 
-    Each pixel shows its error on a log scale centred on ``tol`` (viridis: dark = tiny, yellow
-    = 100× the tolerance or more); edge pixels grey, NaN/inf pixels magenta. Small images are
-    enlarged (nearest neighbour) so the legend fits. To the right: the colour bar with decade
-    labels and a white tick at the tolerance.
+    Each pixel shows its error (to its best candidate) on a log scale centred on ``tol``
+    (viridis: dark = tiny, yellow = 100× the tolerance); pixels beyond the tolerance of every
+    candidate red, pixels within it only for a second candidate white, NaN/inf pixels magenta.
+    Small images are enlarged (nearest neighbour) so the legend fits. To the right: the colour
+    bar with decade labels and a white tick at the tolerance, and the three marks' swatches.
     """
     _check_shapes(render, evaluation)
-    err = pixel_errors(render, np.asarray(evaluation.image, dtype=np.float64))
-    rgb = colormap(error_scale(np.nan_to_num(err, nan=0.0), tol))
-    rgb[np.asarray(evaluation.edge, bool)] = EDGE_GREY
-    rgb[~np.isfinite(err)] = NONFINITE_COLOUR
-    h, w = err.shape
+    pixel, values = _candidate_values(evaluation, "image")
+    j = judge(render, np.asarray(evaluation.image, dtype=np.float64), pixel, values)
+    finite = np.isfinite(j.best)
+    rgb = colormap(error_scale(np.where(finite, j.best, 0.0), tol))
+    rgb[j.second(tol)] = SECOND_COLOUR
+    rgb[finite & (j.best > tol)] = FAILED_COLOUR
+    rgb[~finite] = NONFINITE_COLOUR
+    h, w = rgb.shape[:2]
     k = max(1, min(8, 256 // h))
     rgb = np.repeat(np.repeat(rgb, k, axis=0), k, axis=1)
     h, w = rgb.shape[:2]
 
     font = 2  # glyph pixels are font × font: 3×5 glyphs become 6×10
-    canvas_h = max(h, 160)
-    top, bottom = 5 * font // 2 + 4, canvas_h - (5 * font // 2 + 4)
+    marks = (("fail", FAILED_COLOUR), ("2nd", SECOND_COLOUR), ("nan", NONFINITE_COLOUR))
+    swatch_h = len(marks) * (5 * font + 6) + 4
+    canvas_h = max(h, 160 + swatch_h)
+    top, bottom = 5 * font // 2 + 4, canvas_h - swatch_h - (5 * font // 2 + 4)
     lo = math.log10(tol) - DECADES
 
     def y_of(value):
@@ -380,6 +534,11 @@ def heatmap(render, evaluation, tol):
         canvas[y, bar_x + 12:bar_x + 20] = 1.0
         _draw_text(canvas, text, bar_x + 22, y - 5 * font // 2, font)
     canvas[y_tol, bar_x - 4:bar_x + 20] = 1.0  # the tolerance line crosses the whole bar
+    y = bottom + 5 * font // 2 + 8
+    for text, colour in marks:
+        canvas[y:y + 5 * font, bar_x:bar_x + 16] = colour
+        _draw_text(canvas, text, bar_x + 22, y, font)
+        y += 5 * font + 6
     return np.round(np.clip(canvas, 0, 1) * 255).astype(np.uint8)
 
 
@@ -388,11 +547,11 @@ def heatmap(render, evaluation, tol):
 
 
 def report(metrics, *, render_path=None, scene_path=None, evaluation=None, engine=None,
-           min_share=MIN_WITHIN_SHARE, extra=None):
+           extra=None):
     """The JSON-ready report: the metrics plus where they came from."""
     doc = {"render": None if render_path is None else str(render_path),
            "scene": None if scene_path is None else str(scene_path),
-           "engine": engine, **metrics.to_dict(min_share)}
+           "engine": engine, **metrics.to_dict()}
     if evaluation is not None:
         doc["evaluation"] = {"timings": dict(getattr(evaluation, "timings", {}) or {}),
                              "evaluations": dict(getattr(evaluation, "evaluations", {}) or {})}

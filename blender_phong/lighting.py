@@ -101,7 +101,9 @@ def _max_abs(v):
     return np.maximum(np.abs(v[..., 0]), np.maximum(np.abs(v[..., 1]), np.abs(v[..., 2])))
 
 
-def _dot(a, b):
+def dot(a, b):
+    """a · b over the last axis of (..., 3) arrays, written out: numpy's reductions over a
+    length-3 axis are several times slower."""
     return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
 
 
@@ -116,7 +118,7 @@ def normalize(v):
     safe = scale > ZERO_LENGTH
     w = v / np.where(safe, scale, 1.0)[..., None]
     # after pre-scaling the largest component is ±1, so the length is in [1, √3]
-    inv = np.where(safe, 1.0 / np.sqrt(_dot(w, w)), 0.0)
+    inv = np.where(safe, 1.0 / np.sqrt(np.where(safe, dot(w, w), 1.0)), 0.0)
     return w * inv[..., None]
 
 
@@ -125,7 +127,7 @@ def length(v):
     v = np.asarray(v, dtype=np.float64)
     scale = _max_abs(v)
     w = v / np.where(scale > 0, scale, 1.0)[..., None]
-    return np.sqrt(_dot(w, w)) * scale
+    return np.sqrt(dot(w, w)) * scale
 
 
 def _smoothstep(x):
@@ -133,7 +135,7 @@ def _smoothstep(x):
     return x * x * (3.0 - 2.0 * x)
 
 
-def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights):
+def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights, flip=None):
     """Evaluate the Phong model at shading points.
 
     points : (..., 3) float64, world space
@@ -143,6 +145,10 @@ def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights):
     exponent : (...) or scalar float64, p ≥ 0
     blinn : (...) or scalar bool, True for the Blinn specular model
     lights : LightArrays or a list of scene.Light
+    flip : optional (..., k) bool, one column per light: where True the lit test n·L > 0 of
+        that light is inverted (a float32 renderer at a terminator tie may land on the other
+        side; see ``shading.terminator_ties``): a flipped unlit point gets the specular of R =
+        2(n·L)n − L with no diffuse, a flipped lit one neither
     returns : Terms, each (..., 3) float64
     """
     if not isinstance(lights, LightArrays):
@@ -165,16 +171,21 @@ def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights):
     count = int(np.prod(shape, dtype=np.int64))
     flat = [x.reshape(count, 3) for x in (points, n, e, k_a, k_d, k_s)]
     p, blinn = p.reshape(count), blinn.reshape(count)
+    if flip is not None:
+        flip = np.broadcast_to(np.asarray(flip, dtype=bool), shape + (len(lights),))
+        flip = flip.reshape(count, len(lights))
     ambient, diffuse, specular = (np.zeros((count, 3)) for _ in range(3))
     for start in range(0, count, _CHUNK):
         sl = slice(start, start + _CHUNK)
         _shade_chunk(*(x[sl] for x in flat), p[sl], blinn[sl], lights,
-                     ambient[sl], diffuse[sl], specular[sl])
+                     ambient[sl], diffuse[sl], specular[sl],
+                     None if flip is None else flip[sl])
     return Terms(ambient=ambient.reshape(points.shape), diffuse=diffuse.reshape(points.shape),
                  specular=specular.reshape(points.shape))
 
 
-def _shade_chunk(points, n, e, k_a, k_d, k_s, p, blinn, lights, ambient, diffuse, specular):
+def _shade_chunk(points, n, e, k_a, k_d, k_s, p, blinn, lights, ambient, diffuse, specular,
+                 flip=None):
     """The formula on flat (k, 3) arrays, accumulated into ambient/diffuse/specular in place."""
     shape = points.shape[:-1]
     n, e = normalize(n), normalize(e)
@@ -193,7 +204,7 @@ def _shade_chunk(points, n, e, k_a, k_d, k_s, p, blinn, lights, ambient, diffuse
             weight = 1.0 / (kc + kl * dist + kq * dist * dist)
             if kind == SPOT:
                 # cosine between the spot's axis (it shines along −direction) and light → point
-                cos_t = _dot(-L, -lights.direction[i])
+                cos_t = dot(-L, -lights.direction[i])
                 edge = cos_t - lights.spot_cos[i]
                 smooth = lights.spot_smooth[i]
                 cone = np.where(edge > 0, 1.0, 0.0)
@@ -204,19 +215,23 @@ def _shade_chunk(points, n, e, k_a, k_d, k_s, p, blinn, lights, ambient, diffuse
         ambient += c * k_a
 
         at_point = dist < LIGHT_AT_POINT
-        ndl = np.where(at_point, 0.0, _dot(n, L))
+        ndl = np.where(at_point, 0.0, dot(n, L))
         lit = ndl > 0
-        diffuse += c * k_d * np.maximum(ndl, 0.0)[..., None]
+        if flip is None:
+            diffuse += c * k_d * np.maximum(ndl, 0.0)[..., None]
+        else:
+            lit = lit ^ flip[:, i]
+            diffuse += c * k_d * np.where(lit, np.maximum(ndl, 0.0), 0.0)[..., None]
 
         # Only the model(s) in use are computed. R = 2(n·L)n − L is unit for unit n and L (and
         # −L for a zero n), so it needs no renormalisation.
         if not blinn.any():
-            base = _dot(2.0 * ndl[..., None] * n - L, e)
+            base = dot(2.0 * ndl[..., None] * n - L, e)
         elif blinn.all():
-            base = _dot(n, normalize(L + e))
+            base = dot(n, normalize(L + e))
         else:
-            base = np.where(blinn, _dot(n, normalize(L + e)),
-                            _dot(2.0 * ndl[..., None] * n - L, e))
+            base = np.where(blinn, dot(n, normalize(L + e)),
+                            dot(2.0 * ndl[..., None] * n - L, e))
         base = np.clip(base, 0.0, 1.0)           # rule 1: clamp before pow
         with np.errstate(under="ignore"):
             spec = np.power(base, p)             # rule 3: 0**0 == 1
@@ -224,7 +239,7 @@ def _shade_chunk(points, n, e, k_a, k_d, k_s, p, blinn, lights, ambient, diffuse
         specular += c * k_s * spec[..., None]
 
 
-def shade_material(points, normals, eye, material, lights):
+def shade_material(points, normals, eye, material, lights, flip=None):
     """:func:`shade` for one :class:`blender_phong.scene.Material` at every point."""
     return shade(points, normals, eye, material.ambient, material.diffuse, material.specular,
-                 material.exponent, material.specular_model == "blinn", lights)
+                 material.exponent, material.specular_model == "blinn", lights, flip)

@@ -53,11 +53,17 @@ class Soup:
     world : (m, 3, 3) float64, world-space corner positions, [triangle, corner, xyz]
     object : (m,) int64, index of the triangle's object in ``scene.objects``
     offsets : (k + 1,) int64, object o owns global triangles offsets[o] : offsets[o + 1]
+    corner : (m, 3) int64, global vertex id of each corner (the object's vertex index plus the
+        vertices of the objects before it): corners of one object with the same id, or the same
+        object-space position, are one vertex, so triangles sharing two of them share an edge
+    positions : (n, 3) float64, object-space positions of those vertices (for welding)
     """
 
     world: np.ndarray
     object: np.ndarray
     offsets: np.ndarray
+    corner: np.ndarray = None
+    positions: np.ndarray = None
 
     def __len__(self):
         return len(self.world)
@@ -65,15 +71,50 @@ class Soup:
 
 def soup(objects):
     """Build a :class:`Soup` from :class:`blender_phong.scene.MeshObject` s (p_world = M p)."""
-    worlds, ids, offsets = [], [], [0]
+    worlds, ids, offsets, corners, positions = [], [], [0], [], []
+    base = 0
     for o, ob in enumerate(objects):
         pw = transform.transform_points(ob.matrix_world, ob.positions)
         worlds.append(pw[ob.triangles])
         ids.append(np.full(len(ob.triangles), o, dtype=np.int64))
         offsets.append(offsets[-1] + len(ob.triangles))
+        corners.append(np.asarray(ob.triangles, dtype=np.int64) + base)
+        positions.append(np.asarray(ob.positions, dtype=np.float64))
+        base += len(ob.positions)
     if not worlds:
-        return Soup(np.zeros((0, 3, 3)), np.zeros(0, dtype=np.int64), np.zeros(1, np.int64))
-    return Soup(np.concatenate(worlds), np.concatenate(ids), np.asarray(offsets, np.int64))
+        return Soup(np.zeros((0, 3, 3)), np.zeros(0, dtype=np.int64), np.zeros(1, np.int64),
+                    np.zeros((0, 3), np.int64), np.zeros((0, 3)))
+    return Soup(np.concatenate(worlds), np.concatenate(ids), np.asarray(offsets, np.int64),
+                np.concatenate(corners), np.concatenate(positions))
+
+
+@dataclass
+class Extra:
+    """The other hits a correct renderer may show at a pixel, besides the nearest hit
+    (:class:`Raster`'s own triangle): one row per (pixel, candidate).
+
+    pixel : (k,) int64, flat image index (row-major, top row first)
+    triangle : (k,) int64, global triangle id, or −1 for the background
+    barycentric : (k, 3) float64, the pixel ray's barycentrics on that triangle's plane (one may
+        be slightly negative: the centre lies within the edge band outside it); 0 for background
+    position : (k, 3) float64, world-space point of the ray on that plane (0 for background)
+    behind : (k,) bool, the candidate is what lies behind an open (silhouette or boundary) edge
+        of a band triangle: the nearest robust hit, or the background
+    """
+
+    pixel: np.ndarray
+    triangle: np.ndarray
+    barycentric: np.ndarray
+    position: np.ndarray
+    behind: np.ndarray
+
+    def __len__(self):
+        return len(self.pixel)
+
+
+def _no_extra():
+    return Extra(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)),
+                 np.zeros((0, 3)), np.zeros(0, bool))
 
 
 @dataclass
@@ -85,9 +126,9 @@ class Raster:
     barycentric : (H, W, 3) float64, 3D barycentrics of the ray's hit (0 where none)
     depth : (H, W) float64, camera-space depth of the hit (inf where none)
     position : (H, W, 3) float64, world-space hit position (0 where none)
-    edge : (H, W) bool, the sample lies within ``EDGE_PIXELS`` pixels of the boundary of a
-        triangle that is not hidden there (an edge between triangles, or a silhouette)
-    candidates : int, (pixel, triangle) pairs tested (for the benchmark)
+    edge : (H, W) bool, the sample has other candidates besides its nearest hit (``extra``):
+        it lies within the edge band of a triangle that is not hidden there
+    extra : :class:`Extra`, those other candidates
     """
 
     triangle: np.ndarray
@@ -96,7 +137,7 @@ class Raster:
     depth: np.ndarray
     position: np.ndarray
     edge: np.ndarray
-    candidates: int = 0
+    extra: Extra = field(default_factory=_no_extra)
 
     @property
     def coverage(self):
@@ -239,22 +280,28 @@ def _grid_size(n):
 
 @dataclass
 class _State:
+    """What the tiles accumulate: the nearest *robust* hit per pixel (the sample lies inside
+    the triangle by more than its edge band) and every (pixel, triangle) pair within the band."""
+
     zkey: np.ndarray
     winner: np.ndarray
     near_pix: list = field(default_factory=list)
+    near_tri: list = field(default_factory=list)
     near_key: list = field(default_factory=list)
+    near_hit: list = field(default_factory=list)
+    near_open: list = field(default_factory=list)
 
 
 class _Tiler:
     """Tests a batch of triangles against the pixel grid of their boxes, by broadcasting."""
 
     def __init__(self, coef, state, width, height, ox, oy, key_lo, key_hi, uncertainty, widest,
-                 persp):
+                 persp, open_edges):
         self.coef, self.state = coef, state
         self.uncertainty, self.widest, self.persp = uncertainty, widest, persp
         self.width, self.height, self.ox, self.oy = width, height, ox, oy
         self.key_lo, self.key_hi = key_lo, key_hi
-        self.cells = 0
+        self.open_edges = open_edges
 
     def tile(self, tri, i0, j0, bw, bh, gw, gh):
         """tri (n,) global ids; boxes start at pixel (i0, j0) with bw × bh pixels; the grid is
@@ -264,18 +311,17 @@ class _Tiler:
         rows = np.arange(gh)
         x = (i0[:, None] + cols) + self.ox                    # (n, gw)
         y = (j0[:, None] + rows) + self.oy                    # (n, gh)
-        self.cells += len(tri) * gw * gh
 
         def plane(k):
             return (c[:, k, None] * x)[:, None, :] + (c[:, k + 1, None] * y
                                                        + c[:, k + 2, None])[:, :, None]
 
-        dmin = np.minimum(np.minimum(plane(0), plane(3)), plane(6))    # (n, gh, gw)
+        d0, d1, d2 = plane(0), plane(3), plane(6)              # (n, gh, gw) edge distances
+        dmin = np.minimum(np.minimum(d0, d1), d2)
         key = plane(9)
         ok = (key >= self.key_lo) & (key <= self.key_hi)
         ok &= (cols < bw[:, None])[:, None, :]
         ok &= (rows < bh[:, None])[:, :, None]
-        hit = ok & (dmin >= -RASTER_EPS)
         # the edge band: EDGE_PIXELS, or float32's uncertainty at this sample's depth if larger
         # (perspective key = −1/depth, so uncertainty/depth = −uncertainty·key)
         if self.widest[tri].max() <= EDGE_PIXELS:     # the usual case: no float32 widening
@@ -283,23 +329,34 @@ class _Tiler:
         else:
             unc = self.uncertainty[tri][:, None, None]
             band = np.maximum(EDGE_PIXELS, -unc * key if self.persp else unc)
-        near = ok & (np.abs(dmin) <= band)
+        robust = ok & (dmin > band)
+        near = ok & (dmin >= -band) & ~robust
 
         def pixels(mask):
             t, r, q = np.nonzero(mask)
             pix = (self.height - 1 - (j0[t] + r)) * self.width + (i0[t] + q)
             return t, pix
 
-        t, hp = pixels(hit)
-        hk = key[hit]
+        t, hp = pixels(robust)
+        hk = key[robust]
         st = self.state
         np.minimum.at(st.zkey, hp, hk)
         won = hk <= st.zkey[hp]
         st.winner[hp[won]] = tri[t[won]]
         if near.any():
-            _, npx = pixels(near)
+            t, npx = pixels(near)
+            nt = tri[t]
+            bn = band if np.isscalar(band) else band[near]
+            dn = (d0[near], d1[near], d2[near])
+            opened = self.open_edges[nt]
+            # an open edge (silhouette, boundary) of this triangle passes within the band
+            op = ((dn[0] <= bn) & opened[:, 0]) | ((dn[1] <= bn) & opened[:, 1]) \
+                | ((dn[2] <= bn) & opened[:, 2])
             st.near_pix.append(npx)
+            st.near_tri.append(nt)
             st.near_key.append(key[near])
+            st.near_hit.append(dmin[near] >= -RASTER_EPS)
+            st.near_open.append(op)
 
 
 def edge_uncertainty(camera, world):
@@ -323,6 +380,96 @@ def edge_uncertainty(camera, world):
     return uncertainty * camera.clip_start * width / (xmax - xmin)
 
 
+def _edge_keys(a, b, n):
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    return lo * n + hi
+
+
+def open_edges(tris, coef, ok):
+    """Which triangle edges are *open* on screen, (m, 3) bool (edge i joins corners i+1, i+2
+    and is the zero line of edge function i).
+
+    An edge is closed when another triangle of the same object shares it (the same two
+    vertices, by index or by object-space position) and lies on the other side of it on
+    screen: a watertight renderer (Cycles, EEVEE) then hits one of the two wherever the edge
+    lands, so nothing behind can show through. A boundary edge, a silhouette (the neighbour
+    folds back to the same side) or an edge shared only with an edge-on triangle is open.
+    """
+    m = len(tris)
+    opened = np.ones((m, 3), dtype=bool)
+    if m == 0:
+        return opened
+    corner = tris.corner
+    a = corner[:, [1, 2, 0]].reshape(-1)
+    b = corner[:, [2, 0, 1]].reshape(-1)
+    n = max(len(tris.positions), 1)
+    _close(_edge_keys(a, b, n), coef, ok, opened)
+    left = np.flatnonzero(opened.reshape(-1))
+    if len(left):
+        # corners that are distinct vertices at the same place (split normals, seams) weld
+        k = len(left)
+        ends = np.concatenate([a[left], b[left]])
+        obj = np.tile(tris.object[left // 3], 2).astype(np.float64)
+        rows = np.c_[obj, tris.positions[ends] + 0.0]   # + 0.0: −0.0 and 0.0 are one place
+        rows = np.ascontiguousarray(rows).view(np.dtype((np.void, 32))).reshape(-1)
+        weld = np.unique(rows, return_inverse=True)[1].reshape(-1).astype(np.int64)
+        sub = np.ones(k, dtype=bool)
+        _close(_edge_keys(weld[:k], weld[k:], 2 * k), coef, ok, sub, rows_of=left)
+        flat = opened.reshape(-1)
+        flat[left] = sub
+    return opened
+
+
+def _close(keys, coef, ok, opened, rows_of=None):
+    """Mark half-edges closed (opened[h] = False) that have a partner with the same key on the
+    other side of the edge line. keys : (k,) int64 per half-edge; rows_of : (k,) global
+    half-edge index (3 t + i) of each key, identity when None; opened : (k, 1) or (m, 3)."""
+    h = np.arange(len(keys)) if rows_of is None else rows_of
+    order = np.argsort(keys, kind="stable")
+    ks = keys[order]
+    same = np.flatnonzero(ks[1:] == ks[:-1])
+    if not len(same):
+        return
+    flat = opened.reshape(-1)
+    starts = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]])
+    sizes = np.diff(np.r_[starts, len(ks)])
+
+    def normal(idx):
+        t, i = h[idx] // 3, h[idx] % 3
+        return coef[t, 3 * i], coef[t, 3 * i + 1], ok[t]
+
+    pairs = starts[sizes == 2]
+    p, q = order[pairs], order[pairs + 1]
+    ap, bp, okp = normal(p)
+    aq, bq, okq = normal(q)
+    closed = okp & okq & (ap * aq + bp * bq < 0)
+    flat[p[closed]] = False
+    flat[q[closed]] = False
+    for s0, size in zip(starts[sizes > 2], sizes[sizes > 2]):     # non-manifold: rare
+        g = order[s0:s0 + size]
+        a, b, good = normal(g)
+        dot = a[:, None] * a[None, :] + b[:, None] * b[None, :]
+        other = good[:, None] & good[None, :] & (dot < 0)
+        flat[g[other.any(axis=1)]] = False
+
+
+def _barycentric(coef, grad, tri, pix, width, height, ox, oy):
+    """3D barycentrics (k, 3) of the ray through sample ``pix`` (flat image index) on the plane
+    of triangle ``tri`` (k,): b_i ∝ |∇w_i| · distance_i."""
+    px = pix % width
+    py = height - 1 - pix // width
+    x, y = px + ox, py + oy
+    c = coef[tri]
+    dist = c[:, 0:9:3] * x[:, None] + c[:, 1:9:3] * y[:, None] + c[:, 2:9:3]   # (k, 3)
+    wts = dist * grad[tri]
+    return wts / (wts[:, 0] + wts[:, 1] + wts[:, 2])[:, None]
+
+
+def _mix(b, W):
+    # written out: a sum over an axis of 3 is slow
+    return b[:, 0, None] * W[:, 0] + b[:, 1, None] * W[:, 1] + b[:, 2, None] * W[:, 2]
+
+
 def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
     """Rasterise a :class:`Soup` as seen by ``camera``.
 
@@ -330,6 +477,13 @@ def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
         centre, as Cycles samples with a 0.01-wide filter)
     progress : optional callable(done, total) over candidate pairs
     returns : :class:`Raster`
+
+    Besides the nearest hit, every sample within the edge band of a triangle gets the other
+    hits a correct renderer may produce there (``Raster.extra``): each triangle whose band it
+    lies in and that is not hidden behind the nearest *robust* hit (a triangle covering the
+    sample by more than the band), and, where one of those triangles has an open edge within
+    the band, that robust hit itself (or the background), which a ray moved within the band
+    can reach past the edge.
     """
     width, height = transform.image_size(camera)
     ox, oy = float(offset[0]), float(offset[1])
@@ -365,7 +519,7 @@ def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
     else:
         key_lo, key_hi = camera.clip_start, camera.clip_end
     tiler = _Tiler(coef, state, width, height, ox, oy, key_lo, key_hi, uncertainty, widest,
-                   persp)
+                   persp, open_edges(tris, coef, ok))
 
     # Group triangles by bounding-box size, rounded up to a few grid sizes, so each group is one
     # broadcast (triangles × rows × columns) with no per-candidate gathers.
@@ -397,18 +551,51 @@ def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
                 done += cw * ch
                 if progress is not None:
                     progress(done, total_cells)
-    zkey, winner = state.zkey, state.winner
-    near_pix, near_key = state.near_pix, state.near_key
-    total = tiler.cells
+    return _finish(state, tris, coef, grad, width, height, ox, oy, persp)
 
+
+def _finish(state, tris, coef, grad, width, height, ox, oy, persp):
+    """The nearest hit per pixel, its barycentrics, and the other candidates (Raster)."""
+    npix = width * height
+    zrobust, robust = state.zkey, state.winner
+    zkey, winner = zrobust.copy(), robust.copy()
+    extra = _no_extra()
     edge = np.zeros(npix, dtype=bool)
-    if near_pix:
-        npx, nk = np.concatenate(near_pix), np.concatenate(near_key)
-        # a boundary sample counts where that triangle is not hidden behind the nearest hit
-        # (ties up to rounding count: a mesh's neighbours meet at equal depth)
-        zk = zkey[npx]
-        visible = nk <= zk + 1e-9 * np.abs(np.where(np.isfinite(zk), zk, 0.0))
-        edge[npx[visible]] = True
+    if state.near_pix:
+        npx, ntri = np.concatenate(state.near_pix), np.concatenate(state.near_tri)
+        nk, nhit = np.concatenate(state.near_key), np.concatenate(state.near_hit)
+        nopen = np.concatenate(state.near_open)
+        # a band pair counts where it is not hidden behind the nearest robust hit (ties up to
+        # rounding count: a mesh's neighbours meet at equal depth)
+        zr = zrobust[npx]
+        visible = nk <= zr + 1e-9 * np.abs(np.where(np.isfinite(zr), zr, 0.0))
+        npx, ntri, nk, nhit, nopen = (a[visible] for a in (npx, ntri, nk, nhit, nopen))
+        # the nearest hit: the robust one, unless a band triangle that covers the sample is
+        # nearer
+        hp, hk, ht = npx[nhit], nk[nhit], ntri[nhit]
+        np.minimum.at(zkey, hp, hk)
+        won = hk <= zkey[hp]
+        winner[hp[won]] = ht[won]
+        # candidates: every visible band triangle, and behind an open edge the robust hit
+        behind_px = np.unique(npx[nopen])
+        cand_px = np.concatenate([npx, behind_px])
+        cand_tri = np.concatenate([ntri, robust[behind_px]])
+        is_behind = np.r_[np.zeros(len(npx), bool), np.ones(len(behind_px), bool)]
+        keep = cand_tri != winner[cand_px]
+        cand_px, cand_tri, is_behind = cand_px[keep], cand_tri[keep], is_behind[keep]
+        pair = cand_px * (len(tris) + 1) + (cand_tri + 1)
+        _, first = np.unique(pair, return_index=True)
+        cand_px, cand_tri, is_behind = cand_px[first], cand_tri[first], is_behind[first]
+        bary = np.zeros((len(cand_px), 3))
+        pos = np.zeros((len(cand_px), 3))
+        tri_c = cand_tri >= 0
+        if tri_c.any():
+            b = _barycentric(coef, grad, cand_tri[tri_c], cand_px[tri_c], width, height, ox,
+                             oy)
+            bary[tri_c] = b
+            pos[tri_c] = _mix(b, tris.world[cand_tri[tri_c]])
+        extra = Extra(cand_px, cand_tri, bary, pos, is_behind)
+        edge[cand_px] = True
 
     covered = np.flatnonzero(winner >= 0)
     tri = winner[covered]
@@ -416,17 +603,9 @@ def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
     position = np.zeros((npix, 3))
     depth_img = np.full(npix, np.inf)
     if len(covered):
-        px = covered % width
-        py = height - 1 - covered // width
-        x, y = px + ox, py + oy
-        c = coef[tri]
-        dist = c[:, 0:9:3] * x[:, None] + c[:, 1:9:3] * y[:, None] + c[:, 2:9:3]   # (n, 3)
-        wts = dist * grad[tri]
-        b = wts / (wts[:, 0] + wts[:, 1] + wts[:, 2])[:, None]
+        b = _barycentric(coef, grad, tri, covered, width, height, ox, oy)
         bary[covered] = b
-        W = tris.world[tri]                   # written out: a sum over an axis of 3 is slow
-        position[covered] = b[:, 0, None] * W[:, 0] + b[:, 1, None] * W[:, 1] \
-            + b[:, 2, None] * W[:, 2]
+        position[covered] = _mix(b, tris.world[tri])
         depth_img[covered] = _key_to_depth(zkey[covered], persp)
     obj = np.full(npix, -1, dtype=np.int64)
     obj[covered] = tris.object[tri]
@@ -434,4 +613,4 @@ def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
     return Raster(triangle=winner.reshape(shape), object=obj.reshape(shape),
                   barycentric=bary.reshape(shape + (3,)), depth=depth_img.reshape(shape),
                   position=position.reshape(shape + (3,)), edge=edge.reshape(shape),
-                  candidates=total)
+                  extra=extra)

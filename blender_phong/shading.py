@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import lighting, raster, transform
-from .lighting import Terms, normalize
+from .lighting import Terms, dot, normalize
 from .tolerances import DEGENERATE_NORMAL_SQ, FLOAT32_POSITION_ULPS
 
 
@@ -57,14 +57,9 @@ def prepare(scene):
     return Geometry(soup, np.concatenate(fns), np.concatenate(cns), np.concatenate(mats))
 
 
-def _dot(a, b):
-    # written out: numpy's reductions over a length-3 last axis are several times slower
-    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
-
-
 def _fallback(n, face):
     """Normalise n (..., 3); where it is (near) zero use ``face`` (broadcastable, unit)."""
-    sq = _dot(n, n)[..., None]
+    sq = dot(n, n)[..., None]
     return np.where(sq < DEGENERATE_NORMAL_SQ, face, normalize(n))
 
 
@@ -80,6 +75,25 @@ def _empty_terms(n):
     return Terms(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)))
 
 
+@dataclass
+class Shaded:
+    """The formula at a list of hits (:func:`shade_hits`).
+
+    terms : Terms, each (k, 3)
+    counts : lighting evaluations {"triangles", "corners", "pixels"}
+    ties : (k,) bool, hits at a float32 terminator tie (per-pixel mode only)
+    variant_of : (v,) int64, for each tie variant the hit it belongs to
+    variants : Terms, each (v, 3): the terms with the lit test of one or more tied lights
+        flipped, one row per variant
+    """
+
+    terms: Terms
+    counts: dict
+    ties: np.ndarray
+    variant_of: np.ndarray
+    variants: Terms
+
+
 def shade_pixels(scene, geom, rast, lights=None):
     """Shade every covered sample of a :class:`raster.Raster`.
 
@@ -87,42 +101,59 @@ def shade_pixels(scene, geom, rast, lights=None):
     returns : (Terms with each term (H, W, 3), zero where nothing is hit,
                dict of lighting evaluations {"triangles", "corners", "pixels"})
     """
-    terms, counts, _ = shade_pixels_with_ties(scene, geom, rast, lights)
-    return terms, counts
-
-
-def shade_pixels_with_ties(scene, geom, rast, lights=None):
-    """:func:`shade_pixels`, plus the (H, W) bool mask of terminator ties, found from the same
-    per-pixel normals (so they are computed once)."""
-    if lights is None:
-        lights = lighting.pack_lights(scene.lights)
     h, w = rast.triangle.shape
     tri_img = rast.triangle.reshape(-1)
     covered = np.flatnonzero(tri_img >= 0)
-    tri = tri_img[covered]
-    mat_of_px = geom.material[tri]
+    got = shade_hits(scene, geom, tri_img[covered], rast.barycentric.reshape(-1, 3)[covered],
+                     rast.position.reshape(-1, 3)[covered], lights, variants=False)
     out = _empty_terms(h * w)
+    for name in ("ambient", "diffuse", "specular"):
+        getattr(out, name)[covered] = getattr(got.terms, name)
+    return Terms(*(x.reshape(h, w, 3) for x in (out.ambient, out.diffuse, out.specular))), \
+        got.counts
+
+
+def shade_hits(scene, geom, tri, bary, points, lights=None, variants=True):
+    """The formula at hits given as flat arrays, each with its triangle's material and mode.
+
+    tri : (k,) int64 global triangle ids; bary : (k, 3) barycentrics; points : (k, 3) world
+    lights : lighting.LightArrays (packed from ``scene.lights`` when None)
+    variants : also shade the terminator-tie variants (see :func:`terminator_ties`)
+    returns : :class:`Shaded`
+    """
+    if lights is None:
+        lights = lighting.pack_lights(scene.lights)
+    k = len(tri)
+    mat_of = geom.material[tri]
+    out = _empty_terms(k)
     counts = {"triangles": 0, "corners": 0, "pixels": 0}
-    ties = np.zeros(h * w, dtype=bool)
-    bary = rast.barycentric.reshape(-1, 3)
-    position = rast.position.reshape(-1, 3)
+    ties = np.zeros(k, dtype=bool)
+    variant_of, variant_terms = [], []
     for mi, material in enumerate(scene.materials):
-        mine = np.flatnonzero(mat_of_px == mi)
-        if not len(mine):
+        sel = np.flatnonzero(mat_of == mi)
+        if not len(sel):
             continue
-        sel, t = covered[mine], tri[mine]
+        t = tri[sel]
         if material.shading == "phong":
-            points = position[sel]
-            n, e = phong_normals(scene.camera, geom, t, bary[sel], points)
-            terms = lighting.shade_material(points, n, e, material, lights)
+            p = points[sel]
+            n, e = phong_normals(scene.camera, geom, t, bary[sel], p)
+            terms = lighting.shade_material(p, n, e, material, lights)
             if float(np.max(material.specular)) > 0:
-                ties[sel] = _ties(scene.camera, points, n, lights)
+                tied = terminator_ties(scene.camera, p, n, lights)
+                at = np.flatnonzero(tied.any(axis=1))
+                ties[sel[at]] = True
+                if variants and len(at):
+                    for rows, flip in _flips(tied[at]):
+                        q = at[rows]
+                        variant_of.append(sel[q])
+                        variant_terms.append(lighting.shade_material(
+                            p[q], n[q], e[q], material, lights, flip=flip))
             counts["pixels"] += len(sel)
         else:
             used = np.zeros(len(geom.material), dtype=bool)
             used[t] = True
             used = np.flatnonzero(used)
-            lookup = np.empty(len(geom.material), dtype=np.int64)
+            lookup = np.zeros(len(geom.material), dtype=np.int64)
             lookup[used] = np.arange(len(used))
             if material.shading == "flat":
                 per_tri = _flat(scene.camera, geom, used, material, lights)
@@ -132,16 +163,46 @@ def shade_pixels_with_ties(scene, geom, rast, lights=None):
             else:
                 per_corner = _gouraud(scene.camera, geom, used, material, lights)
                 b = bary[sel]
-                k = lookup[t]
-                terms = Terms(*(b[:, 0, None] * x[k, 0] + b[:, 1, None] * x[k, 1]
-                                + b[:, 2, None] * x[k, 2] for x in
+                c = lookup[t]
+                terms = Terms(*(b[:, 0, None] * x[c, 0] + b[:, 1, None] * x[c, 1]
+                                + b[:, 2, None] * x[c, 2] for x in
                                 (per_corner.ambient, per_corner.diffuse, per_corner.specular)))
                 counts["corners"] += 3 * len(used)
         out.ambient[sel] = terms.ambient
         out.diffuse[sel] = terms.diffuse
         out.specular[sel] = terms.specular
-    shaped = Terms(*(x.reshape(h, w, 3) for x in (out.ambient, out.diffuse, out.specular)))
-    return shaped, counts, ties.reshape(h, w)
+    if variant_of:
+        vof = np.concatenate(variant_of)
+        vterms = Terms(*(np.concatenate([getattr(v, name) for v in variant_terms])
+                         for name in ("ambient", "diffuse", "specular")))
+    else:
+        vof, vterms = np.zeros(0, np.int64), _empty_terms(0)
+    return Shaded(out, counts, ties, vof, vterms)
+
+
+#: More tied lights than this at one point: only "all flipped" and each one alone are tried
+#: (2^k combinations would explode; a point in several lights' planes at once is rare).
+_MAX_TIE_SUBSETS = 3
+
+
+def _flips(tied):
+    """Flip masks for tie points: yields (rows, flip (len(rows), lights) bool), every
+    non-empty subset of each point's tied lights."""
+    patterns, inverse = np.unique(tied, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    for g, pattern in enumerate(patterns):
+        rows = np.flatnonzero(inverse == g)
+        tied_lights = np.flatnonzero(pattern)
+        n = len(tied_lights)
+        if n <= _MAX_TIE_SUBSETS:
+            subsets = [[tied_lights[j] for j in range(n) if s >> j & 1]
+                       for s in range(1, 1 << n)]
+        else:
+            subsets = [list(tied_lights)] + [[light] for light in tied_lights]
+        for subset in subsets:
+            flip = np.zeros((len(rows), len(pattern)), dtype=bool)
+            flip[:, subset] = True
+            yield rows, flip
 
 
 def _flat(camera, geom, tris, material, lights):
@@ -172,32 +233,33 @@ def phong_normals(camera, geom, tris, bary, points):
     face = geom.face_normal[tris]
     n = _fallback(n, face)
     e = eye_vectors(camera, points)
-    back = _dot(face, e) < 0
+    back = dot(face, e) < 0
     n = np.where(back[:, None], -n, n)
     return n, e
 
 
-def _ties(camera, points, n, lights):
+def terminator_ties(camera, points, n, lights):
     """Per-pixel (phong-mode) samples where the lit test n·L > 0 is a tie at float32 precision.
 
     A point light lying in (or within float32 noise of) a surface's tangent plane makes n·L = 0
     there; the specular term jumps at n·L = 0 (rule 2: nothing on the unlit side), so a renderer
-    whose hit positions are rounded to float32 may land on either side. Those pixels are excused
-    from comparison like edge pixels. Suns are not ties: their L carries no position noise.
+    whose hit positions are rounded to float32 may land on either side. The comparison then
+    accepts both (``Shaded.variants``). Suns are not ties: their L carries no position noise.
 
-    points, n : (k, 3) world positions and unit shading normals; returns (k,) bool
+    points, n : (k, 3) world positions and unit shading normals
+    returns : (k, lights) bool, which lights are tied at which point
     """
-    tie = np.zeros(len(points), dtype=bool)
+    tie = np.zeros((len(points), len(lights)), dtype=bool)
     cam = max(float(np.abs(camera.matrix_world[:3, 3]).max()), 1.0)
     eps = FLOAT32_POSITION_ULPS * np.finfo(np.float32).eps
     point_like = np.flatnonzero(lights.kind != lighting.SUN)
     if not len(point_like):
         return tie
     extent = np.abs(points).max(axis=1)
-    n_dot_p = _dot(n, points)
+    n_dot_p = dot(n, points)
     for i in point_like:
         pos = lights.position[i]
         height = n @ pos - n_dot_p                  # light's distance from the tangent plane
         scale = np.maximum(extent, max(float(np.abs(pos).max()), cam))
-        tie |= np.abs(height) <= eps * scale
+        tie[:, i] = np.abs(height) <= eps * scale
     return tie

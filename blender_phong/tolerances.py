@@ -17,15 +17,17 @@ DEGENERATE_NORMAL_SQ = 1e-14
 #: ambient only, since L is undefined.
 LIGHT_AT_POINT = 1e-12
 
-#: A pixel centre within this many pixels of a triangle edge or silhouette is an "edge pixel":
-#: Cycles' float32 ray/triangle test may legitimately pick the neighbour there. Cycles samples
-#: centres to within 4e-6 px (measured), so 0.01 px is a wide margin that still masks <1% of a
-#: typical object.
+#: The edge band: where a pixel centre lies within this many pixels of a triangle's edge, a
+#: renderer's float32 ray/triangle test may legitimately land on either side of it, so the
+#: verdict accepts every triangle (or the background) whose band holds the centre
+#: (docs/verdict.md). Cycles samples centres to within 4e-6 px (measured) and EEVEE's
+#: rasteriser snaps to 1/256 px, so 0.01 px is a wide margin.
 EDGE_PIXELS = 0.01
 
 #: Where float32 cannot place an edge within EDGE_PIXELS (geometry far from the origin), the edge
 #: band widens to this many float32 ulps of the largest coordinate involved (camera or vertex):
-#: a watertight float32 ray/triangle test is good to a few ulps; 8 leaves a margin.
+#: a watertight float32 ray/triangle test places an edge to about one ulp, so 2 covers it with
+#: a factor-two margin (the far_from_origin hard case passes with it on Cycles and EEVEE).
 FLOAT32_EDGE_ULPS = 2.0
 
 #: A renderer's float32 hit positions are good to a few ulps of the largest coordinate involved;
@@ -40,9 +42,6 @@ CYCLES_MAX_ABS = 1e-4
 
 #: EEVEE's film accumulates in half float: about 1e-3 relative, so 2e-3 absolute for values ≤ 1.
 EEVEE_MAX_ABS = 2e-3
-
-#: Share of non-edge object pixels that must be within tolerance for a render to pass.
-MIN_WITHIN_SHARE = 0.99
 
 #: Agreement between the evaluator (float64) and an independent high-precision computation.
 HIGH_PRECISION_AGREEMENT = 1e-9

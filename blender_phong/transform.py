@@ -23,7 +23,6 @@ __all__ = [
     "normal_matrix",
     "P_matrix",
     "D_matrix",
-    "ndc_to_window",
     "project",
     "transform_points",
     "transform_normals",
@@ -174,11 +173,6 @@ def D_matrix(camera):
     D[2, 3] = 0.5
     D[3, 3] = 1.0
     return D
-
-
-def ndc_to_window(camera, ndc):
-    """Apply D to NDC points. ndc : (..., 3) → (..., 3) window coordinates."""
-    return transform_points(D_matrix(camera), ndc)
 
 
 def project(camera, M, points):

@@ -305,16 +305,15 @@ def verify(out_dir, label, log):
         log.append({"label": label, "dir": out_dir, "passed": False, "error": str(exc)})
         return False
     raw = res.raw
-    judged = float(raw.get("non_edge_share", 0.0))
     entry = {"label": label, "dir": out_dir, "passed": bool(res.passed),
              "max_abs": res.max_error, "tolerance": CYCLES_MAX_ABS,
-             "share_within": res.within_share, "judged_share": judged,
+             "share_within": res.within_share, "summary": raw.get("summary"),
+             "second_candidate_pixels": raw.get("second_candidate_pixels"),
              "object_pixels": raw.get("object_pixels")}
     log.append(entry)
     word = "verified" if res.passed else "NOT verified"
-    print(f"{word} ({label}): max abs {res.max_error:.1e} {'≤' if res.passed else 'vs'} "
-          f"{CYCLES_MAX_ABS:.0e} over {judged:.1%} of {raw.get('object_pixels')} object "
-          f"pixels ({res.within_share:.1%} of them within)")
+    # the evaluator's own one-line verdict: PASS with counts, or FAIL naming the rule and where
+    print(f"{word} ({label}): {raw.get('summary') or f'max abs {res.max_error:.1e}'}")
     return bool(res.passed)
 
 

@@ -11,10 +11,10 @@ from blender_phong.scene import Camera, Light, Material, MeshObject, RenderInfo,
 def study_scene(width=160, height=120, engine="cycles"):
     """A smooth UV sphere seen from +Z by a 50 mm camera, one point light up and right.
 
-    The camera is a little off the axis: looking straight down it, the 45° meridians would run
-    through rows of pixel centres and make a large share of them edge pixels."""
+    The camera looks straight down the axis, so the 45° meridians run through rows of pixel
+    centres: those pixels are judged against both triangles (docs/verdict.md)."""
     m = meshgen.uv_sphere(16, 8)
-    cam = Camera(matrix_world=[[1, 0, 0, 0.0137], [0, 1, 0, 0.0071], [0, 0, 1, 5], [0, 0, 0, 1]],
+    cam = Camera(matrix_world=[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 5], [0, 0, 0, 1]],
                  resolution_x=width, resolution_y=height)
     light = Light(matrix_world=[[1, 0, 0, 2], [0, 1, 0, 2], [0, 0, 1, 4], [0, 0, 0, 1]])
     ob = MeshObject(name="Sphere", matrix_world=np.eye(4), positions=m.positions,

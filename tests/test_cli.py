@@ -389,7 +389,7 @@ def test_render_then_verify_with_real_blender(capsys, tmp_path):
     # --demo sphere is the headless entry's Blender scene (not an evaluator scene of demo.py)
     proc = subprocess.run([console_script(), "render", "--demo", "sphere", "--mode",
                            "phong", "--backend", "nodes", "--engine", "cycles", "-o", str(out),
-                           "--resolution", "160", "120"], capture_output=True, text=True,
+                           "--resolution", "48", "36"], capture_output=True, text=True,
                           timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert (out / "render.exr").is_file() and (out / "scene.json").is_file()

@@ -19,7 +19,8 @@ import pytest
 from study_scenes import study_scene
 
 from blender_phong import compare, imageio
-from blender_phong.tolerances import CYCLES_MAX_ABS, EEVEE_MAX_ABS, MIN_WITHIN_SHARE
+from blender_phong.evaluate import Candidates
+from blender_phong.tolerances import CYCLES_MAX_ABS, EEVEE_MAX_ABS
 
 oiio = pytest.importorskip("OpenImageIO")
 
@@ -34,21 +35,44 @@ class FakeEvaluation:
     ambient: np.ndarray | None = None
     diffuse: np.ndarray | None = None
     specular: np.ndarray | None = None
+    candidates: Candidates = field(default_factory=Candidates.empty)
+    triangle: np.ndarray | None = None
+    object_names: tuple = ()
+    offsets: np.ndarray | None = None
     timings: dict = field(default_factory=dict)
     evaluations: dict = field(default_factory=dict)
 
 
+def candidates_at(pixels, image, ambient=None, diffuse=None, specular=None, triangle=-1):
+    """Candidate rows at flat ``pixels`` with colours (k, 3) (terms default to zero)."""
+    k = len(pixels)
+    zero = np.zeros((k, 3))
+    return Candidates(np.asarray(pixels, np.int64), np.asarray(image, float),
+                      zero if ambient is None else ambient, zero if diffuse is None else diffuse,
+                      zero if specular is None else specular, np.full(k, triangle, np.int64),
+                      np.full(k, 2, np.int8))
+
+
 def disc(h=200, w=300, value=0.5):
-    """A disc of ``value`` on black; edge = the pixels whose centre is within 0.05 px of its
-    rim (about 0.3 % of the disc, as a real edge mask would be)."""
+    """A disc of ``value`` on black, as one object of 2 "triangles" (left and right half).
+    The pixels whose centre is within 0.05 px of its rim have a second candidate, the other
+    side's colour (the background inside the rim, the disc outside it), as a real evaluation
+    has at a silhouette."""
     yy, xx = np.mgrid[0:h, 0:w]
     r = np.hypot(xx - w / 2 + 0.5, yy - h / 2 + 0.5)
     coverage = r < h / 3
     edge = np.abs(r - h / 3) < 0.05
     image = np.zeros((h, w, 3))
     image[coverage] = value
+    flat = np.flatnonzero(edge)
+    other = np.where(coverage.reshape(-1)[flat, None], 0.0, value) * np.ones(3)
+    triangle = np.where(coverage, (xx >= w / 2).astype(np.int64), -1)
     return FakeEvaluation(image=image, coverage=coverage, edge=edge, ambient=image * 0.1,
-                          diffuse=image * 0.6, specular=image * 0.3)
+                          diffuse=image * 0.6, specular=image * 0.3,
+                          candidates=candidates_at(flat, other, other * 0.1, other * 0.6,
+                                                   other * 0.3),
+                          triangle=triangle, object_names=("Disc",),
+                          offsets=np.array([0, 2]))
 
 
 def write_channels(path, planes, names, *, parts=None):
@@ -243,18 +267,17 @@ def test_identical_images_pass_with_zero_error():
     ev = disc()
     m = compare.compare(ev.image, ev, tol=1e-4)
     assert m.max_abs == 0.0 and m.rmse == 0.0 and math.isinf(m.psnr)
-    assert m.within == m.compared_pixels > 0
-    assert m.passed()
-    assert m.object_pixels == int(ev.coverage.sum())
-    assert m.compared_pixels == int((ev.coverage & ~ev.edge).sum())
-    assert m.background_pixels == int((~ev.coverage & ~ev.edge).sum())
-    assert m.edge_pixels == int(ev.edge.sum())
+    assert m.within == m.object_pixels == int(ev.coverage.sum()) > 0
+    assert m.background_pixels == int((~ev.coverage).sum())
+    assert m.object_pixels + m.background_pixels == ev.coverage.size   # nothing left out
+    assert m.passed() and m.rule() is None
+    assert m.candidate_pixels == int(ev.edge.sum()) and m.second_candidate_pixels == 0
 
 
 def test_metrics_match_hand_computation():
     ev = disc()
     judged = np.argwhere(ev.coverage & ~ev.edge)
-    n = len(judged)
+    n = int(ev.coverage.sum())
     render = ev.image.copy()
     # k pixels off by d in the red channel only, one pixel off by D in blue
     k, d, D = 5, 3e-4, 2e-3
@@ -265,23 +288,56 @@ def test_metrics_match_hand_computation():
     m = compare.compare(render, ev, tol=1e-3)
     assert m.max_abs == pytest.approx(D, rel=1e-12)
     assert m.worst == (int(xb), int(yb))
+    assert m.worst_triangle == ("Disc", int(xb >= 150))
     rmse = math.sqrt((k * d * d + D * D) / (3 * n))
     assert m.rmse == pytest.approx(rmse, rel=1e-9)
     assert m.psnr == pytest.approx(20 * math.log10(1 / rmse), rel=1e-9)
     assert m.within == n - 1  # only the D pixel exceeds 1e-3
     assert m.share_within == pytest.approx((n - 1) / n)
+    assert m.rule() == "beyond_tolerance"
     # with a tolerance below d, the k + 1 changed pixels are outside: recounted exactly
     obj, bg = m.shares(1e-4)
     assert obj == pytest.approx((n - k - 1) / n) and bg == 1.0
+    assert m.counts(1e-4)[:2] == (k + 1, 0)
 
 
-def test_edge_pixels_are_never_judged():
+def test_every_pixel_is_judged_against_its_candidates():
+    """The rim pixels (the silhouette band) pass with either side's colour, and only with
+    those: anything else there fails like any other pixel."""
     ev = disc()
+    rim = ev.edge
     render = ev.image.copy()
-    render[ev.edge] += 10.0
+    render[rim & ev.coverage] = 0.0           # the background inside the rim: a candidate
+    render[rim & ~ev.coverage] = 0.5          # the disc outside it: a candidate
     m = compare.compare(render, ev, tol=1e-6)
-    assert m.max_abs == 0.0 and m.background_max_abs == 0.0
-    assert m.passed()
+    assert m.passed(), m.summary()
+    assert m.second_candidate_pixels == int(rim.sum()) > 0
+    assert m.max_abs == 0.0
+    render[rim] = 0.25                         # neither: judged and failed
+    m = compare.compare(render, ev, tol=1e-6)
+    inside, outside = int((rim & ev.coverage).sum()), int((rim & ~ev.coverage).sum())
+    assert m.counts() == (inside, outside, 0)
+    assert m.rule() == "beyond_tolerance" and not m.passed()
+    assert m.max_abs == m.background_max_abs == 0.25
+
+
+def test_no_share_threshold_an_image_of_nothing_but_edges_passes():
+    # every pixel has a second candidate (a render may show either colour), and no pixel is
+    # excused: all 100 are judged, and all pass with the colour they show
+    h, w = 10, 10
+    image = np.zeros((h, w, 3))
+    other = np.full((h * w, 3), 0.7)
+    ev = FakeEvaluation(image=image, coverage=np.ones((h, w), bool),
+                        edge=np.ones((h, w), bool),
+                        candidates=candidates_at(np.arange(h * w), other))
+    render = np.where((np.arange(h * w) % 3 == 0).reshape(h, w, 1), 0.7, 0.0) * np.ones(3)
+    m = compare.compare(render, ev, 1e-4)
+    assert m.passed() and m.object_pixels == 100
+    assert m.second_candidate_pixels == int((np.arange(100) % 3 == 0).sum())
+    render[5, 5] = 2e-4                        # one pixel matching neither: the render fails
+    m = compare.compare(render, ev, 1e-4)
+    assert not m.passed() and m.counts()[0] == 1
+    assert m.passed(tol=1e-3)
 
 
 def test_background_is_judged_separately():
@@ -292,41 +348,28 @@ def test_background_is_judged_separately():
     m = compare.compare(render, ev, tol=1e-4)
     assert m.max_abs == 0.0
     assert m.background_max_abs == 0.25
-    assert m.background_rmse == pytest.approx(0.25)
-    assert not m.passed()
-
-
-def test_pass_rule_every_judged_pixel_within_and_edges_at_most_one_percent():
-    h, w = 10, 10
-    edge = np.zeros((h, w), bool)
-    edge[0, 0] = True  # 1 of 100 object pixels excused: exactly 99 % judged
-    ev = FakeEvaluation(image=np.zeros((h, w, 3)), coverage=np.ones((h, w), bool), edge=edge)
-    render = ev.image.copy()
-    render[0, 0] = 1.0  # on the edge pixel: not judged
-    assert compare.compare(render, ev, 1e-4).passed(min_share=0.99)
-    render[5, 5] = 2e-4  # one judged pixel outside the tolerance fails the render
-    m = compare.compare(render, ev, 1e-4)
-    assert not m.passed(min_share=0.99)
-    assert m.passed(tol=1e-3)
-    ev.edge[0, 1] = True  # 2 % edge pixels: too few judged, whatever the errors
-    assert not compare.compare(ev.image, ev, 1e-4).passed(min_share=0.99)
-    assert MIN_WITHIN_SHARE == 0.99
+    # the rim's outside pixels (band pixels of the background) were left alone
+    assert m.background_rmse == pytest.approx(0.25 * math.sqrt(len(bg) / m.background_pixels))
+    assert not m.passed() and m.rule() == "background"
+    assert m.summary().startswith(f"FAIL: {len(bg)} background pixels beyond 1e-4 (worst 0.25 ")
+    assert "where the scene has no object" in m.summary()
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
-def test_nonfinite_render_pixels_fail_even_on_edges(bad):
+def test_nonfinite_render_pixels_fail_even_where_a_candidate_would_match(bad):
     ev = disc()
     render = ev.image.copy()
     ys, xs = np.nonzero(ev.edge)
     render[ys[0], xs[0], 1] = bad
     m = compare.compare(render, ev, tol=1e-4)
-    assert m.nonfinite == 1
-    assert not m.passed()
+    assert m.nonfinite == 1 and m.first_nonfinite == (int(xs[0]), int(ys[0]))
+    assert not m.passed() and m.rule() == "nonfinite"
+    assert m.summary().startswith(f"FAIL: 1 pixel NaN or inf (first at x={xs[0]} y={ys[0]}")
     render = ev.image.copy()
     ys, xs = np.nonzero(ev.coverage & ~ev.edge)
     render[ys[0], xs[0], 1] = bad
     m = compare.compare(render, ev, tol=1e-4)
-    assert m.nonfinite == 1 and math.isinf(m.max_abs) and m.within == m.compared_pixels - 1
+    assert m.nonfinite == 1 and math.isinf(m.max_abs) and m.within == m.object_pixels - 1
     json.dumps(compare.report(m), allow_nan=False)  # inf becomes null, never invalid JSON
 
 
@@ -338,13 +381,16 @@ def test_size_mismatch_is_a_clear_error():
         compare.compare(np.zeros((20, 30)), ev, 1e-4)
 
 
-def test_aovs_are_compared_on_the_same_pixels():
+def test_aovs_are_judged_against_the_candidates_own_terms():
     ev = disc()
-    aovs = {"ambient": ev.ambient, "diffuse": ev.diffuse + 0.01 * ev.coverage[..., None],
-            "specular": ev.specular}
+    rim_in = ev.edge & ev.coverage
+    aovs = {"ambient": ev.ambient.copy(), "diffuse": ev.diffuse + 0.01 * ev.coverage[..., None],
+            "specular": ev.specular.copy()}
+    aovs["ambient"][rim_in] = 0.0     # the background candidate's ambient term
     m = compare.compare(ev.image, ev, 1e-4, aovs=aovs)
     assert set(m.aovs) == {"ambient", "diffuse", "specular"}
     assert m.aovs["ambient"].passed() and m.aovs["specular"].passed()
+    assert m.aovs["ambient"].second_candidate_pixels == int(rim_in.sum())
     assert m.aovs["diffuse"].max_abs == pytest.approx(0.01)
     assert not m.aovs["diffuse"].passed()
     assert m.passed()  # the combined image decides; AOVs are diagnostics in the report
@@ -357,6 +403,38 @@ def test_default_tolerances_follow_the_engine():
     assert compare.default_tolerance("cycles") == CYCLES_MAX_ABS
     assert compare.default_tolerance("eevee") == EEVEE_MAX_ABS
     assert compare.default_tolerance("evaluator") == CYCLES_MAX_ABS
+
+
+def test_summary_lines_name_the_rule_and_the_place():
+    ev = disc()
+    m = compare.compare(ev.image, ev, 1e-4)
+    n_obj, n_bg = int(ev.coverage.sum()), int((~ev.coverage).sum())
+    assert m.summary() == (f"PASS: {n_obj} object and {n_bg} background pixels within 1e-4 "
+                           f"(max abs 0); no pixel needed a second candidate")
+    render = ev.image.copy()
+    render[ev.edge & ev.coverage] = 0.0
+    second = int((ev.edge & ev.coverage).sum())
+    assert compare.compare(render, ev, 1e-4).summary().endswith(
+        f"; {second} matched a second candidate (edge, silhouette or terminator tie)")
+    render = ev.image.copy()
+    render[100, 97, 0] += 3.1e-3
+    render[101, 200, 1] -= 2e-4
+    m = compare.compare(render, ev, 1e-4)
+    assert m.summary() == ("FAIL: 2 pixels beyond 1e-4 (worst 3.1e-3 at x=97 y=100, triangle 0 "
+                           "of 'Disc')")
+    render[0, 0] = 0.5
+    assert m.to_dict()["rule"] == "beyond_tolerance"
+    m = compare.compare(render, ev, 1e-4)
+    assert m.summary() == ("FAIL: 2 pixels beyond 1e-4 (worst 3.1e-3 at x=97 y=100, triangle 0 "
+                           "of 'Disc'); 1 background pixel beyond 1e-4 (worst 0.5 at x=0 y=0, "
+                           "where the scene has no object)")
+    assert m.rule() == "beyond_tolerance"      # the first broken rule names the verdict
+    assert "\n" not in m.summary()
+
+
+def test_short_numbers():
+    assert [compare._sci(x) for x in (1e-4, 3.1e-3, 2e-3, 0.25, 12.0, 0.0, 1.25e-5)] == \
+        ["1e-4", "3.1e-3", "2e-3", "0.25", "12", "0", "1.25e-5"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -383,28 +461,35 @@ def test_error_scale_is_log_and_centred_on_the_tolerance():
     np.testing.assert_allclose(t, [0, 0, 0.25, 0.5, 0.75, 1, 1], atol=1e-12)
 
 
-def test_heatmap_pixels_legend_edges_and_nans():
+def test_heatmap_marks_failed_second_candidate_and_nan_pixels():
     ev = disc(h=40, w=50)
     render = ev.image.copy()
     judged = np.argwhere(ev.coverage & ~ev.edge)
     y0, x0 = judged[0]
     render[y0, x0, 0] += 1e-4  # exactly the tolerance: the middle colour
+    y1, x1 = judged[2]
+    render[y1, x1, 1] += 5e-4  # beyond: red
+    ys, xs = np.nonzero(ev.edge & ev.coverage)
+    render[ys[0], xs[0]] = 0.0  # the background candidate at the rim: white
     yb, xb = np.argwhere(~ev.coverage & ~ev.edge)[0]
     render[yb, xb, 2] = np.nan
     hm = compare.heatmap(render, ev, 1e-4)
     k = max(1, min(8, 256 // 40))  # small images are enlarged
     assert hm.dtype == np.uint8
-    assert hm.shape[0] == max(40 * k, 160) and hm.shape[1] > 50 * k  # room for the legend
+    assert hm.shape[0] >= 40 * k and hm.shape[1] > 50 * k  # room for the legend
     px = lambda y, x: hm[y * k, x * k].tolist()  # noqa: E731
-    ye, xe = np.argwhere(ev.edge)[0]
-    assert px(ye, xe) == [128, 128, 128]
+    assert px(ys[0], xs[0]) == [255, 255, 255]
+    assert px(y1, x1) == [255, 0, 0]
     assert px(yb, xb) == [255, 0, 255]
     np.testing.assert_array_equal(px(y0, x0), np.round(compare.colormap(0.5) * 255))
     np.testing.assert_array_equal(px(*judged[1]), np.round(compare.colormap(0.0) * 255))
     # the legend's bar runs from the brightest colour at the top to the darkest at the bottom
     bar = hm[:, 50 * k + 8 + 8]
-    top, bottom = luminance(bar[12].astype(float)), luminance(bar[-13].astype(float))
-    assert top > bottom
+    column = [luminance(c.astype(float)) for c in bar]
+    assert column[12] > column[hm.shape[0] // 2]
+    # and the three marks have their swatches below it
+    colours = {tuple(c) for c in hm[:, 50 * k + 8 + 4]}
+    assert {(255, 0, 0), (255, 255, 255), (255, 0, 255)} <= colours
 
 
 # ---------------------------------------------------------------------------------------------
@@ -414,17 +499,19 @@ def test_heatmap_pixels_legend_edges_and_nans():
 def test_report_and_report_folder(tmp_path):
     ev = disc()
     render = ev.image.copy()
-    render[ev.coverage & ~ev.edge] += 1e-3
+    render[ev.coverage] += 1e-3
     m = compare.compare(render, ev, 1e-4)
     doc = compare.report(m, render_path="r.exr", scene_path="s.json", evaluation=ev,
                          engine="cycles")
     assert doc["passed"] is False and doc["max_abs"] == pytest.approx(1e-3)
     assert doc["share_within"] == 0.0 and doc["tolerance"] == 1e-4
+    assert doc["rule"] == "beyond_tolerance" and doc["summary"].startswith("FAIL: ")
+    assert doc["second_candidate_pixels"] == 0
     written = compare.write_report(tmp_path / "fail", render, ev, m, doc)
     names = sorted(p.name for p in written)
     assert names == ["diff.png", "reference.exr", "reference.png", "render.png", "report.json"]
     saved = json.loads((tmp_path / "fail" / "report.json").read_text())
-    assert saved["compared_pixels"] == m.compared_pixels and saved["render"] == "r.exr"
+    assert saved["object_pixels"] == m.object_pixels and saved["render"] == "r.exr"
     ref = imageio.read_render(tmp_path / "fail" / "reference.exr")
     np.testing.assert_array_equal(ref.rgb, ev.image.astype(np.float32))
     assert set(ref.aovs) == {"ambient", "diffuse", "specular"}
@@ -433,12 +520,6 @@ def test_report_and_report_folder(tmp_path):
     written = compare.write_report(tmp_path / "pass", ev.image, ev, good,
                                    compare.report(good))
     assert sorted(p.name for p in written) == ["diff.png", "report.json"]
-
-
-def test_summary_line():
-    ev = disc()
-    line = compare.compare(ev.image, ev, 1e-4).summary()
-    assert line.startswith("PASS: max abs 0 (tol 0.0001)") and "\n" not in line
 
 
 # ---------------------------------------------------------------------------------------------
@@ -455,7 +536,7 @@ def test_reference_exr_of_the_real_evaluator_compares_within_float32_rounding(tm
     # float32 rounding: |x − f32(x)| ≤ 2⁻²⁴ |x|
     assert m.max_abs <= 2.0 ** -24 * ev.image.max()
     assert m.passed() and all(a.passed() for a in m.aovs.values())
-    assert m.compared_pixels > 100
+    assert m.object_pixels > 100
 
 
 # ---------------------------------------------------------------------------------------------

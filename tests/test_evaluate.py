@@ -148,16 +148,34 @@ def _floor_scene(light_height, k_s=0.5, shading="phong"):
 
 def test_a_point_light_in_the_surface_plane_makes_every_pixel_a_terminator_tie():
     # n·L = 0 exactly on the whole floor: the lit test is a float32 coin toss for a renderer,
-    # so every per-pixel floor pixel is excused (and counted apart from the edge share)
+    # so every per-pixel floor pixel accepts both answers, and only those two
     from blender_phong import compare
 
-    ev = evaluate.evaluate(_floor_scene(0.0))
+    sc = _floor_scene(0.0)
+    ev = evaluate.evaluate(sc)
     assert ev.ambiguous[ev.coverage].all()
     np.testing.assert_array_equal(ev.specular, 0.0)      # the evaluator's own answer: unlit
+    # the other answer, by hand: a renderer that calls n·L = 0 lit adds k_s c max(R·e, 0)^1
+    # with R = 2(n·L)n − L = −L (and no diffuse, k_d c · 0); the hit P by hand projection
+    # (50 mm lens, 36 mm sensor over 120 px, camera 6 above the floor looking down)
+    rows, cols = np.nonzero(ev.coverage)
+    tan_x = (cols + 0.5 - 60) * (36 / 50) / 120
+    tan_y = ((89 - rows) + 0.5 - 45) * (36 / 50) / 120
+    cam = np.array([0.013, 0.007, 6.0])
+    P = np.stack([cam[0] + 6 * tan_x, cam[1] + 6 * tan_y, np.zeros_like(tan_x)], axis=1)
+    light = np.array([0.7, 0.2, 0.0])
+    L = (light - P) / np.linalg.norm(light - P, axis=1, keepdims=True)
+    e = (cam - P) / np.linalg.norm(cam - P, axis=1, keepdims=True)
+    m = sc.materials[0]
+    spec = m.specular * np.maximum(-(L * e).sum(axis=1), 0.0)[:, None]
     lit = ev.image.copy()
-    lit[ev.coverage] += 0.3                               # a renderer that called it lit
-    m = compare.compare(lit, ev, 1e-4)
-    assert m.tie_pixels == int(ev.coverage.sum()) and m.compared_pixels == 0
+    lit[rows, cols] = m.ambient + spec                   # a renderer that called it lit
+    got = compare.compare(lit, ev, 1e-4)
+    assert got.passed(), got.summary()
+    assert got.tie_pixels == int(ev.coverage.sum())
+    assert got.second_candidate_pixels == int((spec.max(axis=1) > 1e-4).sum()) > 100
+    lit[rows, cols] += 0.3                                # neither answer: fails
+    assert compare.compare(lit, ev, 1e-4).rule() == "beyond_tolerance"
     # a light above the floor is no tie; nor is flat or Gouraud, lit at exact vertices
     assert not evaluate.evaluate(_floor_scene(1.0)).ambiguous.any()
     assert not evaluate.evaluate(_floor_scene(0.0, shading="gouraud")).ambiguous.any()

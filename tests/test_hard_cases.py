@@ -53,9 +53,8 @@ def test_the_catalogue_covers_issue_4():
     for c in catalogue.CASES:
         assert c.title and c.stresses and c.answer
         sc = c.build()
-        # small images keep CI quick; a few cases need twice the size (see their comments)
-        assert sc.camera.size in ((catalogue.WIDTH, catalogue.HEIGHT),
-                                  (2 * catalogue.WIDTH, 2 * catalogue.HEIGHT))
+        # one small size for every case: CI stays quick, and no case is sized for its edges
+        assert sc.camera.size == (catalogue.WIDTH, catalogue.HEIGHT)
         for engine, (tol, reason) in c.bounds.items():
             assert engine in ("cycles", "eevee") and tol > 0 and len(reason) > 40
 

@@ -26,8 +26,8 @@ from blender_phong import blender_runner
 pytestmark = [pytest.mark.blender, pytest.mark.slow]
 
 #: Builds every .blend in sys.argv[1]. Each scene: camera, one point light, a smooth sphere with
-#: the user's own Principled material "Clay", 128x96 pixels (enough that edge pixels stay under
-#: the 1 % verify allows); then one bad condition.
+#: the user's own Principled material "Clay", 64x48 pixels (small: verify judges every pixel,
+#: edges included); then one bad condition.
 BUILD = r'''
 import math, os, sys
 import bpy
@@ -39,7 +39,7 @@ out = sys.argv[1]
 def base(light=True):
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
-    scene.render.resolution_x, scene.render.resolution_y = 128, 96
+    scene.render.resolution_x, scene.render.resolution_y = 64, 48
     scene.render.resolution_percentage = 100
     bpy.ops.mesh.primitive_uv_sphere_add(segments=12, ring_count=6, radius=1.0)
     sphere = bpy.context.object
@@ -306,7 +306,7 @@ def test_scene_files_from_another_render(blends, tmp_path):
     for name in ("scene.json", "scene.npz"):
         shutil.copy(small / name, swapped / name)
     code, _, err = cli("verify", swapped)
-    assert_one_error_line(code, err, "128x96", "32x24", "do not belong together")
+    assert_one_error_line(code, err, "64x48", "32x24", "do not belong together")
 
 
 def test_a_resolution_too_large_for_memory_is_refused_before_allocating(blends, tmp_path):

@@ -22,8 +22,8 @@ from blender_phong.cli import demo_scripts
 pytestmark = [pytest.mark.slow, pytest.mark.blender]
 
 DEMOS = sorted(demo_scripts())
-#: Small, but large enough that non-edge pixels cover the 99% of object pixels verify needs.
-RESOLUTION = (160, 120)
+#: Small, for CI time: every pixel is judged (docs/verdict.md), so no size is too small.
+RESOLUTION = (64, 48)
 #: Every demo the issue asks for.
 REQUIRED = {"triptych", "gouraud_miss", "exponent_sweep", "terms", "transform_chain",
             "normals_scale", "local_global", "tessellation"}
@@ -67,7 +67,7 @@ def test_demo_runs_and_verifies(tmp_path, name, style):
     for c in checks:
         assert c["passed"], c
     for c in verified:
-        assert c["max_abs"] <= c["tolerance"] and c["judged_share"] >= 0.99, c
+        assert c["max_abs"] <= c["tolerance"] and c["summary"].startswith("PASS: "), c
         # The study render itself is the requested size.
         info = json.loads((Path(c["dir"]) / "render.json").read_text())
         assert info["resolution"] == list(RESOLUTION), info["resolution"]

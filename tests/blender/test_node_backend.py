@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from blender_phong import blender_runner
-from blender_phong.tolerances import CYCLES_MAX_ABS, EEVEE_MAX_ABS, MIN_WITHIN_SHARE
+from blender_phong.tolerances import CYCLES_MAX_ABS, EEVEE_MAX_ABS
 
 CASES = Path(__file__).with_name("node_cases.py")
 MODES = ("PHONG", "FLAT", "GOURAUD")
@@ -145,7 +145,7 @@ def test_demo_scene_matches_the_evaluator(tmp_path, engine, mode):
     _run_demo(tmp_path, mode, engine)
     metrics = _evaluate_and_compare(tmp_path, engine)
     assert metrics.max_abs <= tol(engine), metrics
-    assert metrics.share_within >= MIN_WITHIN_SHARE, metrics
+    assert metrics.passed(), metrics.summary()
     for name, m in metrics.aovs.items():
         assert m.max_abs <= tol(engine), (name, m)
 
@@ -188,7 +188,7 @@ def test_three_modes_on_one_object_each_face_its_own_material(tmp_path):
         assert np.allclose(scene.materials[0].diffuse, expected_kd)
         metrics = _evaluate_and_compare(out, "CYCLES")
         assert metrics.max_abs <= CYCLES_MAX_ABS, (key, metrics)
-        assert metrics.share_within >= MIN_WITHIN_SHARE, (key, metrics)
+        assert metrics.passed(), (key, metrics.summary())
 
 
 def test_headless_bad_input_is_one_line_and_exit_2(tmp_path):

@@ -1,7 +1,8 @@
 """Issue 3's acceptance: every variant, on every engine it supports, renders the demo scene (a
 low-poly smooth UV sphere and a non-uniformly scaled ico sphere, one point and one sun light)
-through the real CLI, and the evaluator verifies it: Cycles within 1e-4 and EEVEE within 2e-3,
-max abs over non-edge object pixels covering at least 99 % of them."""
+through the real CLI, and the evaluator verifies it: every pixel within the engine's tolerance
+(Cycles 1e-4, EEVEE 2e-3) of one of its candidates (docs/verdict.md), and the JSON result
+carries the verdict the add-on shows (``summary``, ``rule``, ``second_candidate_pixels``)."""
 
 import json
 import subprocess
@@ -9,7 +10,7 @@ import sys
 
 import pytest
 
-from blender_phong.tolerances import CYCLES_MAX_ABS, EEVEE_MAX_ABS, MIN_WITHIN_SHARE
+from blender_phong.tolerances import CYCLES_MAX_ABS, EEVEE_MAX_ABS
 
 pytestmark = [pytest.mark.slow, pytest.mark.blender]
 
@@ -36,7 +37,9 @@ def test_variant_renders_and_verifies(tmp_path, engine, backend, mode):
     tol = CYCLES_MAX_ABS if engine == "cycles" else EEVEE_MAX_ABS
     assert doc["tolerance"] == tol
     assert doc["nonfinite"] == 0
-    assert doc["non_edge_share"] >= MIN_WITHIN_SHARE, doc
+    assert doc["passed"] is True and doc["rule"] is None, doc["summary"]
+    assert doc["summary"].startswith("PASS: "), doc["summary"]
+    assert isinstance(doc["second_candidate_pixels"], int)
     assert doc["max_abs"] <= tol, doc
-    assert doc["compared_pixels"] > 5000, doc   # the scene really is on screen
+    assert doc["object_pixels"] > 5000, doc   # the scene really is on screen
     assert code == 0, stderr

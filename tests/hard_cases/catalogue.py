@@ -8,9 +8,9 @@ objects named in ``blender`` are built from the polygon description there (quads
 edges, modifiers), because those cases are about Blender's own processing: the evaluator is then
 run on what the add-on exports from the evaluated depsgraph.
 
-Images are 160×120: small for CI time (a Cycles study render of one of these takes ~10 ms),
-yet large enough that pixel centres within 0.01 px of a triangle edge (not judged) stay under
-1 % of an object's pixels (at 64×48 a 128-triangle sphere has ~2 % of them).
+Images are 160×120: small for CI time (a Cycles study render of one of these takes ~10 ms).
+Every pixel is judged, edge pixels included (docs/verdict.md), so no case needs a size chosen
+for its edges.
 """
 
 from __future__ import annotations
@@ -44,8 +44,6 @@ class HardCase:
         float, so its absolute tolerance holds only for values ≤ 1)
     bounds : engine → (max abs error, reason): a wider bound than tolerances.py gives, with the
         measured reason; the Blender test enforces it
-    min_share : (share, reason) or None: a lower bound on the judged (non-edge) share of object
-        pixels than tolerances.MIN_WITHIN_SHARE, with the measured reason
     check : optional (scene, evaluation, mode) → None, asserts the case's right answer
     probes : (x, y) image pixels (x right, y down from the top-left) the high-precision check
         must include (where the stressed feature is a single point)
@@ -60,7 +58,6 @@ class HardCase:
     blender: dict = field(default_factory=dict)
     eevee: bool = False
     bounds: dict = field(default_factory=dict)
-    min_share: tuple | None = None
     check: Callable | None = None
     probes: tuple = ()
 
@@ -406,10 +403,7 @@ def grazing_light():
 
 
 def _light_in_plane(light_pos):
-    # twice the usual size: the floor is all terminator ties, so the judged pixels are the
-    # ball's, and at 160×120 its edge band alone is over 1 % of them
-    cam = _camera(look_at((0.5, -3.0, 2.2), (0.0, 0.0, 0.3)), lens=35.0,
-                  resolution_x=2 * WIDTH, resolution_y=2 * HEIGHT)
+    cam = _camera(look_at((0.5, -3.0, 2.2), (0.0, 0.0, 0.3)), lens=35.0)
     sphere = _object("Sphere", _sphere(12, 6, radius=0.4), trs((0.3, 0.4, 0.45)), materials=(1,))
     return _scene(cam, [_point(light_pos)],
                   [_material("Floor", ka=0.1, kd=0.7, ks=0.5, p=8.0),
@@ -438,10 +432,7 @@ def light_on_face():
 def camera_touching():
     def build():
         C = look_at((0.0, -0.3, 1e-3), (0.0, 1.0, -0.6))
-        # twice the usual size: seen from 1e-3 above, the grid's edges converge to the horizon
-        # and at 160×120 their band is just over 1 % of the pixels
-        cam = _camera(C, lens=18.0, clip_start=1e-4, clip_end=50.0,
-                      resolution_x=2 * WIDTH, resolution_y=2 * HEIGHT)
+        cam = _camera(C, lens=18.0, clip_start=1e-4, clip_end=50.0)
         return _scene(cam, [_point((0.3, 0.6, 0.4))],
                       [_material(ka=0.03, kd=0.6, ks=0.6, p=20.0)], [_plane_objects(4.0, 8)])
     return HardCase(
@@ -582,15 +573,11 @@ def far_from_origin():
     reason = ("float32 world positions 1e5 from the origin are quantised to ulp(1e5)/2 = "
               "0.0039 BU, which moves P (so L and e, and the corners Gouraud lights) by up to "
               "0.0039/distance rad; measured max 2.8e-3 (4.5 and 5.3), bound 4e-3")
-    share = ("the edge band widens to 2 float32 ulps of 1e5 (0.024 BU, about 0.09 px here, "
-             "tolerances.FLOAT32_EDGE_ULPS), which covers a 16×8 sphere's many edges: measured "
-             "92.5 % judged, bound 90 %")
     return HardCase(
         "far_from_origin", "Object 1e5 units from the origin",
         "float32 positions far from the origin (Cycles and EEVEE shade in world space)",
         "the formula evaluated in float64 world space; Blender's float32 world positions differ "
-        "by half an ulp of 1e5", build, bounds={"cycles": (4e-3, reason)},
-        min_share=(0.90, share))
+        "by half an ulp of 1e5", build, bounds={"cycles": (4e-3, reason)})
 
 
 def tiny_object():

@@ -10,7 +10,6 @@ import numpy as np
 from blender_phong import compare, imageio
 from blender_phong.evaluate import evaluate
 from blender_phong.scene import Scene
-from blender_phong.tolerances import CYCLES_MAX_ABS, EEVEE_MAX_ABS, MIN_WITHIN_SHARE
 
 from . import checks
 
@@ -19,7 +18,7 @@ def tolerance(case, engine):
     """(tolerance, reason or None) for ``case`` on ``engine`` ('cycles' | 'eevee')."""
     if engine in case.bounds:
         return case.bounds[engine]
-    return (EEVEE_MAX_ABS if engine == "eevee" else CYCLES_MAX_ABS), None
+    return compare.default_tolerance(engine), None
 
 
 def judge(case, run):
@@ -42,16 +41,21 @@ def judge(case, run):
     rgb = np.asarray(image.rgb, dtype=np.float64)
     tol, reason = tolerance(case, engine)
     metrics = compare.compare(rgb, ev, tol, aovs=image.aovs)
-    min_share = case.min_share[0] if case.min_share else MIN_WITHIN_SHARE
-    passed = metrics.passed(min_share=min_share)
     out.update({
-        "passed": bool(passed), "tolerance": tol, "reason": reason, "min_share": min_share,
-        "max_abs": metrics.max_abs, "rmse": metrics.rmse,
-        "share_within": metrics.share_within, "non_edge_share": metrics.non_edge_share,
-        "compared_pixels": metrics.compared_pixels, "nonfinite": metrics.nonfinite,
+        "passed": bool(metrics.passed()), "tolerance": tol, "reason": reason,
+        "rule": metrics.rule(), "max_abs": metrics.max_abs, "rmse": metrics.rmse,
+        "share_within": metrics.share_within,
+        "second_candidate_pixels": metrics.second_candidate_pixels,
+        "object_pixels": metrics.object_pixels, "nonfinite": metrics.nonfinite,
         "background_max_abs": metrics.background_max_abs,
         "aov_max_abs": {k: v.max_abs for k, v in metrics.aovs.items()},
         "worst": metrics.worst, "reference_max_diff": ref_diff, "reference_pixels": n_obj,
         "summary": metrics.summary(),
     })
+    if not metrics.passed():
+        # the render, the reference and the heat-map beside the render, as render tests do
+        doc = compare.report(metrics, render_path=folder / "render.exr",
+                             scene_path=folder / "scene.json", evaluation=ev, engine=engine)
+        out["report"] = [str(p) for p in compare.write_report(folder / "verify", rgb, ev,
+                                                              metrics, doc, images=True)]
     return out
