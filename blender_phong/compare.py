@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .evaluate import KIND_NAMES, Candidates
 from .imageio import AOV_NAMES
 from .tolerances import CYCLES_MAX_ABS, EEVEE_MAX_ABS
 
@@ -57,12 +58,14 @@ class Judgement:
     primary : error to the nearest hit's own value (or the background); NaN where the render is
         not finite
     best : error to the best candidate (≤ primary; inf where the render is not finite)
-    matched : (H, W, 3) the colour of that best candidate
+    matched : (H, W, 3) the colour of that best candidate (the nearest point of its range)
+    row : (H, W) int64, the candidate row that matched best, −1 for the nearest hit's own value
     """
 
     primary: np.ndarray
     best: np.ndarray
     matched: np.ndarray
+    row: np.ndarray
 
     def second(self, tol):
         """Pixels that match only a second candidate at tolerance ``tol``."""
@@ -70,16 +73,22 @@ class Judgement:
             return (self.best <= tol) & ~(self.primary <= tol)
 
 
-def _candidate_values(evaluation, name):
-    cand = getattr(evaluation, "candidates", None)
+def _candidate_values(cand, name):
+    """(pixel, low, high) of candidate rows ``cand`` for term ``name``, or Nones."""
     if cand is None or not len(cand):
-        return None, None
-    return np.asarray(cand.pixel, np.int64), np.asarray(getattr(cand, name), np.float64)
+        return None, None, None
+    value = np.asarray(getattr(cand, name), np.float64)
+    low = getattr(cand, "low", {}).get(name, value)
+    high = getattr(cand, "high", {}).get(name, value)
+    return np.asarray(cand.pixel, np.int64), np.asarray(low, np.float64), \
+        np.asarray(high, np.float64)
 
 
-def judge(render, reference, pixel=None, values=None):
+def judge(render, reference, pixel=None, low=None, high=None):
     """Judge ``render`` (H, W, 3) against ``reference`` (H, W, 3) and the candidate rows
-    (``pixel`` (k,) flat indices, ``values`` (k, 3)). Returns :class:`Judgement`."""
+    (``pixel`` (k,) flat indices, each a colour range ``low`` … ``high`` (k, 3), a point when
+    equal). A pixel's error to a candidate is its largest channel distance to that range.
+    Returns :class:`Judgement`."""
     render = np.asarray(render, dtype=np.float64)
     reference = np.asarray(reference, dtype=np.float64)
     h, w = reference.shape[:2]
@@ -89,16 +98,20 @@ def judge(render, reference, pixel=None, values=None):
     primary[~finite] = np.nan
     best = np.where(finite, primary, np.inf).reshape(-1)
     matched = reference.reshape(-1, 3).copy()
+    row = np.full(h * w, -1, dtype=np.int64)
     if pixel is not None and len(pixel):
+        high = low if high is None else high
         flat = render.reshape(-1, 3)
+        r = flat[pixel]
         with np.errstate(invalid="ignore"):
-            err = np.abs(flat[pixel] - values).max(axis=1)
+            err = np.maximum(np.maximum(low - r, r - high), 0.0).max(axis=1)
         err = np.where(finite.reshape(-1)[pixel], err, np.inf)
         np.minimum.at(best, pixel, err)
         better = (err <= best[pixel]) & (err < np.where(finite.reshape(-1)[pixel],
                                                         primary.reshape(-1)[pixel], np.inf))
-        matched[pixel[better]] = values[better]
-    return Judgement(primary, best.reshape(h, w), matched.reshape(h, w, 3))
+        matched[pixel[better]] = np.clip(r[better], low[better], high[better])
+        row[pixel[better]] = np.flatnonzero(better)
+    return Judgement(primary, best.reshape(h, w), matched.reshape(h, w, 3), row.reshape(h, w))
 
 
 @dataclass
@@ -126,6 +139,7 @@ class Metrics:
     background_within: int
     nonfinite: int                # render pixels (whole image) with a NaN or inf channel
     second_candidate_pixels: int = 0
+    second_by_kind: dict = field(default_factory=dict)   # what they matched: kind → pixels
     worst: tuple | None = None    # the worst object pixel
     worst_triangle: tuple | None = None   # (object name, triangle index in it) at ``worst``
     background_worst: tuple | None = None
@@ -196,8 +210,13 @@ class Metrics:
         obj, bg, second = self.counts(tol)
         t = _sci(tol)
         if self.rule(tol) is None:
-            tail = (f"{second} matched a second candidate (edge, silhouette or terminator tie)"
-                    if second else "no pixel needed a second candidate")
+            if not second:
+                tail = "no pixel needed a second candidate"
+            elif tol == self.tol and self.second_by_kind:
+                kinds = ", ".join(f"{n} {k}" for k, n in self.second_by_kind.items())
+                tail = f"{second} matched a second candidate ({kinds})"
+            else:
+                tail = f"{second} matched a second candidate"
             return (f"PASS: {self.object_pixels} object and {self.background_pixels} background "
                     f"pixels within {t} (max abs {_sci(self.max_abs)}); {tail}")
         reasons = []
@@ -222,6 +241,7 @@ class Metrics:
         d = {
             "passed": self.passed(), "summary": self.summary(), "rule": self.rule(),
             "second_candidate_pixels": self.second_candidate_pixels,
+            "second_by_kind": dict(self.second_by_kind),
             "width": self.width, "height": self.height, "tolerance": self.tol,
             "object_pixels": self.object_pixels, "compared_pixels": self.compared_pixels,
             "background_pixels": self.background_pixels,
@@ -329,10 +349,9 @@ def _argmax_xy(err, mask):
     return int(x), int(y)
 
 
-def _metrics(render, reference, coverage, tol, evaluation, name="image"):
+def _metrics(render, reference, coverage, tol, evaluation, name, cand):
     h, w = reference.shape[:2]
-    pixel, values = _candidate_values(evaluation, name)
-    j = judge(render, reference, pixel, values)
+    j = judge(render, reference, *_candidate_values(cand, name))
     finite = np.isfinite(j.best)
     obj_mask, bg_mask = coverage, ~coverage
     obj_err = np.sort(j.best[obj_mask])
@@ -351,6 +370,12 @@ def _metrics(render, reference, coverage, tol, evaluation, name="image"):
         first_bad = (int(x), int(y))
     ties = getattr(evaluation, "ambiguous", None)
     edge = np.asarray(getattr(evaluation, "edge", np.zeros_like(coverage)), bool)
+    second = j.second(tol)
+    by_kind = {}
+    if second.any() and cand is not None:
+        kinds = np.asarray(cand.kind)[j.row[second]]
+        for k, n in zip(*np.unique(kinds, return_counts=True)):
+            by_kind[KIND_NAMES.get(int(k), f"kind {int(k)}")] = int(n)
     return Metrics(
         width=w, height=h, tol=float(tol),
         object_pixels=int(obj_mask.sum()), background_pixels=int(bg_mask.sum()),
@@ -359,7 +384,8 @@ def _metrics(render, reference, coverage, tol, evaluation, name="image"):
         within=_count_within(obj_err, tol),
         background_max_abs=float(bg_err[-1]) if bg_err.size else 0.0,
         background_rmse=bg_rmse, background_within=_count_within(bg_err, tol),
-        nonfinite=int(bad.sum()), second_candidate_pixels=int(j.second(tol).sum()),
+        nonfinite=int(bad.sum()), second_candidate_pixels=int(second.sum()),
+        second_by_kind=by_kind,
         worst=worst, worst_triangle=_triangle_at(evaluation, worst),
         background_worst=bg_worst, first_nonfinite=first_bad,
         first_nonfinite_triangle=_triangle_at(evaluation, first_bad),
@@ -388,7 +414,7 @@ def compare(render, evaluation, tol, aovs=None):
     _check_shapes(render, evaluation)
     coverage = np.asarray(evaluation.coverage, dtype=bool)
     reference = np.asarray(evaluation.image, dtype=np.float64)
-    metrics = _metrics(render, reference, coverage, tol, evaluation)
+    images = {"image": (render, reference)}
     for name, arr in (aovs or {}).items():
         ref = getattr(evaluation, name, None)
         if ref is None:
@@ -397,9 +423,34 @@ def compare(render, evaluation, tol, aovs=None):
         if arr.shape != reference.shape:
             raise CompareError(f"the render's {name} AOV is {arr.shape[1]}x{arr.shape[0]}, the "
                                f"scene renders {reference.shape[1]}x{reference.shape[0]}")
-        metrics.aovs[name] = _metrics(arr, np.asarray(ref, np.float64), coverage, tol,
-                                      evaluation, name)
+        images[name] = (arr, np.asarray(ref, np.float64))
+    cand = _with_float32_ranges(evaluation, images, tol)
+    metrics = _metrics(render, reference, coverage, tol, evaluation, "image", cand)
+    for name, (arr, ref) in images.items():
+        if name != "image":
+            metrics.aovs[name] = _metrics(arr, ref, coverage, tol, evaluation, name, cand)
     return metrics
+
+
+def _with_float32_ranges(evaluation, images, tol):
+    """The evaluation's candidates, plus, at the pixels none of them matches (in any of the
+    ``images``), the float32 ranges of their triangles (``Evaluation.float32_ranges``): asked
+    for only there, since they cost nine evaluations of the formula per pixel."""
+    cand = getattr(evaluation, "candidates", None)
+    ranges = getattr(evaluation, "float32_ranges", None)
+    if ranges is None:
+        return cand
+    failing = []
+    for name, (arr, ref) in images.items():
+        best = judge(arr, ref, *_candidate_values(cand, name)).best
+        failing.append(np.flatnonzero((np.isfinite(best) & (best > tol)).reshape(-1)))
+    failing = np.unique(np.concatenate(failing))
+    if not len(failing):
+        return cand
+    extra = ranges(failing)
+    if extra is None or not len(extra):
+        return cand
+    return Candidates.concat([cand, extra]) if cand is not None else extra
 
 
 # ---------------------------------------------------------------------------------------------
@@ -489,8 +540,9 @@ def heatmap(render, evaluation, tol):
     bar with decade labels and a white tick at the tolerance, and the three marks' swatches.
     """
     _check_shapes(render, evaluation)
-    pixel, values = _candidate_values(evaluation, "image")
-    j = judge(render, np.asarray(evaluation.image, dtype=np.float64), pixel, values)
+    reference = np.asarray(evaluation.image, dtype=np.float64)
+    cand = _with_float32_ranges(evaluation, {"image": (render, reference)}, tol)
+    j = judge(render, reference, *_candidate_values(cand, "image"))
     finite = np.isfinite(j.best)
     rgb = colormap(error_scale(np.where(finite, j.best, 0.0), tol))
     rgb[j.second(tol)] = SECOND_COLOUR

@@ -2,20 +2,22 @@
 
 ``evaluate(scene)`` rasterises the scene's pixel centres (``raster``), shades the hits with the
 material's mode (``shading``) and the Phong model (``lighting``), and returns the image with its
-three terms, coverage, edge mask and ids.
+three terms, coverage, ids, and every other colour a correct renderer may produce at a pixel
+(``Candidates``: edge bands, silhouettes, terminator ties, float32 ranges; docs/verdict.md).
 
 Anti-aliasing: with ``scene.render.aa_samples = N > 1`` (N a square, s = √N) every pixel is
 sampled on the regular s × s grid at offsets ((k + 0.5)/s, (l + 0.5)/s), k, l = 0 … s−1, from its
-bottom-left corner, and the samples are averaged (a box filter), one full-image pass per offset
-so memory does not grow with N. Cycles' own sample positions differ (a low-discrepancy pattern
-and a pixel filter), so AA results agree only away from edges and strong gradients.
+bottom-left corner, one full-image pass per offset; the image is their mean (a box filter).
+Cycles' and EEVEE's sample positions and pixel filters differ, so the verdict judges an
+anti-aliased pixel against its filter envelope (see :func:`evaluate`), not against the mean.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -34,9 +36,12 @@ class ResolutionTooLarge(MemoryError):
     """The requested image would not fit in the memory available; the message says how much."""
 
 
-#: Candidate kinds (``Candidates.kind``).
-BAND, BEHIND, TIE = 1, 2, 3
-KIND_NAMES = {BAND: "edge band", BEHIND: "behind an open edge", TIE: "terminator tie"}
+#: Candidate kinds (``Candidates.kind``): the raster's (BAND, BEHIND, DEPTH) and these.
+BAND, BEHIND, DEPTH = raster.BAND, raster.BEHIND, raster.DEPTH
+TIE, RANGE, ENVELOPE = 3, 4, 5
+KIND_NAMES = {BAND: "edge band", BEHIND: "behind a silhouette", TIE: "terminator tie",
+              RANGE: "float32 range", ENVELOPE: "filter envelope", DEPTH: "depth tie"}
+TERM_NAMES = ("image", "ambient", "diffuse", "specular")
 
 
 @dataclass
@@ -49,7 +54,11 @@ class Candidates:
     triangle : (k,) int64, global triangle id, −1 for the background
     kind : (k,) int8: BAND (a triangle whose edge band holds the pixel centre), BEHIND (what a
         ray moved within the band reaches past an open edge: the nearest robust hit or the
-        background), TIE (the lit/unlit variant of a hit at a float32 terminator tie)
+        background), DEPTH (a hit within float32 depth noise of the nearest), TIE (the lit/unlit
+        variant of a hit at a float32 terminator tie), RANGE (a hit's colour over the float32
+        uncertainty of its position: see ``low``), ENVELOPE (an anti-aliased pixel's range)
+    low, high : name → (k, 3), per term a range instead of a value (RANGE, ENVELOPE rows);
+        rows (or names) without one are points
     """
 
     pixel: np.ndarray
@@ -59,9 +68,16 @@ class Candidates:
     specular: np.ndarray
     triangle: np.ndarray
     kind: np.ndarray
+    low: dict = field(default_factory=dict)
+    high: dict = field(default_factory=dict)
 
     def __len__(self):
         return len(self.pixel)
+
+    def bounds(self, name):
+        """(low, high), each (k, 3), of term ``name`` ("image" for the colour)."""
+        value = getattr(self, name)
+        return self.low.get(name, value), self.high.get(name, value)
 
     @classmethod
     def empty(cls):
@@ -73,9 +89,13 @@ class Candidates:
         parts = [p for p in parts if len(p)]
         if not parts:
             return cls.empty()
-        return cls(*(np.concatenate([getattr(p, f) for p in parts])
-                     for f in ("pixel", "image", "ambient", "diffuse", "specular", "triangle",
-                               "kind")))
+        out = cls(*(np.concatenate([getattr(p, f) for p in parts])
+                    for f in ("pixel",) + TERM_NAMES + ("triangle", "kind")))
+        if any(p.low for p in parts):
+            for name in TERM_NAMES:
+                out.low[name] = np.concatenate([p.bounds(name)[0] for p in parts])
+                out.high[name] = np.concatenate([p.bounds(name)[1] for p in parts])
+        return out
 
 
 @dataclass
@@ -112,6 +132,37 @@ class Evaluation:
     offsets: np.ndarray = None
     timings: dict = field(default_factory=dict)
     evaluations: dict = field(default_factory=dict)
+    context: tuple = field(default=None, repr=False, compare=False)
+
+    def float32_ranges(self, pixels):
+        """RANGE candidates at flat image ``pixels``: every triangle candidate there (the
+        nearest hit and the BAND/BEHIND/DEPTH rows) as its colour over the disc of its float32
+        hit uncertainty around the pixel centre (``raster.float32_pixels``).
+
+        A renderer intersects float32 triangles: its hit may lie anywhere within that disc, a
+        shift that only matters where a colour changes fast (a grazing triangle at a
+        silhouette, far from the origin). The comparison asks for these only at pixels no
+        point candidate matches; None when the evaluation cannot (anti-aliased, or made
+        without a scene).
+        """
+        if self.context is None:
+            return None
+        scene, geom, lights = self.context
+        pixels = np.asarray(pixels, np.int64)
+        tri_img = np.asarray(self.triangle).reshape(-1)
+        own = pixels[tri_img[pixels] >= 0]
+        cand = self.candidates
+        at = np.isin(cand.pixel, pixels) & (cand.triangle >= 0) & \
+            np.isin(cand.kind, (BAND, BEHIND, DEPTH))
+        pix = np.concatenate([own, cand.pixel[at]])
+        tri = np.concatenate([tri_img[own], cand.triangle[at]])
+        if not len(pix):
+            return Candidates.empty()
+        bary, position = raster.hits_at(scene.camera, geom.soup, tri, pix, (0.5, 0.5))
+        got = shading.shade_hits(scene, geom, tri, bary, position, lights, variants=False)
+        rows = _rows(pix, got.terms, tri, RANGE)
+        _add_range(scene, geom, lights, rows, position, (0.5, 0.5))
+        return rows
 
 
 def sample_offsets(aa_samples):
@@ -128,8 +179,10 @@ def estimate_bytes(scene):
     """Estimated peak memory (bytes) of :func:`evaluate` for this scene."""
     w, h = transform.image_size(scene.camera)
     tris = sum(len(ob.triangles) for ob in scene.objects)
-    # per triangle: world/camera corners, coefficients, normals (~ 1 kB with temporaries)
-    return BYTES_FIXED + w * h * BYTES_PER_PIXEL + tris * 1024
+    # per triangle: world/camera corners, coefficients, normals (~ 1 kB with temporaries);
+    # anti-aliased, the four terms' sums and envelopes (16 more (H, W, 3) float64 arrays)
+    per_pixel = BYTES_PER_PIXEL + (16 * 24 if scene.render.aa_samples > 1 else 0)
+    return BYTES_FIXED + w * h * per_pixel + tris * 1024
 
 
 def available_bytes():
@@ -172,7 +225,8 @@ class _Pass:
 
 def _sample_pass(scene, geom, lights, offset, progress=None):
     """Rasterise and shade one sample offset, with every candidate a correct renderer may show
-    there (the nearest hit's tie variants, the band triangles, what lies behind open edges)."""
+    there (the nearest hit's tie variants and float32 range, the band triangles, what lies
+    behind open edges)."""
     w, h = transform.image_size(scene.camera)
     t0 = time.perf_counter()
     rast = raster.rasterize(scene.camera, geom.soup, offset=offset, progress=progress)
@@ -180,8 +234,9 @@ def _sample_pass(scene, geom, lights, offset, progress=None):
     tri_img = rast.triangle.reshape(-1)
     covered = np.flatnonzero(tri_img >= 0)
     tri = tri_img[covered]
-    got = shading.shade_hits(scene, geom, tri, rast.barycentric.reshape(-1, 3)[covered],
-                             rast.position.reshape(-1, 3)[covered], lights)
+    bary = rast.barycentric.reshape(-1, 3)[covered]
+    position = rast.position.reshape(-1, 3)[covered]
+    got = shading.shade_hits(scene, geom, tri, bary, position, lights)
     terms = lighting.Terms(*(np.zeros((h * w, 3)) for _ in range(3)))
     for name in ("ambient", "diffuse", "specular"):
         getattr(terms, name)[covered] = getattr(got.terms, name)
@@ -190,14 +245,13 @@ def _sample_pass(scene, geom, lights, offset, progress=None):
     ties = np.zeros(h * w, dtype=bool)
     ties[covered] = got.ties
     parts = [_rows(covered[got.variant_of], got.variants, tri[got.variant_of], TIE)]
-
     extra = rast.extra
     hit = np.flatnonzero(extra.triangle >= 0)
     if len(hit):
         other = shading.shade_hits(scene, geom, extra.triangle[hit], extra.barycentric[hit],
                                    extra.position[hit], lights)
-        kind = np.where(extra.behind[hit], BEHIND, BAND).astype(np.int8)
-        parts.append(_rows(extra.pixel[hit], other.terms, extra.triangle[hit], kind))
+        parts.append(_rows(extra.pixel[hit], other.terms, extra.triangle[hit],
+                           extra.kind[hit]))
         v = other.variant_of
         parts.append(_rows(extra.pixel[hit][v], other.variants, extra.triangle[hit][v], TIE))
     miss = np.flatnonzero(extra.triangle < 0)
@@ -216,11 +270,54 @@ def _rows(pixel, terms, triangle, kind):
                       np.broadcast_to(np.asarray(kind, np.int8), (len(pixel),)).copy())
 
 
+#: Directions of the octagon around a pixel centre whose corners bound a hit's float32 range:
+#: circumscribed about the disc (radius / cos 22.5°), so a colour linear across it takes its
+#: extremes over the disc at those corners or beyond.
+_OCTAGON = np.array([(math.cos(a), math.sin(a)) for a in np.arange(8) * math.pi / 4]) \
+    / math.cos(math.pi / 8)
+
+
+def _add_range(scene, geom, lights, rows, position, offset):
+    """Give ``rows`` (Candidates of triangles) the range of their colour over the disc of
+    their hit's float32 uncertainty (in place)."""
+    radius = raster.float32_pixels(scene.camera, geom.soup, rows.triangle, position)
+    wide = np.flatnonzero(radius > 0)
+    if not len(wide):
+        return
+    low = {name: getattr(rows, name).copy() for name in TERM_NAMES}
+    high = {name: getattr(rows, name).copy() for name in TERM_NAMES}
+    tri, pixel, r = rows.triangle[wide], rows.pixel[wide], radius[wide]
+    for dx, dy in _OCTAGON:
+        at = (offset[0] + r * dx, offset[1] + r * dy)
+        b, p = raster.hits_at(scene.camera, geom.soup, tri, pixel, at)
+        t = shading.shade_hits(scene, geom, tri, b, p, lights, variants=False).terms
+        for name, value in zip(TERM_NAMES, (t.total, t.ambient, t.diffuse, t.specular)):
+            low[name][wide] = np.minimum(low[name][wide], value)
+            high[name][wide] = np.maximum(high[name][wide], value)
+    rows.low.update(low)
+    rows.high.update(high)
+
+
+#: Half-width (pixels) of the square that holds every sample a renderer's pixel filter can
+#: give a pixel when it anti-aliases (the add-on's study settings: a 1.5 px filter on both
+#: engines, render_settings.AA_FILTER_WIDTH): Cycles importance-samples its Gaussian over
+#: ±1.5 × width (its film.cpp triples a Gaussian's width and halves it), EEVEE weights the
+#: samples within filter_size of the centre, the evaluator's own box filter its pixel.
+AA_FOOTPRINT = {"cycles": 2.25, "eevee": 1.5, "evaluator": 0.5}
+
 def evaluate(scene, progress=None):
     """Evaluate a :class:`blender_phong.scene.Scene`.
 
     progress : optional callable(done, total), called as work completes (units are arbitrary)
     returns : :class:`Evaluation`
+
+    With one sample per pixel (``render.aa_samples = 1``) every pixel centre gets the nearest
+    hit's colour and its other candidates. Anti-aliased (N > 1), the image is the mean of an
+    √N × √N grid per pixel, and each pixel's one candidate is its *filter envelope*: per
+    channel the range of every candidate colour of every grid sample within the renderer's
+    filter footprint (``AA_FOOTPRINT``), widened by half a grid step of the local gradient.
+    A renderer's filtered pixel is a weighted mean of its samples' colours with non-negative
+    weights, so it lies inside; docs/verdict.md says what this can and cannot catch.
     """
     check_memory(scene)
     t_start = time.perf_counter()
@@ -228,61 +325,168 @@ def evaluate(scene, progress=None):
     geom = shading.prepare(scene)
     lights = lighting.pack_lights(scene.lights)
     timings["prepare"] = time.perf_counter() - t_start
+    if scene.render.aa_samples > 1:
+        return _supersampled(scene, geom, lights, timings, t_start, progress)
 
     w, h = transform.image_size(scene.camera)
-    offsets = sample_offsets(scene.render.aa_samples)
-    passes = len(offsets)
-    per_pass = 100
-    # ambient, diffuse, specular, image
-    sums = [np.zeros((h * w, 3)) for _ in range(4)] if passes > 1 else None
-    hits = np.zeros(h * w, dtype=np.int64)
-    edge = np.zeros(h * w, dtype=bool)
-    ambiguous = np.zeros(h * w, dtype=bool)
-    mixed = np.zeros(h * w, dtype=bool)
-    counts = {"triangles": 0, "corners": 0, "pixels": 0, "candidates": 0}
-    triangle = obj = candidates = None
 
+    def raster_progress(done, total):
+        if progress is not None and total:
+            progress(int(80 * done / total), 100)
+
+    t0 = time.perf_counter()
+    one = _sample_pass(scene, geom, lights, (0.5, 0.5), raster_progress)
+    timings["raster"] += one.raster_seconds
+    timings["shading"] += time.perf_counter() - t0 - one.raster_seconds
+    counts = dict(one.counts, candidates=len(one.candidates))
+    edge = np.zeros(h * w, dtype=bool)
+    edge[one.candidates.pixel] = True
+    if progress is not None:
+        progress(100, 100)
+    timings["total"] = time.perf_counter() - t_start
+    shape = (h, w, 3)
+    return Evaluation(image=one.total.reshape(shape), ambient=one.terms.ambient.reshape(shape),
+                      diffuse=one.terms.diffuse.reshape(shape),
+                      specular=one.terms.specular.reshape(shape),
+                      coverage=one.raster.coverage, edge=edge.reshape(h, w),
+                      triangle=one.raster.triangle, object=one.raster.object,
+                      ambiguous=one.ties.reshape(h, w), candidates=one.candidates,
+                      object_names=tuple(ob.name for ob in scene.objects),
+                      offsets=geom.soup.offsets, timings=timings, evaluations=counts,
+                      context=(scene, geom, lights))
+
+
+def expanded_camera(camera, margin):
+    """The camera with ``margin`` more pixels on every side of its image and the same pixels
+    (size, place, aspect): image pixel (x, y) of ``camera`` is pixel (x + margin, y + margin)
+    of the result. For the samples a pixel filter takes beyond the frame."""
+    w, h = transform.image_size(camera)
+    aspx, aspy = camera.pixel_aspect_x, camera.pixel_aspect_y
+    fit, sensor = camera.sensor_fit, camera.sensor_width
+    if fit == "AUTO":
+        fit = "HORIZONTAL" if aspx * w >= aspy * h else "VERTICAL"
+    elif fit == "VERTICAL":
+        sensor = camera.sensor_height
+    ycor = aspy / aspx
+    if fit == "HORIZONTAL":
+        scale = (w + 2 * margin) / w
+    else:
+        scale = (ycor * (h + 2 * margin)) / (ycor * h)
+    return replace(camera, resolution_x=w + 2 * margin, resolution_y=h + 2 * margin,
+                   resolution_percentage=100, sensor_fit=fit, sensor_width=sensor * scale,
+                   sensor_height=sensor * scale, ortho_scale=camera.ortho_scale * scale,
+                   shift_x=camera.shift_x / scale, shift_y=camera.shift_y / scale)
+
+
+def _supersampled(scene, geom, lights, timings, t_start, progress):
+    """:func:`evaluate` with N > 1 samples per pixel: the grid mean and the filter envelope."""
+    w, h = transform.image_size(scene.camera)
+    reach = AA_FOOTPRINT.get(scene.render.engine, 0.5)
+    margin = math.ceil(reach + 0.5)
+    wide = copy.copy(scene)
+    wide.camera = expanded_camera(scene.camera, margin)
+    W, H = w + 2 * margin, h + 2 * margin
+    offsets = sample_offsets(scene.render.aa_samples)
+    passes, step = len(offsets), 1.0 / math.isqrt(scene.render.aa_samples)
+    inner = (slice(margin, margin + h), slice(margin, margin + w))
+    sums = {name: np.zeros((h, w, 3)) for name in TERM_NAMES}
+    low = {name: np.full((h, w, 3), np.inf) for name in TERM_NAMES}
+    high = {name: np.full((h, w, 3), -np.inf) for name in TERM_NAMES}
+    hits = np.zeros((h, w), dtype=np.int64)
+    ambiguous = np.zeros((h, w), dtype=bool)
+    edge = np.zeros((h, w), dtype=bool)
+    counts = {"triangles": 0, "corners": 0, "pixels": 0, "candidates": 0}
+    triangle = obj = None
     for p, offset in enumerate(offsets):
         def raster_progress(done, total, p=p):
             if progress is not None and total:
-                progress(p * per_pass + int(80 * done / total), passes * per_pass)
+                progress(p * 100 + int(80 * done / total), passes * 100)
 
         t0 = time.perf_counter()
-        one = _sample_pass(scene, geom, lights, offset, raster_progress)
+        one = _sample_pass(wide, geom, lights, offset, raster_progress)
         timings["raster"] += one.raster_seconds
-        timings["shading"] += time.perf_counter() - t0 - one.raster_seconds
         for k, v in one.counts.items():
             counts[k] += v
-        counts["candidates"] += len(one.candidates)
-        cov = one.raster.coverage.reshape(-1)
-        terms = one.terms
-        if passes == 1:                      # no accumulation: saves four full-image adds
-            sums = [terms.ambient, terms.diffuse, terms.specular, one.total]
-        else:
-            for acc, x in zip(sums, (terms.ambient, terms.diffuse, terms.specular, one.total)):
-                acc += x
+        values = {"image": one.total, "ambient": one.terms.ambient,
+                  "diffuse": one.terms.diffuse, "specular": one.terms.specular}
+        cand = one.candidates
+        for name in TERM_NAMES:
+            value = values[name]
+            sums[name] += value.reshape(H, W, 3)[inner]
+            lo, hi = value.copy(), value.copy()
+            if len(cand):
+                c_lo, c_hi = cand.bounds(name)
+                np.minimum.at(lo, cand.pixel, c_lo)
+                np.maximum.at(hi, cand.pixel, c_hi)
+            # between grid samples a colour moves by up to half a step of its gradient
+            slack = _half_step(value.reshape(H, W, 3), step)
+            lo = lo.reshape(H, W, 3) - slack
+            hi = hi.reshape(H, W, 3) + slack
+            (x0, x1), (y0, y1) = (_reach(offset[0], reach), _reach(offset[1], reach))
+            low[name] = np.minimum(low[name], _window(lo, np.minimum, x0, x1, y0, y1, margin,
+                                                      h, w))
+            high[name] = np.maximum(high[name], _window(hi, np.maximum, x0, x1, y0, y1,
+                                                        margin, h, w))
+        cov = one.raster.coverage[inner]
         hits += cov
-        edge[one.candidates.pixel] = True
-        ambiguous |= one.ties
+        ambiguous |= one.ties.reshape(H, W)[inner]
+        has = np.zeros(H * W, dtype=bool)
+        has[cand.pixel] = True
+        edge |= has.reshape(H, W)[inner]
         if triangle is None:
-            triangle, obj = one.raster.triangle, one.raster.object
-            candidates = one.candidates
+            triangle, obj = one.raster.triangle[inner].copy(), one.raster.object[inner].copy()
         else:
-            mixed |= one.raster.object.reshape(-1) != obj.reshape(-1)
+            edge |= one.raster.object[inner] != obj
+        timings["shading"] += time.perf_counter() - t0 - one.raster_seconds
         if progress is not None:
-            progress((p + 1) * per_pass, passes * per_pass)
-
-    ambient, diffuse, specular, image = (
-        (x / passes if passes > 1 else x).reshape(h, w, 3) for x in sums)
-    coverage = (hits > 0).reshape(h, w)
-    if passes > 1:
-        # samples that disagree on what the pixel shows (partly covered, or two objects): the
-        # average depends on the sample pattern, which differs from the renderer's
-        edge |= mixed | ((hits > 0) & (hits < passes))
+            progress((p + 1) * 100, passes * 100)
+    mean = {name: sums[name] / passes for name in TERM_NAMES}
+    edge |= (hits > 0) & (hits < passes)
+    pixel = np.arange(h * w)
+    envelope = Candidates(pixel, *(mean[name].reshape(-1, 3) for name in TERM_NAMES),
+                          triangle.reshape(-1).copy(), np.full(h * w, ENVELOPE, np.int8),
+                          low={k: v.reshape(-1, 3) for k, v in low.items()},
+                          high={k: v.reshape(-1, 3) for k, v in high.items()})
+    counts["candidates"] = len(envelope)
     timings["total"] = time.perf_counter() - t_start
-    soup = geom.soup
-    return Evaluation(image=image, ambient=ambient, diffuse=diffuse, specular=specular,
-                      coverage=coverage, edge=edge.reshape(h, w), triangle=triangle,
-                      object=obj, ambiguous=ambiguous.reshape(h, w), candidates=candidates,
+    return Evaluation(image=mean["image"], ambient=mean["ambient"], diffuse=mean["diffuse"],
+                      specular=mean["specular"], coverage=hits > 0, edge=edge,
+                      triangle=triangle, object=obj, ambiguous=ambiguous, candidates=envelope,
                       object_names=tuple(ob.name for ob in scene.objects),
-                      offsets=soup.offsets, timings=timings, evaluations=counts)
+                      offsets=geom.soup.offsets, timings=timings, evaluations=counts)
+
+
+def _reach(o, reach):
+    """Integer pixel offsets d such that the sample at offset o of pixel i + d lies within
+    ``reach`` of pixel i's centre: |d + o − 0.5| ≤ reach."""
+    return math.ceil(0.5 - o - reach - 1e-12), math.floor(0.5 - o + reach + 1e-12)
+
+
+def _window(arr, op, x0, x1, y0, y1, margin, h, w):
+    """op (np.minimum / np.maximum) over arr[row − dy, col + dx] for dx in x0..x1, dy in y0..y1
+    (window y runs up, image rows down), for every inner pixel: (h, w, 3). arr is the expanded
+    (h + 2 margin, w + 2 margin, 3) image."""
+    cols = None
+    for dx in range(x0, x1 + 1):
+        part = arr[:, margin + dx:margin + dx + w]
+        cols = part if cols is None else op(cols, part)
+    out = None
+    for dy in range(y0, y1 + 1):
+        part = cols[margin - dy:margin - dy + h]
+        out = part if out is None else op(out, part)
+    return out
+
+
+def _half_step(value, step):
+    """(H, W, 3): half a grid step (``step`` pixels) of the colour's largest one-pixel change
+    towards each axis neighbour, summed over the two axes: how far the colour can move between
+    grid samples when it is smooth there."""
+    gx = np.zeros_like(value)
+    gy = np.zeros_like(value)
+    dx = np.abs(np.diff(value, axis=1))
+    dy = np.abs(np.diff(value, axis=0))
+    gx[:, 1:] = dx
+    gx[:, :-1] = np.maximum(gx[:, :-1], dx)
+    gy[1:] = dy
+    gy[:-1] = np.maximum(gy[:-1], dy)
+    return 0.5 * step * (gx + gy)

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import transform
-from .tolerances import EDGE_PIXELS, FLOAT32_EDGE_ULPS, RASTER_EPS
+from .tolerances import EDGE_PIXELS, FLOAT32_EDGE_ULPS, FLOAT32_POSITION_ULPS, RASTER_EPS
 
 #: Grid cells (pixel × triangle candidates) tested per batch: ~ 100 bytes of temporaries each,
 #: so ~ 50 MB per batch, large enough that numpy's per-call overhead is negligible.
@@ -40,6 +40,12 @@ CHUNK = 1 << 19
 
 #: The most a triangle's screen box is padded for its edge band (pixels).
 MAX_BAND_PAD = 4.0
+
+#: Why a candidate is one (``Extra.kind``; the evaluation adds its own kinds after these):
+#: a triangle whose edge band holds the sample; what lies behind when a ray moved within the
+#: band gets past every band triangle (the nearest robust hit, or the background); a robust
+#: hit within float32 depth noise of the nearest one (surfaces crossing or touching).
+BAND, BEHIND, DEPTH = 1, 2, 6
 
 #: Triangles whose projected edge has a screen gradient below this (per pixel) are edge-on
 #: slivers that cover no pixel centre; skipping them avoids dividing by ~0.
@@ -98,15 +104,14 @@ class Extra:
     barycentric : (k, 3) float64, the pixel ray's barycentrics on that triangle's plane (one may
         be slightly negative: the centre lies within the edge band outside it); 0 for background
     position : (k, 3) float64, world-space point of the ray on that plane (0 for background)
-    behind : (k,) bool, the candidate is what lies behind an open (silhouette or boundary) edge
-        of a band triangle: the nearest robust hit, or the background
+    kind : (k,) int8, BAND, BEHIND or DEPTH (see those constants)
     """
 
     pixel: np.ndarray
     triangle: np.ndarray
     barycentric: np.ndarray
     position: np.ndarray
-    behind: np.ndarray
+    kind: np.ndarray
 
     def __len__(self):
         return len(self.pixel)
@@ -114,7 +119,7 @@ class Extra:
 
 def _no_extra():
     return Extra(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)),
-                 np.zeros((0, 3)), np.zeros(0, bool))
+                 np.zeros((0, 3)), np.zeros(0, np.int8))
 
 
 @dataclass
@@ -214,9 +219,10 @@ def _setup(camera, cam):
 
 
 def _key_to_depth(key, persp):
+    """Depth from a depth key (inf stays inf: no hit)."""
     if persp:
         with np.errstate(divide="ignore"):
-            return -1.0 / key
+            return np.where(np.isinf(key), np.inf, -1.0 / key)
     return key
 
 
@@ -290,18 +296,21 @@ class _State:
     near_key: list = field(default_factory=list)
     near_hit: list = field(default_factory=list)
     near_open: list = field(default_factory=list)
+    tie_pix: list = field(default_factory=list)      # robust hits near the running nearest
+    tie_tri: list = field(default_factory=list)
+    tie_depth: list = field(default_factory=list)
 
 
 class _Tiler:
     """Tests a batch of triangles against the pixel grid of their boxes, by broadcasting."""
 
     def __init__(self, coef, state, width, height, ox, oy, key_lo, key_hi, uncertainty, widest,
-                 persp, open_edges):
+                 persp, open_edges, depth_tie):
         self.coef, self.state = coef, state
         self.uncertainty, self.widest, self.persp = uncertainty, widest, persp
         self.width, self.height, self.ox, self.oy = width, height, ox, oy
         self.key_lo, self.key_hi = key_lo, key_hi
-        self.open_edges = open_edges
+        self.open_edges, self.depth_tie = open_edges, depth_tie
 
     def tile(self, tri, i0, j0, bw, bh, gw, gh):
         """tri (n,) global ids; boxes start at pixel (i0, j0) with bw × bh pixels; the grid is
@@ -341,8 +350,16 @@ class _Tiler:
         hk = key[robust]
         st = self.state
         np.minimum.at(st.zkey, hp, hk)
-        won = hk <= st.zkey[hp]
+        now = st.zkey[hp]
+        won = hk <= now
         st.winner[hp[won]] = tri[t[won]]
+        # hits within float32 depth noise of the nearest so far may tie with the final nearest
+        # (which is nearer still): kept, and sorted out at the end
+        d, d_now = _key_to_depth(hk, self.persp), _key_to_depth(now, self.persp)
+        tie = d <= d_now + self.depth_tie
+        st.tie_pix.append(hp[tie])
+        st.tie_tri.append(tri[t[tie]])
+        st.tie_depth.append(d[tie])
         if near.any():
             t, npx = pixels(near)
             nt = tri[t]
@@ -453,6 +470,34 @@ def _close(keys, coef, ok, opened, rows_of=None):
         flat[g[other.any(axis=1)]] = False
 
 
+def hits_at(camera, tris, tri, pixel, offset):
+    """The ray through sample ``offset`` (window units inside the pixel, (0.5, 0.5) the centre;
+    any value, also outside the pixel) of flat image pixels ``pixel`` (k,) on the planes of
+    triangles ``tri`` (k,): returns (barycentric (k, 3), world position (k, 3)). For points
+    near a sample that are not the sample itself (the float32 range of a hit)."""
+    width, height = transform.image_size(camera)
+    used, local = np.unique(tri, return_inverse=True)
+    local = local.reshape(-1)
+    C_inv = transform.camera_inverse(camera.matrix_world)
+    cam = transform.transform_points(C_inv, tris.world[used].reshape(-1, 3)).reshape(-1, 3, 3)
+    coef, grad, _ = _setup(camera, cam)
+    b = _barycentric(coef, grad, local, pixel, width, height, np.asarray(offset[0], float),
+                     np.asarray(offset[1], float))
+    return b, _mix(b, tris.world[tri])
+
+
+def float32_pixels(camera, tris, tri, position):
+    """The float32 uncertainty of hits on triangles ``tri`` (k,) at world ``position`` (k, 3),
+    in pixels: how far on screen a renderer's float32 hit may lie from the exact one
+    (:func:`edge_uncertainty` at the hit's depth)."""
+    unc = edge_uncertainty(camera, tris.world[tri])
+    if camera.type == "ORTHO":
+        return unc
+    C_inv = transform.camera_inverse(camera.matrix_world)
+    depth = -transform.transform_points(C_inv, position)[:, 2]
+    return unc / np.maximum(depth, camera.clip_start)
+
+
 def _barycentric(coef, grad, tri, pix, width, height, ox, oy):
     """3D barycentrics (k, 3) of the ray through sample ``pix`` (flat image index) on the plane
     of triangle ``tri`` (k,): b_i ∝ |∇w_i| · distance_i."""
@@ -480,10 +525,11 @@ def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
 
     Besides the nearest hit, every sample within the edge band of a triangle gets the other
     hits a correct renderer may produce there (``Raster.extra``): each triangle whose band it
-    lies in and that is not hidden behind the nearest *robust* hit (a triangle covering the
-    sample by more than the band), and, where one of those triangles has an open edge within
-    the band, that robust hit itself (or the background), which a ray moved within the band
-    can reach past the edge.
+    lies in and that is not hidden, and what lies behind them where a ray moved within the band
+    can get past them all (the nearest *robust* hit, a triangle covering the sample by more
+    than the band, or the background). Hidden means behind the robust hit, or behind an object
+    whose band triangles at the sample have only closed edges (see :func:`open_edges`) near
+    it: such an object covers the whole band, as a watertight renderer's mesh does.
     """
     width, height = transform.image_size(camera)
     ox, oy = float(offset[0]), float(offset[1])
@@ -518,8 +564,12 @@ def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
         key_lo, key_hi = -1.0 / camera.clip_start, -1.0 / camera.clip_end
     else:
         key_lo, key_hi = camera.clip_start, camera.clip_end
+    # two hits closer in depth than float32 can tell apart are a tie (each placed to a few ulps)
+    magnitude = max(float(np.abs(tris.world).max()) if m else 0.0,
+                    float(np.abs(camera.matrix_world[:3, 3]).max()))
+    depth_tie = 2 * FLOAT32_POSITION_ULPS * float(np.finfo(np.float32).eps) * magnitude
     tiler = _Tiler(coef, state, width, height, ox, oy, key_lo, key_hi, uncertainty, widest,
-                   persp, open_edges(tris, coef, ok))
+                   persp, open_edges(tris, coef, ok), depth_tie)
 
     # Group triangles by bounding-box size, rounded up to a few grid sizes, so each group is one
     # broadcast (triangles × rows × columns) with no per-candidate gathers.
@@ -551,41 +601,68 @@ def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
                 done += cw * ch
                 if progress is not None:
                     progress(done, total_cells)
-    return _finish(state, tris, coef, grad, width, height, ox, oy, persp)
+    return _finish(state, tris, coef, grad, width, height, ox, oy, persp, depth_tie)
 
 
-def _finish(state, tris, coef, grad, width, height, ox, oy, persp):
+def _finish(state, tris, coef, grad, width, height, ox, oy, persp, depth_tie):
     """The nearest hit per pixel, its barycentrics, and the other candidates (Raster)."""
     npix = width * height
     zrobust, robust = state.zkey, state.winner
     zkey, winner = zrobust.copy(), robust.copy()
     extra = _no_extra()
     edge = np.zeros(npix, dtype=bool)
+    cand_px, cand_tri, cand_kind = [], [], []
     if state.near_pix:
         npx, ntri = np.concatenate(state.near_pix), np.concatenate(state.near_tri)
         nk, nhit = np.concatenate(state.near_key), np.concatenate(state.near_hit)
         nopen = np.concatenate(state.near_open)
-        # a band pair counts where it is not hidden behind the nearest robust hit (ties up to
-        # rounding count: a mesh's neighbours meet at equal depth)
-        zr = zrobust[npx]
-        visible = nk <= zr + 1e-9 * np.abs(np.where(np.isfinite(zr), zr, 0.0))
-        npx, ntri, nk, nhit, nopen = (a[visible] for a in (npx, ntri, nk, nhit, nopen))
+        nd = _key_to_depth(nk, persp)
+        # a band pair counts where it is not hidden behind the nearest robust hit (depth ties
+        # up to float32 noise count: a mesh's neighbours meet at equal depth)
+        visible = nd <= _key_to_depth(zrobust[npx], persp) + depth_tie
+        npx, ntri, nk, nd, nhit, nopen = (a[visible] for a in
+                                          (npx, ntri, nk, nd, nhit, nopen))
         # the nearest hit: the robust one, unless a band triangle that covers the sample is
         # nearer
         hp, hk, ht = npx[nhit], nk[nhit], ntri[nhit]
         np.minimum.at(zkey, hp, hk)
         won = hk <= zkey[hp]
         winner[hp[won]] = ht[won]
-        # candidates: every visible band triangle, and behind an open edge the robust hit
-        behind_px = np.unique(npx[nopen])
-        cand_px = np.concatenate([npx, behind_px])
-        cand_tri = np.concatenate([ntri, robust[behind_px]])
-        is_behind = np.r_[np.zeros(len(npx), bool), np.ones(len(behind_px), bool)]
+        # What a ray moved within the band can reach: an object all of whose band triangles
+        # here have only closed edges near the sample covers the whole band (watertight), so
+        # nothing behind it shows: it blocks at its farthest band triangle. Without such an
+        # object, the robust hit (or the background) behind the band is reachable too.
+        objects = len(tris.offsets)
+        group, ginv = np.unique(npx * objects + tris.object[ntri], return_inverse=True)
+        ginv = ginv.reshape(-1)
+        g_open = np.zeros(len(group), dtype=bool)
+        np.logical_or.at(g_open, ginv, nopen)
+        g_far = np.full(len(group), -np.inf)
+        np.maximum.at(g_far, ginv, nd)
+        blocker = np.full(npix, np.inf)
+        closed = ~g_open
+        np.minimum.at(blocker, group[closed] // objects, g_far[closed])
+        reach = nd <= blocker[npx] + depth_tie
+        behind_px = np.unique(npx[~np.isfinite(blocker[npx])])
+        cand_px += [npx[reach], behind_px]
+        cand_tri += [ntri[reach], robust[behind_px]]
+        cand_kind += [np.full(int(reach.sum()), BAND, np.int8),
+                      np.full(len(behind_px), BEHIND, np.int8)]
+    if state.tie_pix:
+        tpx, ttri = np.concatenate(state.tie_pix), np.concatenate(state.tie_tri)
+        td = np.concatenate(state.tie_depth)
+        tie = (ttri != winner[tpx]) & (td <= _key_to_depth(zkey[tpx], persp) + depth_tie)
+        cand_px.append(tpx[tie])
+        cand_tri.append(ttri[tie])
+        cand_kind.append(np.full(int(tie.sum()), DEPTH, np.int8))
+    if cand_px:
+        cand_px, cand_tri = np.concatenate(cand_px), np.concatenate(cand_tri)
+        cand_kind = np.concatenate(cand_kind)
         keep = cand_tri != winner[cand_px]
-        cand_px, cand_tri, is_behind = cand_px[keep], cand_tri[keep], is_behind[keep]
+        cand_px, cand_tri, cand_kind = cand_px[keep], cand_tri[keep], cand_kind[keep]
         pair = cand_px * (len(tris) + 1) + (cand_tri + 1)
         _, first = np.unique(pair, return_index=True)
-        cand_px, cand_tri, is_behind = cand_px[first], cand_tri[first], is_behind[first]
+        cand_px, cand_tri, cand_kind = cand_px[first], cand_tri[first], cand_kind[first]
         bary = np.zeros((len(cand_px), 3))
         pos = np.zeros((len(cand_px), 3))
         tri_c = cand_tri >= 0
@@ -594,7 +671,7 @@ def _finish(state, tris, coef, grad, width, height, ox, oy, persp):
                              oy)
             bary[tri_c] = b
             pos[tri_c] = _mix(b, tris.world[cand_tri[tri_c]])
-        extra = Extra(cand_px, cand_tri, bary, pos, is_behind)
+        extra = Extra(cand_px, cand_tri, bary, pos, cand_kind)
         edge[cand_px] = True
 
     covered = np.flatnonzero(winner >= 0)

@@ -414,8 +414,9 @@ def test_summary_lines_name_the_rule_and_the_place():
     render = ev.image.copy()
     render[ev.edge & ev.coverage] = 0.0
     second = int((ev.edge & ev.coverage).sum())
+    # the disc's rim candidates are kind 2: what lies behind a silhouette
     assert compare.compare(render, ev, 1e-4).summary().endswith(
-        f"; {second} matched a second candidate (edge, silhouette or terminator tie)")
+        f"; {second} matched a second candidate ({second} behind a silhouette)")
     render = ev.image.copy()
     render[100, 97, 0] += 3.1e-3
     render[101, 200, 1] -= 2e-4

@@ -9,7 +9,11 @@ for its edges: at 32×24 most of their object pixels lie in some triangle's edge
 - ``dense``: a 9k-triangle sphere and a 5k-triangle icosphere: many triangles smaller than a pixel;
 - ``slivers``: a disc fanned into 240 slivers (1.5° each) and a comb of needle-thin triangles;
 - ``overlap``: a torus in front of a sphere in front of a floor, overlapping on screen;
-- ``border``: a sphere and a floor cut by the frame's edges.
+- ``border``: a sphere and a floor cut by the frame's edges;
+- ``grid``: an orthographic view of a tilted grid of triangles whose edges run exactly through
+  pixel centres (every centre is an edge pixel), each triangle with its own leaning normals,
+  so neighbours differ in every mode: where the renderer picks the other side of an edge the
+  render matches a second candidate.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ from blender_phong import meshgen
 from blender_phong.demo import look_at, trs
 from blender_phong.scene import Camera, Light, Material, MeshObject, RenderInfo, Scene
 
-NAMES = ("torus", "dense", "slivers", "overlap", "border")
+NAMES = ("torus", "dense", "slivers", "overlap", "border", "grid")
 MODES = ("flat", "gouraud", "phong")
 
 
@@ -156,8 +160,42 @@ def _border(size):
                    _object("Floor", meshgen.plane(30.0, 10), trs(), 1)], lens=35.0)
 
 
+def _grid(size):
+    """A plane of (w/2) × (h/2) cells, 2 px each, seen straight down by an orthographic camera
+    whose pixel centres lie on the cell edges and diagonals: window x = 2 i + 0.5 is a vertex
+    column. Each triangle's corners share one leaning normal of its own."""
+    w, h = size
+    nx, ny = max(1, w // 2), max(1, h // 2)
+    # world x = window x − w/2 (1 BU per pixel); vertices on centres: x = 2 i + 0.5 − w/2
+    xs = 2.0 * np.arange(nx + 1) + 0.5 - w / 2
+    ys = 2.0 * np.arange(ny + 1) + 0.5 - h / 2
+    gx, gy = np.meshgrid(xs, ys, indexing="xy")
+    pos = np.stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)], axis=1)
+
+    def vid(i, j):
+        return j * (nx + 1) + i
+
+    quads = np.array([[vid(i, j), vid(i + 1, j), vid(i + 1, j + 1), vid(i, j + 1)]
+                      for j in range(ny) for i in range(nx)], dtype=np.int64)
+    tris = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]], axis=1).reshape(-1, 3)
+    k = np.arange(len(tris))
+    lean = np.stack([0.35 * np.sin(1.7 * k), 0.35 * np.cos(2.3 * k), np.ones(len(k))], axis=1)
+    lean /= np.linalg.norm(lean, axis=1, keepdims=True)
+    mesh = meshgen.Mesh(pos, tris, np.repeat(lean[:, None, :], 3, axis=1))
+    C = np.eye(4)
+    C[2, 3] = 10.0
+    cam = Camera(matrix_world=C, type="ORTHO", ortho_scale=float(max(w, h)),
+                 sensor_fit="HORIZONTAL" if w >= h else "VERTICAL", resolution_x=int(w),
+                 resolution_y=int(h), clip_end=50.0)
+    if w < h:
+        cam.sensor_fit = "VERTICAL"
+    return Scene(camera=cam, lights=_lights(),
+                 materials=[_material("Grid", (0.5, 0.55, 0.6), ks=0.4, p=12.0)],
+                 objects=[_object("Grid", mesh, np.eye(4))], render=RenderInfo(engine="cycles"))
+
+
 _BUILDERS = {"torus": _torus, "dense": _dense, "slivers": _slivers, "overlap": _overlap,
-             "border": _border}
+             "border": _border, "grid": _grid}
 
 
 def scene(name, size, mode):
