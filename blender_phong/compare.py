@@ -424,7 +424,9 @@ def compare(render, evaluation, tol, aovs=None):
             raise CompareError(f"the render's {name} AOV is {arr.shape[1]}x{arr.shape[0]}, the "
                                f"scene renders {reference.shape[1]}x{reference.shape[0]}")
         images[name] = (arr, np.asarray(ref, np.float64))
-    cand = _with_float32_ranges(evaluation, images, tol)
+    # ranges are asked for where the combined image fails only: the AOVs are diagnostics (black
+    # under OSL), and a range found there would cost nine evaluations per pixel for nothing
+    cand = _with_float32_ranges(evaluation, {"image": images["image"]}, tol)
     metrics = _metrics(render, reference, coverage, tol, evaluation, "image", cand)
     for name, (arr, ref) in images.items():
         if name != "image":

@@ -489,3 +489,16 @@ def test_anti_aliased_flat_faces_are_judged_exactly_where_the_footprint_sees_one
     phong.render.aa_samples = 16
     assert compare.compare(evaluate(phong).image, ev,
                            compare.CYCLES_MAX_ABS).rule() == "beyond_tolerance"
+
+
+def test_failing_aovs_do_not_change_the_verdict_of_the_combined_image():
+    # OSL renders write black AOVs: they fail as diagnostics, and must not make the combined
+    # image's verdict ask for float32 ranges (nine evaluations per pixel) or change its numbers
+    ev = evaluate(torus_scene("phong"))
+    render = ev.image.astype(np.float32).astype(np.float64)
+    alone = compare.compare(render, ev, compare.CYCLES_MAX_ABS)
+    black = {name: np.zeros_like(render) for name in ("ambient", "diffuse", "specular")}
+    with_aovs = compare.compare(render, ev, compare.CYCLES_MAX_ABS, aovs=black)
+    assert with_aovs.max_abs == alone.max_abs > 0
+    assert with_aovs.summary() == alone.summary()
+    assert not with_aovs.aovs["ambient"].passed()

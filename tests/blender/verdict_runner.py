@@ -46,7 +46,7 @@ def main(jobs_path):
         t0 = time.perf_counter()
         try:
             _clear()
-            scene_import.build_scene(Scene.load(job["scene"]), bpy.context.scene,
+            scene_import.import_scene(Scene.load(job["scene"]), bpy.context.scene,
                                      job["backend"])
             res = render.render_study(bpy.context.scene, job["dir"], job["engine"],
                                       int(job.get("aa_samples", 1)))

@@ -41,9 +41,10 @@ def render(runs):
              "an independent `numpy.longdouble` ray caster and formula "
              "(`tests/hard_cases/reference.py`) on ~280 sampled pixels. "
              "`tests/blender/test_hard_cases_blender.py` renders every case in the six variants "
-             "on Cycles and the node variants on EEVEE for the subset marked E, and compares "
-             "with the evaluator on the exported scene files (tolerance: Cycles 1e-4, EEVEE "
-             "2e-3, or the case's documented bound).",
+             "on Cycles and the node variants on EEVEE for the subset marked E, and judges "
+             "every pixel against the evaluator's candidates on the exported scene files "
+             "(docs/verdict.md; tolerance: Cycles 1e-4, EEVEE 2e-3, or the case's documented "
+             "bound; no pixel excused).",
              "", "Regenerate after a run: `python tests/hard_cases/make_doc.py "
              "out/test/hard_cases_3.11.json out/test/hard_cases_3.13.json`.", "",
              "## The cases", "",
@@ -58,8 +59,9 @@ def render(runs):
         lines += ["", f"## Measured: Python {doc['python']}, Blender {version}", "",
                   f"Evaluator: {counts['evaluator_passed']}/{counts['evaluator_total']} case × "
                   f"mode passed. Blender: {counts['blender_passed']}/{counts['blender_total']} "
-                  "case × variant × engine passed. Cells: max abs error on judged pixels "
-                  "(✗: failed; known: a listed add-on defect, below).", ""]
+                  "case × variant × engine passed. Cells: max abs error over every object "
+                  "pixel, each to its best candidate (✗: failed; known: a listed add-on defect, "
+                  "below).", ""]
         ev = {(r["case"], r["mode"]): r for r in doc["evaluator"]}
         bl = {(r["case"], r["engine"], r["backend"], r["mode"]): r for r in doc["blender"]}
         head = ["case", "evaluator vs longdouble (max over modes)"] + \
