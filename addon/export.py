@@ -2,8 +2,10 @@
 
 Everything is read from the *evaluated* depsgraph — modifiers applied (the "Phong Study"
 modifier's triangulation included), world matrices after constraints and parenting — so the
-evaluator sees the triangles the renderer drew. Loop triangles give Blender's triangulation and
-corner order; ``mesh.corner_normals`` (Blender 4.1+) gives split/sharp/custom normals exactly.
+evaluator sees the triangles the renderer drew. (That is the viewport depsgraph, the one Python
+can evaluate: ``preflight`` refuses modifiers that render differently from the viewport.) Loop
+triangles give Blender's triangulation and corner order; ``mesh.corner_normals`` (Blender 4.1+)
+gives split/sharp/custom normals exactly.
 """
 
 import bpy
@@ -12,6 +14,7 @@ import numpy as np
 from blender_phong.scene import Camera, Light, Material, MeshObject, RenderInfo, Scene
 
 from .livelinks import study_lights
+from .preflight import renders
 
 
 class ExportError(ValueError):
@@ -22,40 +25,9 @@ def _matrix(m):
     return np.array([list(row) for row in m], dtype=np.float64)
 
 
-def _visible(ob):
-    """Render visibility: the object's own flag and every collection it is in."""
-    if ob.hide_render:
-        return False
-    for coll in ob.users_collection:
-        if coll.hide_render:
-            return False
-    return True
-
-
-def _check_modifiers(ob):
-    """The viewport depsgraph is what Python can evaluate; refuse modifiers whose render result
-    differs from it, since the export would then describe other triangles than the render's."""
-    for mod in ob.modifiers:
-        if mod.show_render != mod.show_viewport:
-            raise ExportError(
-                f"object '{ob.name}': modifier '{mod.name}' is enabled differently for viewport "
-                "and render; enable or disable it for both so the export matches the render")
-        levels = getattr(mod, "levels", None)
-        render_levels = getattr(mod, "render_levels", None)
-        if levels is not None and render_levels is not None and levels != render_levels:
-            raise ExportError(
-                f"object '{ob.name}': modifier '{mod.name}' has {levels} viewport and "
-                f"{render_levels} render levels; set them equal so the export matches the render")
-
-
 def _camera(scene, depsgraph):
-    cam = scene.camera
-    if cam is None:
-        raise ExportError(f"scene '{scene.name}' has no active camera: add one and make it active")
+    cam = scene.camera  # preflight refused a missing or panoramic camera
     data = cam.data
-    if data.type not in ("PERSP", "ORTHO"):
-        raise ExportError(f"camera '{cam.name}' is {data.type}: the study supports perspective "
-                          "and orthographic cameras")
     r = scene.render
     return Camera(
         matrix_world=_matrix(cam.evaluated_get(depsgraph).matrix_world),
@@ -157,9 +129,8 @@ def scene_for_evaluator(depsgraph, scene, engine="cycles", aa_samples=1):
     """The evaluator's :class:`blender_phong.scene.Scene` for ``scene`` as evaluated now."""
     materials, mat_ids, objects = [], {}, []
     for ob in sorted(scene.objects, key=lambda o: o.name):
-        if ob.type != "MESH" or not _visible(ob):
+        if ob.type != "MESH" or not renders(ob):
             continue
-        _check_modifiers(ob)
         slots = []
         for i, slot in enumerate(ob.material_slots):
             mat = slot.material

@@ -1,6 +1,6 @@
 """Headless study render: ``python -m phong_study.headless [SCENE.blend] --mode {flat,gouraud,
 phong} --backend {nodes,osl} --engine {cycles,eevee} -o OUT_DIR [--demo NAME] [--resolution W H]
-[--aa-samples N]``.
+[--samples N]``.
 
 Opens the .blend (or builds a built-in demo scene), applies the study material to every visible
 mesh object, renders ``OUT_DIR/render.exr`` and writes the evaluator's ``scene.json`` +
@@ -8,19 +8,25 @@ mesh object, renders ``OUT_DIR/render.exr`` and writes the evaluator's ``scene.j
 
 Bad input gives one line on stderr, ``blender-phong: error: <what>`` (this runs as the child of
 ``blender-phong render``, so it speaks with the CLI's name), and exit status 2, never a
-traceback. Every check runs before the study is applied, and the .blend is only read.
+traceback. Every check (``preflight``) runs before the study is applied and before OUT_DIR is
+made, and the .blend is only read. The files are written into a partial folder inside OUT_DIR
+and moved into place once all are there, so a refused, failed or interrupted run leaves no file
+behind (and an earlier study in OUT_DIR is kept until the new one is complete).
 """
 
 import argparse
-import math
 import os
+import shutil
+import signal
 import sys
+import tempfile
 
 import bpy
 
 from blender_phong import variants
+from blender_phong.arguments import CLIError, check_render_request
 
-DEMOS = ("sphere",)
+DEMOS = variants.RENDER_DEMOS
 
 #: The prefix of the one error line: the user typed ``blender-phong render``.
 PROG = "blender-phong"
@@ -44,25 +50,12 @@ def parse_args(argv):
     p.add_argument("-o", "--output", required=True, metavar="OUT_DIR")
     p.add_argument("--demo", choices=DEMOS, help="use a built-in scene instead of a .blend")
     p.add_argument("--resolution", nargs=2, type=int, metavar=("W", "H"))
-    # --samples is the CLI's spelling (blender_phong.cli passes it through).
-    p.add_argument("--aa-samples", "--samples", dest="aa_samples", type=int, default=1,
-                   metavar="N",
+    p.add_argument("--samples", type=int, default=1, metavar="N",
                    help="samples per pixel (a square: 1, 4, 9, ...); 1 samples pixel centres")
     args = p.parse_args(argv)
-    if (args.blend is None) == (args.demo is None):
-        raise UsageError("give either a SCENE.blend or --demo NAME (exactly one)")
-    if args.blend is not None:
-        if not args.blend.lower().endswith(".blend"):
-            raise UsageError(f"{args.blend}: expected a .blend file")
-        if not os.path.isfile(args.blend):
-            raise UsageError(f"{args.blend}: no such file")
-    if args.resolution is not None and min(args.resolution) < 1:
-        raise UsageError(f"--resolution: expected two integers >= 1, got {args.resolution}")
-    n = args.aa_samples
-    if n < 1 or math.isqrt(n) ** 2 != n:
-        raise UsageError(f"--aa-samples: expected a square number >= 1 (1, 4, 9, ...), got {n}")
-    if not variants.renders_in(args.backend, args.engine):
-        raise UsageError("--backend osl runs in Cycles only: use --engine cycles")
+    # the CLI's own checks, so that a direct call is refused the same way
+    check_render_request(args.blend, args.demo, args.backend, args.engine, args.resolution,
+                         args.samples)
     return args
 
 
@@ -144,18 +137,21 @@ def run(argv):
         scene.render.resolution_x, scene.render.resolution_y = args.resolution
         scene.render.resolution_percentage = 100
 
-    from . import preflight, render, study
+    from . import preflight, study
 
     engine, backend = args.engine.upper(), args.backend.upper()
     # The study goes on every mesh visible in renders; everything that can be refused is
-    # refused before it is applied.
+    # refused before it is applied, and once more with the study materials it made (whose k_d
+    # came from the user's base colours) before anything is rendered or written.
     objects = preflight.rendered_meshes(scene)
-    warnings = preflight.preflight(scene, objects, engine, backend=backend).check()
+    checks = {"backend": backend, "samples": args.samples}
+    warnings = preflight.preflight(scene, objects, engine, **checks).check()
     study.apply_study(objects, scene, {"shading_mode": args.mode.upper(), "backend": backend})
+    preflight.preflight(scene, objects, engine, **checks).check()
     materials = preflight.study_materials(objects)
     for warning in warnings:
         print(f"warning: {warning}", file=sys.stderr)
-    result = render.render_study(scene, args.output, engine, args.aa_samples)
+    result = render_into(scene, os.path.abspath(args.output), engine, args.samples)
     print(f"Phong Study: {args.mode} / {args.backend} / {args.engine}, "
           f"{len(objects)} object(s), {len(materials)} material(s)")
     print("Render settings (what and why):")
@@ -167,16 +163,54 @@ def run(argv):
     return 0
 
 
+#: Prefix of the folder inside OUT_DIR a render is written to before its files move into place
+#: (``blender-phong render`` removes one a killed child left).
+PARTIAL_PREFIX = ".phong_study-partial-"
+
+
+def render_into(scene, out_dir, engine, samples):
+    """``render.render_study`` into ``out_dir`` through a partial folder: the files appear in
+    ``out_dir`` only once all of them are written. On any failure (an interruption included)
+    the partial folder goes, and ``out_dir`` too if this made it and it is empty. Returns the
+    render's result dict with the final paths."""
+    from . import render
+
+    made = not os.path.isdir(out_dir)
+    os.makedirs(out_dir, exist_ok=True)
+    partial = tempfile.mkdtemp(prefix=PARTIAL_PREFIX, dir=out_dir)
+    try:
+        result = render.render_study(scene, partial, engine, samples)
+        for name in sorted(os.listdir(partial)):
+            os.replace(os.path.join(partial, name), os.path.join(out_dir, name))
+        os.rmdir(partial)
+    except BaseException:
+        shutil.rmtree(partial, ignore_errors=True)
+        if made and not os.listdir(out_dir):
+            os.rmdir(out_dir)
+        raise
+    return {**result, **{key: os.path.join(out_dir, os.path.basename(result[key]))
+                         for key in ("render", "scene", "info")}}
+
+
+def _interrupted(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv=None):
     from . import export, preflight
 
-    bad_input = (UsageError, preflight.StudyError, export.ExportError, ValueError, OSError,
-                 RuntimeError)
+    bad_input = (UsageError, CLIError, preflight.StudyError, export.ExportError, ValueError,
+                 OSError, RuntimeError)
+    # SIGTERM (a killed parent, a timeout) takes the same clean way out as Ctrl-C.
+    signal.signal(signal.SIGTERM, _interrupted)
     try:
         code = run(sys.argv[1:] if argv is None else argv)
     except bad_input as exc:
         print(f"{PROG}: error: {bad_input_line(exc)}", file=sys.stderr)
         code = 2
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        code = 130
     return code
 
 
@@ -195,10 +229,14 @@ def finish(code):
     bpy-as-a-module can hang in them after a render or with classes registered (measured with
     bpy 4.5: a static destructor waiting on Blender's delayed-close thread). Every headless
     entry and script ends here, once everything it owes is written: stdout and stderr are
-    flushed first.
+    flushed first, and Blender's session temp folder (``blender_*`` in the system's temp
+    folder), which its skipped exit handlers would have removed, is removed here.
     """
     sys.stdout.flush()
     sys.stderr.flush()
+    session = bpy.app.tempdir
+    if os.path.basename(os.path.normpath(session)).startswith("blender_"):
+        shutil.rmtree(session, ignore_errors=True)
     os._exit(code)
 
 

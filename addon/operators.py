@@ -31,9 +31,10 @@ def _modes_label(materials):
     return "mixed (" + ", ".join(variants.label(variants.MODES, m) for m in modes) + ")"
 
 
-def _prepare_render(op, context, subdir):
-    """The render operators' preflight. Returns (out_dir, render_study, materials) or None
-    after reporting the refusal; warnings are reported and do not stop the render."""
+def _prepare_render(op, context, subdir, verify=False):
+    """The render operators' preflight (``verify``: the render is then verified). Returns
+    (out_dir, render_study, materials) or None after reporting the refusal; warnings are
+    reported and do not stop the render."""
     import os
 
     from . import preflight
@@ -41,7 +42,8 @@ def _prepare_render(op, context, subdir):
     scene = context.scene
     objects = preflight.study_objects(scene)
     try:
-        warnings = preflight.preflight(scene, objects, scene.phong_study.engine).check()
+        warnings = preflight.preflight(scene, objects, scene.phong_study.engine,
+                                       verify=verify).check()
         base = preflight.output_folder(scene)
     except preflight.StudyError as exc:
         op.report({"ERROR"}, str(exc))
@@ -220,7 +222,7 @@ class PHONG_OT_verify(Operator):
 
     def execute(self, context):
         from . import verify
-        prepared = _prepare_render(self, context, VERIFY_SUBDIR)
+        prepared = _prepare_render(self, context, VERIFY_SUBDIR, verify=True)
         if prepared is None:
             return {"CANCELLED"}
         out_dir, render_study, materials = prepared

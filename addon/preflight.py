@@ -12,10 +12,12 @@ never changes it, so a refused call leaves the file as it was; ``Preflight.check
 import math
 import os
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import bpy
+import numpy as np
 
-from blender_phong import variants
+from blender_phong import limits, variants
 
 from . import environment
 from .livelinks import study_lights, unsupported_lights
@@ -63,20 +65,22 @@ def study_materials(objects):
     return sorted(found, key=lambda m: m.name)
 
 
+def renders(ob):
+    """Whether ``ob`` is visible in renders: its own flag and every collection it is in."""
+    return not ob.hide_render and not any(c.hide_render for c in ob.users_collection)
+
+
 def study_objects(scene):
-    """The scene's visible mesh objects that show a study material, in name order."""
-    return sorted(
-        (ob for ob in scene.objects
-         if ob.type == "MESH" and not ob.hide_render
-         and any(s.material is not None and s.material.phong_study.is_study
-                 for s in ob.material_slots)),
-        key=lambda ob: ob.name)
+    """The scene's mesh objects visible in renders that show a study material, in name order."""
+    return [ob for ob in rendered_meshes(scene)
+            if any(s.material is not None and s.material.phong_study.is_study
+                   for s in ob.material_slots)]
 
 
 def rendered_meshes(scene):
     """The scene's mesh objects visible in renders, in name order: what a study render shows,
     and what the headless entry applies the study to."""
-    return sorted((ob for ob in scene.objects if ob.type == "MESH" and not ob.hide_render),
+    return sorted((ob for ob in scene.objects if ob.type == "MESH" and renders(ob)),
                   key=lambda ob: ob.name)
 
 
@@ -97,8 +101,8 @@ def output_folder(scene):
         raise StudyError("The Phong Study output folder is empty: choose a folder in the "
                          "Phong panel (Output Folder)")
     if raw.startswith("//") and not bpy.data.filepath:
-        raise StudyError(f"The output folder '{raw}' is relative to the .blend file, which is "
-                         "not saved yet: save the file or choose an absolute folder")
+        raise StudyError(f"The output folder {quoted(raw)} is relative to the .blend file, which "
+                         "is not saved yet: save the file or choose an absolute folder")
     path = os.path.normpath(bpy.path.abspath(raw))
     try:
         os.makedirs(path, exist_ok=True)
@@ -107,14 +111,15 @@ def output_folder(scene):
             fh.write("ok")
         os.remove(probe)
     except OSError as exc:
-        raise StudyError(f"The output folder '{path}' is not writable ({exc.strerror}): choose "
+        raise StudyError(f"The output folder {quoted(str(path))} is not writable "
+                         f"({exc.strerror}): choose "
                          "another folder in the Phong panel (Output Folder)") from exc
     return path
 
 
 # --- the one check ----------------------------------------------------------------------------
 
-def preflight(scene, objects, engine, backend=None):
+def preflight(scene, objects, engine, backend=None, samples=None, verify=False):
     """Every refusal and warning for a study call on ``scene``.
 
     objects : the mesh objects the call is about to give the study or render: the selection for
@@ -126,6 +131,8 @@ def preflight(scene, objects, engine, backend=None):
         are warnings).
     backend : 'NODES' or 'OSL' when the call builds every study material with that backend (the
         headless entry's ``--backend``); None: each material keeps its own.
+    samples : the anti-aliasing samples of the render (default: the scene's AA Samples).
+    verify : the render is verified, with the scene's tolerance.
     Returns a :class:`Preflight`.
     """
     found = Preflight()
@@ -133,7 +140,13 @@ def preflight(scene, objects, engine, backend=None):
     if engine is None:
         _apply_checks(scene, objects, found)
     else:
-        _render_checks(scene, objects, engine.upper(), backend, found)
+        engine = engine.upper()
+        _camera_checks(scene, found)
+        _light_checks(scene, found)
+        _object_checks(scene, objects, engine, backend, found)
+        _settings_checks(scene, objects, engine,
+                         scene.phong_study.aa_samples if samples is None else samples,
+                         verify, found)
     for material in study_materials(objects):
         if (msg := material_value_error(material)) is not None:
             found.refusals.append(msg)
@@ -146,53 +159,213 @@ def _apply_checks(scene, objects, found):
                               "Viewport, then apply the study")
     found.refusals += [msg for ob in objects if (msg := object_refusal(ob)) is not None]
     if not study_lights(scene):
-        found.warnings.append(f"Scene '{scene.name}' has no point or sun light: the formula "
+        found.warnings.append(f"Scene {quoted(scene.name)} has no point or sun light: the formula "
                               "sums over lights (ambient included), so the study renders black "
                               "until you add one")
     for ob in unsupported_lights(scene):
-        found.warnings.append(f"Light '{ob.name}' is {_a(ob.data.type.lower())} light, which "
+        found.warnings.append(f"Light {quoted(ob.name)} is {_a(ob.data.type.lower())} light, which "
                               "the study ignores: change it to Point or Sun")
 
 
-def _render_checks(scene, objects, engine, backend, found):
+def _camera_checks(scene, found):
     refuse = found.refusals.append
-    if scene.camera is None:
-        refuse(f"Scene '{scene.name}' has no active camera: add a camera and make it active "
+    cam = scene.camera
+    if cam is None:
+        refuse(f"Scene {quoted(scene.name)} has no active camera: add a camera and make it active "
                "(View › Cameras › Set Active Object as Camera)")
+    elif cam.type != "CAMERA":
+        refuse(f"The scene's camera {quoted(cam.name)} is {_a(cam.type.lower())} object, not a "
+               "camera: make a camera active (View › Cameras › Set Active Object as Camera)")
+    elif cam.data.type not in ("PERSP", "ORTHO"):
+        kind = {"PANO": "panoramic"}.get(cam.data.type, cam.data.type.lower())
+        refuse(f"Camera {quoted(cam.name)} is {kind}: the study projects through perspective "
+               "and orthographic cameras only, so set its type to one of them")
+    elif limits.is_singular(_linear(cam.matrix_world)):
+        refuse(f"Camera {quoted(cam.name)} has a zero scale: give it a non-zero scale (the study "
+               "ignores a camera's scale, but needs its axes)")
+
+
+def _light_checks(scene, found):
+    refuse = found.refusals.append
     bad_lights = unsupported_lights(scene)
     if bad_lights:
-        names = ", ".join(f"'{ob.name}' ({ob.data.type.lower()})" for ob in bad_lights)
+        names = ", ".join(f"{quoted(ob.name)} ({ob.data.type.lower()})" for ob in bad_lights)
         refuse(f"Unsupported light {names}: the study lights with point and sun lights only, "
                "so change its type or disable it in renders")
+    for ob in study_lights(scene):
+        if (msg := light_value_error(ob)) is not None:
+            refuse(msg)
+    if not study_lights(scene):
+        found.warnings.append(f"Scene {quoted(scene.name)} has no point or sun light: the render "
+                              "is black (the formula sums over lights, ambient included)")
+
+
+def _object_checks(scene, objects, engine, backend, found):
+    refuse = found.refusals.append
     meshes = rendered_meshes(scene)
     if not meshes:
-        refuse(f"Scene '{scene.name}' has no mesh object visible in renders: add one, or "
+        refuse(f"Scene {quoted(scene.name)} has no mesh object visible in renders: add one, or "
                "enable one in renders")
     elif not objects:
-        refuse(f"No object in scene '{scene.name}' shows a Phong Study material: select mesh "
+        refuse(f"No object in scene {quoted(scene.name)} shows a Phong Study material: select mesh "
                "objects and click Apply Study first")
     found.refusals += [msg for ob in objects if (msg := object_refusal(ob)) is not None]
     covered = set(objects)
     for ob in meshes:
         if ob not in covered:
-            refuse(f"Mesh '{ob.name}' shows no Phong Study material, so the evaluator cannot "
+            refuse(f"Mesh {quoted(ob.name)} shows no Phong Study material, so the evaluator cannot "
                    "reproduce it: apply the study to it or disable it in renders")
         elif _mixes_materials(ob):
-            refuse(f"Mesh '{ob.name}' mixes study and other materials: apply the study to it "
+            refuse(f"Mesh {quoted(ob.name)} mixes study and other materials: apply the study to it "
                    "again so every slot shows a study material")
+        elif (msg := geometry_error(ob)) is not None:
+            refuse(msg)
     if (msg := drawn_non_mesh_error(scene)) is not None:
         refuse(msg)
+    found.refusals += instance_errors(scene)
     for material in study_materials(objects):
         if (backend or material.phong_study.backend) == "OSL":
             if not variants.renders_in("osl", engine):
-                refuse(f"Material '{material.name}' uses the OSL backend, which EEVEE cannot "
+                refuse(f"Material {quoted(material.name)} uses the OSL backend, which EEVEE cannot "
                        "run: set its backend to Nodes or the engine to Cycles")
             elif (why := environment.osl_unavailable_reason()) is not None:
-                refuse(f"Material '{material.name}' uses the OSL backend, but {why}: set its "
+                refuse(f"Material {quoted(material.name)} uses the OSL backend, but {why}: set its "
                        "backend to Nodes")
-    if not study_lights(scene):
-        found.warnings.append(f"Scene '{scene.name}' has no point or sun light: the render is "
-                              "black (the formula sums over lights, ambient included)")
+
+
+def _settings_checks(scene, objects, engine, samples, verify, found):
+    """The render's size, samples, the formula's range in the engine's film, the tolerance."""
+    refuse = found.refusals.append
+    if (msg := limits.samples_refusal("AA Samples", samples)) is not None:
+        refuse(msg + " (Phong panel › Render & Verify)")
+    r = scene.render
+    w = r.resolution_x * r.resolution_percentage // 100
+    h = r.resolution_y * r.resolution_percentage // 100
+    size = f"{r.resolution_x}x{r.resolution_y} at {r.resolution_percentage}%"
+    if min(w, h) < limits.MIN_RENDER_SIDE:
+        refuse(f"The render size {size} is {w}x{h} pixels: Blender renders at least "
+               f"{limits.MIN_RENDER_SIDE} a side, so raise the resolution or its percentage "
+               "(Output Properties › Format)")
+    elif max(w, h) > limits.MAX_SIDE:
+        refuse(f"The render size {size} is {w}x{h} pixels, more than Blender renders "
+               f"({limits.MAX_SIDE} a side): lower the resolution or its percentage")
+    else:
+        triangles = sum(len(ob.data.polygons) for ob in objects if ob.type == "MESH")
+        if (msg := limits.evaluation_refusal(w, h, triangles, samples)) is not None:
+            refuse(f"The render size {size}: {msg}, so Verify could not check it: lower the "
+                   "resolution or its percentage")
+    lights = [_light_values(ob) for ob in study_lights(scene)]
+    materials = [m.phong_study for m in study_materials(objects)
+                 if material_value_error(m) is None]
+    if all(v is not None for v in lights):
+        if (msg := limits.formula_refusal(lights, materials, engine.lower())) is not None:
+            refuse(f"Scene {quoted(scene.name)}: {msg}")
+    if verify:
+        settings = scene.phong_study
+        tol = settings.tolerance
+        if not settings.use_engine_tolerance and not (math.isfinite(tol) and tol > 0.0):
+            refuse(f"The Verify tolerance {tol:g} is not a number > 0: set one in the Phong "
+                   "panel, or tick Engine Tolerance")
+
+
+def _linear(matrix_world):
+    """The 3 × 3 linear part of a Blender matrix, as rows."""
+    return [list(row)[:3] for row in list(matrix_world)[:3]]
+
+
+def _light_values(ob):
+    """The light's (colour, intensity, attenuation) as the formula reads them, or None when a
+    value is not a finite number ≥ 0 (:func:`light_value_error` names it)."""
+    data = ob.data
+    st = data.phong_study
+    color = tuple(float(x) for x in data.color)
+    intensity = float(st.intensity)
+    attenuation = tuple(float(x) for x in st.attenuation) if st.use_attenuation and \
+        data.type != "SUN" else None
+    values = color + (intensity,) + (attenuation or ())
+    if not all(math.isfinite(x) and x >= 0.0 for x in values):
+        return None
+    return SimpleNamespace(color=color, intensity=intensity, attenuation=attenuation)
+
+
+def light_value_error(ob):
+    """Why light ``ob``'s values cannot be studied (NaN, negative, inf, a zero k_c, a zero
+    scale), or None."""
+    data = ob.data
+    st = data.phong_study
+    for name, values in (("colour", tuple(data.color)), ("intensity", (st.intensity,))):
+        if not all(math.isfinite(x) and x >= 0.0 for x in values):
+            shown = ", ".join(f"{x:g}" for x in values)
+            return (f"Light {quoted(ob.name)} has {name} ({shown}): set a finite value ≥ 0 "
+                    "(Light Properties)")
+    if st.use_attenuation and data.type != "SUN":
+        k = tuple(st.attenuation)
+        if not all(math.isfinite(x) and x >= 0.0 for x in k) or not k[0] > 0.0:
+            shown = ", ".join(f"{x:g}" for x in k)
+            return (f"Light {quoted(ob.name)} has attenuation k_c, k_l, k_q = ({shown}): set "
+                    "finite values ≥ 0 with k_c > 0 (the light at distance 0 is c_l / k_c), or "
+                    "turn attenuation off (Light Properties › Phong Study)")
+    if limits.is_singular(_linear(ob.matrix_world)):
+        return (f"Light {quoted(ob.name)} has a zero scale: give it a non-zero scale, or disable "
+                "it in renders")
+    return None
+
+
+def geometry_error(ob):
+    """Why mesh ``ob``'s geometry cannot be studied (a zero scale, a vertex at NaN or inf, a
+    modifier that renders differently from the viewport), or None."""
+    if limits.is_singular(_linear(ob.matrix_world)):
+        return (f"Mesh {quoted(ob.name)} has a zero scale: its normals cannot be transformed, so "
+                "give it a non-zero scale or disable it in renders")
+    mesh = ob.data
+    co = np.zeros(len(mesh.vertices) * 3, dtype=np.float64)
+    mesh.vertices.foreach_get("co", co)
+    if not np.all(np.isfinite(co)):
+        bad = int(np.flatnonzero(~np.isfinite(co.reshape(-1, 3)).all(axis=1))[0])
+        return (f"Mesh {quoted(ob.name)} has vertex {bad} at {tuple(co.reshape(-1, 3)[bad])}: move "
+                "it to a finite position (or delete it) in Edit Mode")
+    for mod in ob.modifiers:
+        if mod.show_render != mod.show_viewport:
+            return (f"Mesh {quoted(ob.name)}: modifier {quoted(mod.name)} is enabled differently "
+                    "for viewport and render; enable or disable it for both so the evaluator sees "
+                    "the render's triangles")
+        levels = getattr(mod, "levels", None)
+        render_levels = getattr(mod, "render_levels", None)
+        if levels is not None and render_levels is not None and levels != render_levels:
+            return (f"Mesh {quoted(ob.name)}: modifier {quoted(mod.name)} has {levels} viewport "
+                    f"and {render_levels} render levels; set them equal so the evaluator sees the "
+                    "render's triangles")
+    return None
+
+
+#: Object types whose instances draw something (instanced lights, cameras and empties do not
+#: change an emission-only study render).
+_DRAWN_TYPES = {"MESH", "CURVE", "SURFACE", "FONT", "META", "CURVES", "POINTCLOUD", "VOLUME",
+                "GPENCIL", "GREASEPENCIL"}
+
+
+def instance_errors(scene, most=SHOWN_REFUSALS):
+    """One refusal per object visible in renders that instances drawn geometry (a collection
+    instance, particles, instanced vertices or faces, geometry-nodes instances): the instances
+    render with their own materials and are missing from the evaluator's scene."""
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    found = {}
+    for inst in depsgraph.object_instances:
+        if not inst.is_instance or inst.object.type not in _DRAWN_TYPES:
+            continue
+        parent = inst.parent.original if inst.parent is not None else None
+        if parent is None or not renders(parent) or parent.name in found:
+            continue
+        what = (f"collection {quoted(parent.instance_collection.name)}"
+                if parent.instance_type == "COLLECTION" and parent.instance_collection
+                else f"{_a(inst.object.type.lower())} ({quoted(inst.object.original.name)})")
+        found[parent.name] = (f"{quoted(parent.name)} instances {what} in renders, which the study "
+                              "cannot reproduce: make the instances real (Object › Apply › Make "
+                              f"Instances Real) and apply the study to them, or disable "
+                              f"{quoted(parent.name)} in renders")
+        if len(found) >= most:
+            break
+    return [found[name] for name in sorted(found)]
 
 
 def _mixes_materials(ob):
@@ -206,19 +379,26 @@ def _mixes_materials(ob):
 def object_refusal(ob):
     """Why the study cannot be applied to ``ob``, or None when it can."""
     if ob.type in CONVERTIBLE:
-        return (f"'{ob.name}' is a {CONVERTIBLE[ob.type]} object, not a mesh: convert it with "
-                "Object › Convert › Mesh, then apply the study again")
+        return (f"{quoted(ob.name)} is a {CONVERTIBLE[ob.type]} object, not a mesh: convert it "
+                "with Object › Convert › Mesh, then apply the study again")
     if ob.type != "MESH":
-        return (f"'{ob.name}' is {_a(ob.type.lower())} object, not a mesh: the study shades "
+        return (f"{quoted(ob.name)} is {_a(ob.type.lower())} object, not a mesh: the study shades "
                 "mesh faces only, so deselect it")
     linked = linked_library(ob) or linked_library(ob.data)
     if linked is not None:
-        return (f"'{ob.name}' is linked from library '{linked}' and cannot be edited: make it "
-                "local (Object › Relations › Make Local) and apply the study again")
+        return (f"{quoted(ob.name)} is linked from library {quoted(linked)} and cannot be "
+                "edited: make it local (Object › Relations › Make Local) and apply the study again")
     if len(ob.data.polygons) == 0:
-        return (f"Mesh '{ob.name}' has no faces, only vertices or edges: fill it with faces "
+        return (f"Mesh {quoted(ob.name)} has no faces, only vertices or edges: fill it with faces "
                 "(Edit Mode › F), or leave it out (deselect it, or disable it in renders)")
     return None
+
+
+def quoted(name):
+    """A name in a message: quoted, with any control character (a newline, a tab) escaped, so
+    the message stays one line that says exactly which object it means."""
+    shown = "".join(c if c.isprintable() else repr(c)[1:-1] for c in name)
+    return f"'{shown}'"
 
 
 def _a(word):
@@ -233,10 +413,10 @@ def material_value_error(material):
         values = tuple(getattr(s, name))
         if not all(math.isfinite(x) and x >= 0.0 for x in values):
             shown = ", ".join(f"{x:g}" for x in values)
-            return (f"Material '{material.name}' has {name} ({shown}): set each channel to a "
+            return (f"Material {quoted(material.name)} has {name} ({shown}): set each channel to a "
                     "finite value ≥ 0 in the Phong Study panel")
     if not (math.isfinite(s.exponent) and s.exponent >= 0.0):
-        return (f"Material '{material.name}' has exponent {s.exponent:g}: set a finite value "
+        return (f"Material {quoted(material.name)} has exponent {s.exponent:g}: set a finite value "
                 "≥ 0 in the Phong Study panel")
     return None
 
@@ -261,7 +441,7 @@ def drawn_non_mesh_error(scene):
     """
     depsgraph = None
     for ob in sorted(scene.objects, key=lambda o: o.name):
-        if ob.hide_render:
+        if not renders(ob):
             continue
         if ob.type in _DRAWN_NON_MESH:
             kind = _DRAWN_NON_MESH[ob.type]
@@ -273,7 +453,7 @@ def drawn_non_mesh_error(scene):
             kind = CONVERTIBLE[ob.type]
         else:
             continue
-        return (f"'{ob.name}' is a {kind} object that renders, but the study shades meshes "
+        return (f"{quoted(ob.name)} is a {kind} object that renders, but the study shades meshes "
                 "only: convert it with Object › Convert › Mesh and apply the study, or "
                 "disable it in renders")
     return None

@@ -19,7 +19,7 @@ import bpy
 
 from . import properties
 from .builders import build_study
-from .preflight import StudyError, linked_library, preflight, study_materials
+from .preflight import StudyError, linked_library, preflight, quoted, study_materials
 
 #: Prefix of every modifier and generated data-block the builders name after the study.
 STUDY_PREFIX = "Phong Study"
@@ -222,29 +222,30 @@ def apply_study(objects, scene, settings=None):
 def _restore_slot(ob, rec, notes):
     i = rec.slot_index
     if i >= len(ob.material_slots):
-        notes.append(("WARNING", f"'{ob.name}' slot {i + 1} was removed after Apply; nothing to "
-                                 "put back there"))
+        notes.append(("WARNING", f"{quoted(ob.name)} slot {i + 1} was removed after Apply; "
+                                 "nothing to put back there"))
         return
     slot = ob.material_slots[i]
     study = rec.study_material
     if slot.link != "OBJECT" or slot.material != study:
         shown = slot.material.name if slot.material else "nothing"
-        notes.append(("WARNING", f"'{ob.name}' slot {i + 1} now holds {shown!r}, assigned after "
-                                 "Apply: kept it"))
+        notes.append(("WARNING", f"{quoted(ob.name)} slot {i + 1} now holds {shown!r}, assigned "
+                                 "after Apply: kept it"))
         return
     # The material the slot showed before Apply, and whether it still exists.
     was_name = rec.object_material_name if rec.link == "OBJECT" else rec.data_material_name
     now = rec.object_material if rec.link == "OBJECT" else ob.data.materials[i]
     if was_name and now is None:
-        notes.append(("WARNING", f"'{ob.name}' slot {i + 1}: its material '{was_name}' was "
+        notes.append(("WARNING", f"{quoted(ob.name)} slot {i + 1}: its material "
+                                 f"{quoted(was_name)} was "
                                  f"deleted after Apply, so the study material "
-                                 f"'{study.name}' stays there"))
+                                 f"{quoted(study.name)} stays there"))
         return
     slot.material = rec.object_material
     slot.link = rec.link
     if now is not None and material_fingerprint(now) != rec.fingerprint:
-        notes.append(("INFO", f"'{ob.name}' slot {i + 1}: '{now.name}' was edited after Apply; "
-                              "restored it with your edits"))
+        notes.append(("INFO", f"{quoted(ob.name)} slot {i + 1}: {quoted(now.name)} was edited "
+                              "after Apply; restored it with your edits"))
 
 
 def _restore_object(ob, notes):
@@ -317,13 +318,13 @@ def restore_study(objects):
         if not objects:
             raise StudyError("No mesh object selected: select the objects whose materials you "
                              "want back, then click Restore")
-        names = ", ".join(f"'{ob.name}'" for ob in objects)
+        names = ", ".join(f"{quoted(ob.name)}" for ob in objects)
         raise StudyError(f"{names}: the Phong Study is not applied, so there is nothing to "
                          "restore")
     for ob in applied:
         if (lib := linked_library(ob) or linked_library(ob.data)) is not None:
-            raise StudyError(f"'{ob.name}' is linked from library '{lib}' and cannot be "
-                             "edited: make it local first")
+            raise StudyError(f"{quoted(ob.name)} is linked from library {quoted(lib)} and cannot "
+                             "be edited: make it local first")
     notes = []
     for ob in applied:
         _restore_object(ob, notes)

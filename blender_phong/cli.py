@@ -13,6 +13,7 @@ OpenImageIO and the evaluator are imported inside the verbs, so ``blender-phong 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import importlib.util
 import json
@@ -20,11 +21,23 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
-from . import __version__, variants
-from .arguments import CLIError, Parser, nonnegative_float, one_line, out_folder, positive_int
+import numpy as np
+
+from . import __version__, limits, variants
+from .arguments import (
+    CLIError,
+    Parser,
+    check_render_request,
+    one_line,
+    out_folder,
+    positive_float,
+    positive_int,
+    remove_made,
+)
 
 PROG = "blender-phong"
 
@@ -57,15 +70,21 @@ def main(argv=None):
         if args.command is None:
             raise CLIError(f"choose a command: evaluate, compare, render, verify, demo or bench "
                            f"(see `{PROG} --help`)")
-        return int(args.func(args) or 0)
+        # numpy's floating-point warnings are the evaluator's own business (it computes 1/|n|
+        # under a mask for zero normals, for one): a user gets the one line or the result,
+        # and every accepted input gives a finite image (docs/bad-input.md, the property tests)
+        with np.errstate(all="ignore"):
+            return int(args.func(args) or 0)
     except SystemExit as exc:  # --help and --version
         return exc.code if isinstance(exc.code, int) else 0
     except KeyboardInterrupt:
+        remove_made()
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:
         if not isinstance(exc, _handled_errors()):
             raise
+        remove_made()  # a refused or failed command leaves no empty folder behind
         print(f"{PROG}: error: {one_line(exc)}", file=sys.stderr)
         return 2
 
@@ -137,7 +156,7 @@ def build_parser():
 
 
 def _compare_options(parser, report_help):
-    parser.add_argument("--tol", type=nonnegative_float, metavar="T",
+    parser.add_argument("--tol", type=positive_float, metavar="T",
                         help="max abs error per pixel (default from the scene's render.engine: "
                         "cycles 1e-4, eevee 2e-3)")
     parser.add_argument("--report", metavar="DIR", help=report_help)
@@ -217,11 +236,39 @@ def _compare_and_report(args, render, scene, evaluation, render_path, scene_path
 # verbs
 
 
+#: Every file ``compare.write_report`` may write into a report folder.
+REPORT_FILES = ("report.json", "diff.png", "render.png", "reference.png", "reference.exr")
+
+#: Image formats ``evaluate -o`` writes, by suffix.
+OUTPUT_SUFFIXES = (".exr", ".png")
+
+
+def _outputs_apart(option, outputs, inputs):
+    """Refuse (CLIError) when an output path would be one of the input files: a command never
+    writes over what it reads."""
+    given = {os.path.realpath(p): Path(p) for p in inputs}
+    for out in outputs:
+        if os.path.realpath(out) in given:
+            raise CLIError(f"{option}: {PROG} would write {Path(out).name} over the input "
+                           f"{given[os.path.realpath(out)]}: choose another place")
+
+
 def cmd_evaluate(args):
     from . import compare, imageio
 
-    scene = _load_scene(args.scene)
     out = Path(args.output)
+    if not args.output or out.name in ("", ".", ".."):
+        raise CLIError("-o: expected an image file name ending in .exr or .png")
+    if out.is_dir():
+        raise CLIError(f"-o {out}: is a folder, expected an image file name (.exr or .png)")
+    if out.suffix.lower() not in OUTPUT_SUFFIXES:
+        raise CLIError(f"-o {out}: expected a name ending in .exr (linear float, with AOVs) or "
+                       f".png (8-bit sRGB preview), got {out.suffix or 'no suffix'!r}")
+    scene = _load_scene(args.scene)
+    _outputs_apart("-o", [out], scene.files)
+    if out.suffix.lower() == ".exr":  # the evaluator's float64 values, stored as float32
+        if (msg := limits.image_refusal(scene, "exr")) is not None:
+            raise CLIError(f"-o {out}: {msg}; or write a .png preview")
     out_folder(out.parent if str(out.parent) else ".")
     start = time.perf_counter()
     ev = _evaluate(scene, args)
@@ -241,6 +288,9 @@ def cmd_compare(args):
     render = imageio.read_render(args.render)
     scene = _load_scene(args.scene)
     _check_size(render, scene, args.render, args.scene)
+    if args.report:
+        _outputs_apart("--report", [Path(args.report) / f for f in REPORT_FILES],
+                       [args.render, *scene.files])
     report_dir = out_folder(args.report, "report folder") if args.report else None
     ev = _evaluate(scene, args)
     return _compare_and_report(args, render, scene, ev, args.render, args.scene, report_dir)
@@ -256,54 +306,89 @@ def cmd_verify(args):
     scene = _load_scene(scene_path)
     render = imageio.read_render(render_path)
     _check_size(render, scene, render_path, scene_path)
-    report_dir = out_folder(args.report or out_dir / "verify", "report folder")
+    report = Path(args.report or out_dir / "verify")
+    _outputs_apart("--report", [report / f for f in REPORT_FILES],
+                   [render_path, out_dir / "render.json", *scene.files])
+    report_dir = out_folder(report, "report folder")
     ev = _evaluate(scene, args)
     return _compare_and_report(args, render, scene, ev, render_path, scene_path, report_dir,
                                extra={"render_info": _render_info(out_dir / "render.json")})
 
 
 def _render_info(path):
-    """render.json from the headless render (timings, settings), or None if absent/unreadable:
-    it only enriches the report."""
+    """render.json from the headless render (timings, settings), or None if absent, unreadable
+    or not a JSON object the report can hold again (a deeply nested file would fail when the
+    report is written): it only enriches the report."""
     try:
+        if os.path.getsize(path) > 16 * 2**20:  # its real size is a few kB
+            return None
         with open(path, encoding="utf-8") as f:
-            return json.load(f)
-    except (OSError, ValueError):
+            info = json.load(f)
+        json.dumps(info, allow_nan=False)
+    except (OSError, ValueError, RecursionError):
         return None
+    return info if isinstance(info, dict) else None
 
 
 def cmd_render(args):
     from .blender_runner import bpy_python, run_module
 
-    if args.blend is None and args.demo is None:
-        raise CLIError("give a SCENE.blend to render or --demo NAME for a built-in scene")
-    if args.blend is not None and args.demo is not None:
-        raise CLIError("give either SCENE.blend or --demo NAME, not both")
-    if args.blend is not None:
-        blend = Path(args.blend)
-        if not blend.is_file():
-            raise CLIError(f"{blend}: no such .blend file")
-        if blend.suffix.lower() != ".blend":
-            raise CLIError(f"{blend}: expected a .blend file")
-    if not variants.renders_in(args.backend, args.engine):
-        raise CLIError("the osl backend runs in Cycles only: use --engine cycles or "
-                       "--backend nodes")
+    check_render_request(args.blend, args.demo, args.backend, args.engine, args.resolution,
+                         args.samples)
     python = bpy_python()  # BlenderNotFound says how to install bpy
     if shutil.which(python) is None:
         raise CLIError(f"{python}: the Python to run Blender in does not exist or cannot run "
                        f"(check $PHONG_STUDY_BPY_PYTHON)")
-    out_folder(args.output)
+    out = out_folder(args.output, create=False)  # the child makes it, once nothing is refused
     _check_headless()
     child = [] if args.blend is None else [str(Path(args.blend).resolve())]
     child += ["--mode", args.mode, "--backend", args.backend, "--engine", args.engine,
-              "-o", str(Path(args.output).resolve())]
+              "-o", str(out.resolve())]
     if args.demo is not None:
         child += ["--demo", args.demo]
     if args.resolution is not None:
         child += ["--resolution", str(args.resolution[0]), str(args.resolution[1])]
     if args.samples is not None:
         child += ["--samples", str(args.samples)]
-    return run_module("phong_study.headless", child).returncode
+    existed = out.is_dir()
+    code = 1
+    try:
+        with _private_temp_folder():
+            code = run_module("phong_study.headless", child).returncode
+    finally:
+        if code != 0:
+            _remove_partial_render(out, existed)
+    return code
+
+
+@contextlib.contextmanager
+def _private_temp_folder():
+    """A temp folder of its own for the Blender child (``TMPDIR``), removed afterwards however
+    the child ended: Blender puts its session folder (``blender_*``) and render buffers there,
+    and a child killed mid-render cannot remove them itself."""
+    folder = tempfile.mkdtemp(prefix="phong-study-render-")
+    saved = os.environ.get("TMPDIR")
+    os.environ["TMPDIR"] = folder
+    try:
+        yield folder
+    finally:
+        if saved is None:
+            os.environ.pop("TMPDIR", None)
+        else:
+            os.environ["TMPDIR"] = saved
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _remove_partial_render(out, existed):
+    """After a refused, failed or interrupted render: the partial folders a child left in
+    ``out`` (its files move out of them only when all are written), and ``out`` itself when it
+    did not exist before and is left empty."""
+    if not out.is_dir():
+        return
+    for partial in out.glob(".phong_study-partial-*"):
+        shutil.rmtree(partial, ignore_errors=True)
+    if not existed and not any(out.iterdir()):
+        out.rmdir()
 
 
 def _check_headless():

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import limits
+
 #: The study's colour AOVs, as the add-on's shaders write them (docs/architecture.md).
 AOV_NAMES = ("ambient", "diffuse", "specular")
 
@@ -35,6 +37,16 @@ def _clean(message):
         if line and line not in lines:
             lines.append(line)
     return "; ".join(lines)
+
+
+def _error(source):
+    """``source.geterror()`` (an ImageInput, ImageOutput or the module), as text: the message of
+    a corrupt file may hold bytes that are not UTF-8, which OpenImageIO's Python binding cannot
+    decode."""
+    try:
+        return source.geterror()
+    except UnicodeDecodeError:
+        return "an error message that is not text (the file is corrupt)"
 
 
 def _oiio():
@@ -90,13 +102,25 @@ class RenderImage:
                 for name, layer in self.aov_layers.items()}
 
 
+#: Single channels that are not a grey picture: an image of only these is not a render.
+_NOT_COLOUR = {"A": "only alpha (coverage)", "Z": "only depth", "DEPTH": "only depth"}
+
+#: Most channels a study image has: Combined RGBA and a few AOVs; Blender's passes all together
+#: are under a hundred. A header declaring more is refused before any pixel is read.
+MAX_CHANNELS = 1024
+
+
 def _rgb_of(arr, channels, path, layer):
     if all(c in channels for c in "RGB"):
         return arr[..., [channels.index(c) for c in "RGB"]]
-    if len(channels) == 1:  # a grey image: the same value in R, G and B
+    name = f"layer {layer!r}" if layer else "the image"
+    if len(channels) == 1 and channels[0].upper() in _NOT_COLOUR:
+        raise ImageError(f"{path}: {name} holds {_NOT_COLOUR[channels[0].upper()]} (channel "
+                         f"{channels[0]}), not a colour render: give the render with its R, G, "
+                         f"B channels")
+    if len(channels) == 1:  # a grey image (Y): the same value in R, G and B
         return np.repeat(arr, 3, axis=2)
-    raise ImageError(f"{path}: layer {layer or '(unnamed)'!r} has channels "
-                     f"{', '.join(channels)}, expected R, G, B")
+    raise ImageError(f"{path}: {name} has channels {', '.join(channels)}, expected R, G, B")
 
 
 def read_layers(path):
@@ -114,23 +138,18 @@ def read_layers(path):
         raise ImageError(f"{path}: is a folder, expected an image file")
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
-        reason = _clean(oiio.geterror()) or "unknown format"
+        reason = _clean(_error(oiio)) or "unknown format"
         raise ImageError(f"{path}: cannot read as an image ({reason})")
     columns = {}  # layer → list of (suffix, (H, W) array)
     size = None
     srgb = False
     try:
+        size = _check_header(inp, path)
         subimage = 0
         while inp.seek_subimage(subimage, 0):
             spec = inp.spec()
-            full = (spec.full_width or spec.width, spec.full_height or spec.height)
-            if size is None:
-                size = full
-            elif full != size:
-                raise ImageError(f"{path}: subimages differ in size ({size[0]}x{size[1]} and "
-                                 f"{full[0]}x{full[1]})")
             pixels = inp.read_image(subimage, 0, 0, spec.nchannels, oiio.FLOAT)
-            err = inp.geterror()
+            err = _error(inp)
             if pixels is None or err:
                 raise ImageError(f"{path}: the image data is truncated or corrupt "
                                  f"({_clean(err) or 'read failed'})")
@@ -148,10 +167,13 @@ def read_layers(path):
             subimage += 1
         # seek_subimage past the last one leaves an error message behind: retrieve it so
         # OpenImageIO does not print it at exit.
-        inp.geterror()
+        _error(inp)
+    except UnicodeDecodeError:  # a channel name or attribute of a corrupt header
+        raise ImageError(f"{path}: its header holds names that are not text: the file is "
+                         f"corrupt") from None
     finally:
         inp.close()
-        oiio.geterror()
+        _error(oiio)
     if not columns:
         raise ImageError(f"{path}: the image has no channels")
     layers, channels = {}, {}
@@ -161,6 +183,39 @@ def read_layers(path):
         channels[layer] = tuple(s for s, _ in cols)
         layers[layer] = np.ascontiguousarray(np.stack([a for _, a in cols], axis=2))
     return layers, channels, srgb
+
+
+def _check_header(inp, path):
+    """The display size of an image from its headers, before any pixel is read: every
+    subimage's display window the same size, each window at most :data:`limits.MAX_SIDE`
+    pixels a side, and all the float32 pixels (data windows and the display windows they are
+    placed in) within the memory available. Raises ImageError naming the file."""
+    size, need, channels, subimage = None, 0, 0, 0
+    while inp.seek_subimage(subimage, 0):
+        spec = inp.spec()
+        full = (spec.full_width or spec.width, spec.full_height or spec.height)
+        for what, (w, h) in (("display window", full), ("data window", (spec.width,
+                                                                          spec.height))):
+            if max(w, h) > limits.MAX_SIDE or min(w, h) < 1:
+                raise ImageError(f"{path}: its {what} is {w}x{h} pixels, outside 1 to "
+                                 f"{limits.MAX_SIDE} a side: not a study render")
+        if size is None:
+            size = full
+        elif full != size:
+            raise ImageError(f"{path}: subimages differ in size ({size[0]}x{size[1]} and "
+                             f"{full[0]}x{full[1]})")
+        channels += spec.nchannels
+        if channels > MAX_CHANNELS:
+            raise ImageError(f"{path}: more than {MAX_CHANNELS} channels: not a study render")
+        need += 4 * spec.nchannels * (spec.width * spec.height + full[0] * full[1])
+        subimage += 1
+    _error(inp)  # the seek past the last subimage leaves a message: clear it
+    if size is None:
+        raise ImageError(f"{path}: the image has no subimage")
+    if (msg := limits.memory_refusal(f"{path}: reading its {size[0]}x{size[1]} pixels",
+                                     need)) is not None:
+        raise ImageError(msg)
+    return size
 
 
 def _place_in_display_window(pixels, spec, size):
@@ -228,7 +283,7 @@ def header_attributes(path):
     oiio = _oiio()
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
-        oiio.geterror()
+        _error(oiio)
         return {}
     try:
         return {attr.name: attr.value for attr in inp.spec().extra_attribs}
@@ -324,18 +379,18 @@ def _write(path, spec, data):
     tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
     out = oiio.ImageOutput.create(str(tmp))
     if out is None:
-        raise ImageError(f"{path}: cannot write this format ({_clean(oiio.geterror())})")
+        raise ImageError(f"{path}: cannot write this format ({_clean(_error(oiio))})")
     try:
         ok = out.open(str(tmp), spec) and out.write_image(data)
-        err = out.geterror()
+        err = _error(out)
         ok = out.close() and ok
         if not ok or err:
-            reason = _clean(err or out.geterror()) or "write failed"
+            reason = _clean(err or _error(out)) or "write failed"
             raise ImageError(f"{path}: cannot write ({reason})")
         os.replace(tmp, path)
     except OSError as exc:
         raise ImageError(f"{path}: cannot write ({exc.strerror or exc})") from None
     finally:
-        oiio.geterror()
+        _error(oiio)
         if tmp.exists():
             tmp.unlink()

@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from . import SCHEMA_VERSION, variants
+from . import SCHEMA_VERSION, limits, variants
 
 SCHEMA_NAME = "phong-study-scene"
 
@@ -40,8 +39,12 @@ class SceneError(ValueError):
 
 def _number(value, name, *, minimum=None, maximum=None, strict_min=False):
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise SceneError(f"{name}: expected a number, got {value!r}")
-    value = float(value)
+        raise SceneError(f"{name}: expected a number, got {_shown(value)}")
+    try:
+        value = float(value)
+    except OverflowError:
+        raise SceneError(f"{name}: expected a finite number, got an integer of "
+                         f"{len(str(abs(int(value))))} digits") from None
     if not math.isfinite(value):
         raise SceneError(f"{name}: expected a finite number, got {value}")
     if minimum is not None and (value <= minimum if strict_min else value < minimum):
@@ -54,7 +57,7 @@ def _number(value, name, *, minimum=None, maximum=None, strict_min=False):
 
 def _integer(value, name, *, minimum=None, maximum=None):
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise SceneError(f"{name}: expected an integer, got {value!r}")
+        raise SceneError(f"{name}: expected an integer, got {_shown(value)}")
     value = int(value)
     if minimum is not None and value < minimum:
         raise SceneError(f"{name}: expected an integer >= {minimum}, got {value}")
@@ -64,35 +67,50 @@ def _integer(value, name, *, minimum=None, maximum=None):
 
 
 def _choice(value, name, choices):
-    if value not in choices:
-        raise SceneError(f"{name}: expected one of {', '.join(map(repr, choices))}, got {value!r}")
+    if isinstance(value, (dict, list)) or value not in choices:
+        raise SceneError(f"{name}: expected one of {', '.join(map(repr, choices))}, got "
+                         f"{_shown(value)}")
     return value
 
 
 def _string(value, name):
     if not isinstance(value, str):
-        raise SceneError(f"{name}: expected a string, got {value!r}")
+        raise SceneError(f"{name}: expected a string, got {_shown(value)}")
     return value
 
 
-def _rgb(value, name):
+def _shown(value, limit=60):
+    """``value`` for a message: its repr, cut short (a file may hold anything, any length)."""
+    try:
+        text = repr(value)
+    except (ValueError, RecursionError):  # an int too long to print, a deep structure
+        text = f"a {type(value).__name__}"
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _floats(value, name, n, what):
+    """(n,) float64 from a list of n numbers, or SceneError naming ``what`` they are."""
     try:
         arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise SceneError(f"{name}: expected [r, g, b] numbers, got {value!r}") from None
-    if arr.shape != (3,):
-        raise SceneError(f"{name}: expected [r, g, b] (3 numbers), got shape {arr.shape}")
+    except (TypeError, ValueError, OverflowError):
+        raise SceneError(f"{name}: expected {what} ({n} numbers), got {_shown(value)}") from None
+    if arr.shape != (n,):
+        raise SceneError(f"{name}: expected {what} ({n} numbers), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise SceneError(f"{name}: expected finite colour values, got {arr.tolist()}")
+        raise SceneError(f"{name}: expected finite numbers for {what}, got {arr.tolist()}")
     if np.any(arr < 0):
-        raise SceneError(f"{name}: expected colour values >= 0 (linear RGB), got {arr.tolist()}")
+        raise SceneError(f"{name}: expected {what} >= 0, got {arr.tolist()}")
     return arr
+
+
+def _rgb(value, name):
+    return _floats(value, name, 3, "[r, g, b] (linear RGB)")
 
 
 def _matrix(value, name):
     try:
         arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise SceneError(f"{name}: expected a 4x4 matrix of numbers") from None
     if arr.shape != (4, 4):
         raise SceneError(f"{name}: expected a 4x4 matrix, got shape {arr.shape}")
@@ -100,10 +118,15 @@ def _matrix(value, name):
         raise SceneError(f"{name}: expected finite matrix entries (found NaN or inf)")
     if not np.allclose(arr[3], (0.0, 0.0, 0.0, 1.0)):
         raise SceneError(f"{name}: expected an affine matrix (last row 0 0 0 1), got {arr[3]}")
-    det = np.linalg.det(arr[:3, :3])
-    if not np.isfinite(det) or abs(det) < 1e-300:
+    if limits.is_singular(arr[:3, :3]):
         raise SceneError(f"{name}: the matrix is singular (zero scale): cannot transform normals")
     return arr
+
+
+def _world_bound(name, points):
+    """SceneError when world-space ``points`` lie beyond :data:`limits.MAX_COORDINATE`."""
+    if (msg := limits.coordinate_refusal(name, points)) is not None:
+        raise SceneError(msg)
 
 
 def _fields(data, name, required, optional=()):
@@ -162,35 +185,49 @@ class Camera:
         p = "camera"
         self.matrix_world = _matrix(self.matrix_world, f"{p}.matrix_world")
         self.type = _choice(self.type, f"{p}.type", CAMERA_TYPES)
-        self.lens = _number(self.lens, f"{p}.lens", minimum=0, strict_min=True)
+        # Lens, sensor, shift and ortho scale within the range Blender stores (float32); the clip
+        # distances within the world's (they scale with the scene)
+        top = limits.FLOAT32_MAX
+        self.lens = _number(self.lens, f"{p}.lens", minimum=0, strict_min=True, maximum=top)
         self.sensor_width = _number(self.sensor_width, f"{p}.sensor_width", minimum=0,
-                                    strict_min=True)
+                                    strict_min=True, maximum=top)
         self.sensor_height = _number(self.sensor_height, f"{p}.sensor_height", minimum=0,
-                                     strict_min=True)
+                                     strict_min=True, maximum=top)
         self.sensor_fit = _choice(self.sensor_fit, f"{p}.sensor_fit", SENSOR_FITS)
-        self.shift_x = _number(self.shift_x, f"{p}.shift_x")
-        self.shift_y = _number(self.shift_y, f"{p}.shift_y")
+        self.shift_x = _number(self.shift_x, f"{p}.shift_x", minimum=-top, maximum=top)
+        self.shift_y = _number(self.shift_y, f"{p}.shift_y", minimum=-top, maximum=top)
         self.ortho_scale = _number(self.ortho_scale, f"{p}.ortho_scale", minimum=0,
-                                   strict_min=True)
-        self.clip_start = _number(self.clip_start, f"{p}.clip_start", minimum=0, strict_min=True)
-        self.clip_end = _number(self.clip_end, f"{p}.clip_end", minimum=0, strict_min=True)
+                                   strict_min=True, maximum=top)
+        self.clip_start = _number(self.clip_start, f"{p}.clip_start", minimum=0,
+                                  strict_min=True, maximum=limits.MAX_COORDINATE)
+        self.clip_end = _number(self.clip_end, f"{p}.clip_end", minimum=0, strict_min=True,
+                                maximum=limits.MAX_COORDINATE)
         if self.clip_end <= self.clip_start:
             raise SceneError(f"{p}.clip_end: expected > clip_start ({self.clip_start}), "
                              f"got {self.clip_end}")
-        self.resolution_x = _integer(self.resolution_x, f"{p}.resolution_x", minimum=1)
-        self.resolution_y = _integer(self.resolution_y, f"{p}.resolution_y", minimum=1)
+        self.resolution_x = _integer(self.resolution_x, f"{p}.resolution_x", minimum=1,
+                                     maximum=limits.MAX_SIDE)
+        self.resolution_y = _integer(self.resolution_y, f"{p}.resolution_y", minimum=1,
+                                     maximum=limits.MAX_SIDE)
         self.resolution_percentage = _integer(self.resolution_percentage,
                                               f"{p}.resolution_percentage", minimum=1,
                                               maximum=10000)
         self.pixel_aspect_x = _number(self.pixel_aspect_x, f"{p}.pixel_aspect_x", minimum=0,
-                                      strict_min=True)
+                                      strict_min=True, maximum=limits.MAX_PIXEL_ASPECT)
         self.pixel_aspect_y = _number(self.pixel_aspect_y, f"{p}.pixel_aspect_y", minimum=0,
-                                      strict_min=True)
+                                      strict_min=True, maximum=limits.MAX_PIXEL_ASPECT)
         w = self.resolution_x * self.resolution_percentage // 100
         h = self.resolution_y * self.resolution_percentage // 100
         if w < 1 or h < 1:
             raise SceneError(f"{p}.resolution_percentage: {self.resolution_percentage}% of "
                              f"{self.resolution_x}x{self.resolution_y} leaves a zero-area image")
+        if max(w, h) > limits.MAX_SIDE:
+            raise SceneError(f"{p}.resolution_percentage: {self.resolution_percentage}% of "
+                             f"{self.resolution_x}x{self.resolution_y} is {w}x{h}, more than "
+                             f"{limits.MAX_SIDE} pixels a side (Blender's largest render)")
+        _world_bound(f"{p}.matrix_world (position)", self.matrix_world[:3, 3])
+        if (msg := limits.projection_refusal(self)) is not None:
+            raise SceneError(f"{p}: {msg}")
 
     @property
     def size(self):
@@ -244,8 +281,9 @@ class Light:
         self.matrix_world = _matrix(self.matrix_world, f"{p}.matrix_world")
         self.color = _rgb(self.color, f"{p}.color")
         self.intensity = _number(self.intensity, f"{p}.intensity", minimum=0)
+        _world_bound(f"{p}.matrix_world (position)", self.matrix_world[:3, 3])
         if self.attenuation is not None:
-            att = _rgb(self.attenuation, f"{p}.attenuation")
+            att = _floats(self.attenuation, f"{p}.attenuation", 3, "[k_c, k_l, k_q]")
             if self.type == "SUN":
                 raise SceneError(f"{p}.attenuation: a SUN light has no distance; use null")
             if att[0] <= 0:
@@ -359,6 +397,9 @@ class MeshObject:
         if m and (self.triangles.min() < 0 or self.triangles.max() >= n):
             raise SceneError(f"{p}.triangles: vertex indices must be in [0, {n}), got "
                              f"[{self.triangles.min()}, {self.triangles.max()}]")
+        with np.errstate(over="ignore", invalid="ignore"):
+            world = self.positions @ self.matrix_world[:3, :3].T + self.matrix_world[:3, 3]
+        _world_bound(f"{p}.positions (after matrix_world)", world)
         if not isinstance(self.materials, (list, tuple)) or not self.materials:
             raise SceneError(f"{p}.materials: expected a non-empty list of material indices")
         self.materials = [_integer(k, f"{p}.materials[{i}]", minimum=0)
@@ -380,8 +421,8 @@ def _array(value, name, dtype, shape):
         arr = np.asarray(value)
     except (TypeError, ValueError):
         raise SceneError(f"{name}: expected a numeric array") from None
-    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number)):
-        raise SceneError(f"{name}: expected a numeric array, got dtype {arr.dtype}")
+    if arr.dtype == object or not np.issubdtype(arr.dtype, np.number) or arr.dtype.kind == "c":
+        raise SceneError(f"{name}: expected an array of real numbers, got dtype {arr.dtype}")
     if np.issubdtype(dtype, np.integer) and not np.issubdtype(arr.dtype, np.integer):
         raise SceneError(f"{name}: expected integers, got dtype {arr.dtype}")
     arr = arr.astype(dtype, copy=False)
@@ -401,11 +442,9 @@ class RenderInfo:
 
     def __post_init__(self):
         self.engine = _choice(self.engine, "render.engine", ENGINES)
-        self.aa_samples = _integer(self.aa_samples, "render.aa_samples", minimum=1,
-                                   maximum=4096)
-        if math.isqrt(self.aa_samples) ** 2 != self.aa_samples:
-            raise SceneError(f"render.aa_samples: expected a square number (1, 4, 9, 16, ...) so "
-                             f"the evaluator can supersample a grid, got {self.aa_samples}")
+        self.aa_samples = _integer(self.aa_samples, "render.aa_samples", minimum=1)
+        if (msg := limits.samples_refusal("render.aa_samples", self.aa_samples)) is not None:
+            raise SceneError(msg)
         self.background = _rgb(self.background, "render.background")
 
     def to_dict(self):
@@ -428,6 +467,10 @@ class Scene:
     objects: list
     render: RenderInfo = field(default_factory=RenderInfo)
 
+    #: The files a loaded scene was read from (scene.json and its NPZ), so a command never
+    #: writes over them; () for a scene made in memory.
+    files = ()
+
     def __post_init__(self):
         if not isinstance(self.camera, Camera):
             raise SceneError("camera: expected a Camera")
@@ -446,6 +489,8 @@ class Scene:
         names = [ob.name for ob in self.objects]
         if len(set(names)) != len(names):
             raise SceneError("objects: object names must be unique")
+        if (msg := limits.formula_refusal(self.lights, self.materials)) is not None:
+            raise SceneError(f"lights, materials: {msg}")
 
     # -- serialisation ------------------------------------------------------------------------
 
@@ -481,9 +526,16 @@ class Scene:
         """Read a scene. Raises :class:`SceneError` (never a raw traceback-worthy exception) for
         a missing, unreadable, malformed or newer-version file."""
         json_path = Path(json_path)
+        if json_path.is_dir():
+            raise SceneError(f"{json_path}: is a folder, expected a scene .json file")
         try:
+            size = json_path.stat().st_size
+            if size > MAX_JSON_BYTES:
+                raise SceneError(f"{json_path}: {size / 2**20:.0f} MiB is more than a scene file "
+                                 f"holds (at most {MAX_JSON_BYTES // 2**20} MiB: the arrays "
+                                 f"belong in the NPZ)")
             with open(json_path, encoding="utf-8") as f:
-                doc = json.load(f)
+                doc = json.load(f, object_pairs_hook=_unique_keys)
         except FileNotFoundError:
             raise SceneError(f"{json_path}: no such scene file") from None
         except (OSError, UnicodeDecodeError) as exc:
@@ -491,7 +543,16 @@ class Scene:
         except json.JSONDecodeError as exc:
             raise SceneError(f"{json_path}: not valid JSON ({exc.msg} at line {exc.lineno})") \
                 from None
-        return cls.from_json_dict(doc, json_path.parent)
+        except _DuplicateKey as exc:
+            raise SceneError(f"{json_path}: the key {exc.args[0]!r} appears twice in one object "
+                             f"(JSON readers would keep only one of them): remove one") from None
+        except RecursionError:
+            raise SceneError(f"{json_path}: nested too deeply to be a scene file") from None
+        except ValueError as exc:  # e.g. an integer of more digits than Python converts
+            raise SceneError(f"{json_path}: not a valid scene file ({exc})") from None
+        scene = cls.from_json_dict(doc, json_path.parent)
+        scene.files = (json_path, *scene.files)
+        return scene
 
     @classmethod
     def from_json_dict(cls, doc, folder="."):
@@ -509,36 +570,114 @@ class Scene:
         camera = Camera.from_dict(doc["camera"])
         lights = [Light.from_dict(d, i) for i, d in enumerate(doc["lights"])]
         materials = [Material.from_dict(d, i) for i, d in enumerate(doc["materials"])]
-        arrays = _load_npz(Path(folder) / _string(doc.get("arrays", "scene.npz"), "arrays")) \
-            if doc["objects"] else {}
-        objects = []
+        entries = []
         for i, d in enumerate(doc["objects"]):
             d = _named_fields(d, "objects", i, ("matrix_world", "materials", "key"))
+            entries.append((d, _string(d["key"], f"objects[{d['name']!r}].key")))
+        wanted = [f"{key}.{a}" for _, key in entries for a in MESH_ARRAYS]
+        arrays = {}
+        if entries:
+            npz_path = _arrays_path(doc.get("arrays", "scene.npz"), folder)
+            arrays = _load_npz(npz_path, wanted)
+        objects = []
+        for d, key in entries:
             name = d["name"]
-            key = _string(d["key"], f"objects[{name!r}].key")
-            need = ("positions", "triangles", "corner_normals", "material_index")
-            absent = [a for a in need if f"{key}.{a}" not in arrays]
+            absent = [a for a in MESH_ARRAYS if f"{key}.{a}" not in arrays]
             if absent:
                 raise SceneError(f"objects[{name!r}]: array(s) {', '.join(absent)} missing from "
                                  f"the NPZ under key {key!r}")
             objects.append(MeshObject(name=name, matrix_world=d["matrix_world"],
                                       materials=d["materials"],
-                                      **{a: arrays[f"{key}.{a}"] for a in need}))
+                                      **{a: arrays[f"{key}.{a}"] for a in MESH_ARRAYS}))
         render = RenderInfo.from_dict(doc.get("render", {}))
-        return cls(camera=camera, lights=lights, materials=materials, objects=objects,
-                   render=render)
+        scene = cls(camera=camera, lights=lights, materials=materials, objects=objects,
+                    render=render)
+        scene.files = (npz_path,) if entries else ()
+        return scene
 
 
-def _load_npz(path):
-    if not os.path.exists(path):
+#: The NPZ arrays of one mesh object, each stored as ``<key>.<name>``.
+MESH_ARRAYS = ("positions", "triangles", "corner_normals", "material_index")
+
+#: A scene.json holds only the description; its largest real use is a few kB per object. A file
+#: over this size is refused before it is parsed.
+MAX_JSON_BYTES = 64 * 2**20
+
+
+class _DuplicateKey(ValueError):
+    pass
+
+
+def _unique_keys(pairs):
+    """``object_pairs_hook`` for json.load: a key given twice is an error, not a silent last
+    wins."""
+    out = {}
+    for key, value in pairs:
+        if key in out:
+            raise _DuplicateKey(key)
+        out[key] = value
+    return out
+
+
+def _arrays_path(name, folder):
+    """The scene's NPZ: a file name beside the JSON (no folder part, no link leading elsewhere),
+    a regular file."""
+    name = _string(name, "arrays")
+    if not name or name in (".", "..") or "/" in name or "\\" in name or "\x00" in name:
+        raise SceneError(f"arrays: expected the name of a file beside the scene file (like "
+                         f"'scene.npz'), got {_shown(name)}")
+    folder = Path(folder)
+    path = folder / name
+    if not path.exists():
         raise SceneError(f"{path}: the scene's array file is missing")
+    if path.resolve().parent != folder.resolve():
+        raise SceneError(f"arrays: {path} leads outside the scene's folder (a link): put the "
+                         f"NPZ itself beside the scene file")
+    if not path.is_file():
+        raise SceneError(f"arrays: {path} is not a regular file: expected the scene's NPZ")
+    return path
+
+
+def _load_npz(path, wanted):
+    """The arrays named ``wanted`` (those present) from the NPZ at ``path``.
+
+    Each member's header (dtype, shape) is read before its data, so an array that would need
+    pickle, or more memory than there is, is refused before anything is allocated; members the
+    scene does not use are never read.
+    """
     try:
-        with np.load(path, allow_pickle=False) as npz:
-            return {k: npz[k] for k in npz.files}
+        with zipfile.ZipFile(path) as zf:
+            members = {info.filename: info for info in zf.infolist()}
+            chosen = {name: members[name + ".npy"] for name in wanted
+                      if name + ".npy" in members}
+            headers = {name: _npy_header(zf, info, path) for name, info in chosen.items()}
+            need = sum(int(np.prod(shape, dtype=object)) * dtype.itemsize
+                       for dtype, shape in headers.values())
+            if (msg := limits.memory_refusal(f"{path}: its arrays", need)) is not None:
+                raise SceneError(msg)
+            with np.load(path, allow_pickle=False) as npz:
+                return {name: npz[name] for name in chosen}
     except ValueError as exc:
-        if "pickle" in str(exc).lower():
-            raise SceneError(f"{path}: holds object arrays that would need pickle; refusing to "
-                             f"load them (re-export the scene)") from None
+        if isinstance(exc, SceneError):
+            raise
         raise SceneError(f"{path}: not a valid NPZ ({exc})") from None
-    except (OSError, zipfile.BadZipFile, EOFError) as exc:
+    except (OSError, zipfile.BadZipFile, EOFError, KeyError) as exc:
         raise SceneError(f"{path}: not a valid NPZ ({exc})") from None
+
+
+def _npy_header(zf, info, path):
+    """(dtype, shape) of one .npy member, from its header only."""
+    with zf.open(info) as f:
+        try:
+            version = np.lib.format.read_magic(f)
+            if version == (1, 0):
+                shape, _, dtype = np.lib.format.read_array_header_1_0(f)
+            else:
+                shape, _, dtype = np.lib.format.read_array_header_2_0(f)
+        except ValueError as exc:
+            raise SceneError(f"{path}: member {info.filename!r} is not a valid .npy array "
+                             f"({exc})") from None
+    if dtype.hasobject:
+        raise SceneError(f"{path}: member {info.filename!r} holds Python objects, which would "
+                         f"need pickle to load; refusing it (re-export the scene)")
+    return dtype, shape

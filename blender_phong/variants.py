@@ -47,6 +47,10 @@ MODE_NAMES = tuple(c.name for c in MODES)
 BACKEND_NAMES = tuple(c.name for c in BACKENDS)
 ENGINE_NAMES = tuple(c.name for c in ENGINES)
 
+#: The built-in Blender scenes of ``blender-phong render --demo NAME`` (the add-on's headless
+#: entry builds them in bpy; ``blender_phong.demo`` holds the evaluator's own scenes).
+RENDER_DEMOS = ("sphere",)
+
 #: The engines each backend renders in: OSL runs in Cycles' CPU shading system only.
 BACKEND_ENGINES = {"nodes": ("cycles", "eevee"), "osl": ("cycles",)}
 

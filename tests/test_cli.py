@@ -231,7 +231,7 @@ def test_unwritable_output_folder(capsys, study, tmp_path):
                          "--report", blocker / "rep"), "a_file")
     assert_bad_input(run(capsys, "verify", study, "--report", blocker), "a_file",
                      "is a file, not a folder")
-    assert_bad_input(run(capsys, "render", "--demo", "x", "-o", blocker / "out"), "a_file")
+    assert_bad_input(run(capsys, "render", "--demo", "sphere", "-o", blocker / "out"), "a_file")
     assert blocker.read_text() == "x"
 
 
@@ -252,9 +252,10 @@ def test_memory_refusal(capsys, tmp_path):
 
     if available_bytes() is None:
         pytest.skip("no /proc/meminfo: the evaluator cannot know the available memory")
-    study_scene(width=200_000, height=200_000).save(tmp_path / "scene.json")
+    # Blender's largest render (65536² = 4.3 Gpixel) needs about 2.5 TB to evaluate
+    study_scene(width=65536, height=65536).save(tmp_path / "scene.json")
     assert_bad_input(run(capsys, "evaluate", tmp_path / "scene.json", "-o",
-                         tmp_path / "r.exr"), "200000x200000", "GiB")
+                         tmp_path / "r.exr"), "65536x65536", "GiB")
     assert not (tmp_path / "r.exr").exists()
 
 
@@ -269,7 +270,9 @@ def test_verify_missing_folder_and_files(capsys, tmp_path):
     (["evaluate", "scene.json"], "-o/--output"),
     (["compare", "r.exr"], "required"),
     (["compare", "r.exr", "s.json", "--tol", "abc"], "expected a number"),
-    (["compare", "r.exr", "s.json", "--tol", "-1"], ">= 0"),
+    (["compare", "r.exr", "s.json", "--tol", "-1"], "> 0"),
+    # 0 judges float renders bit for bit (and has no log scale for the heat-map)
+    (["compare", "r.exr", "s.json", "--tol", "0"], "expected a finite number > 0, got 0"),
     (["render", "--demo", "x", "-o", "o", "--mode", "wire"], "invalid choice"),
     (["render", "--demo", "x", "-o", "o", "--resolution", "0", "10"], ">= 1"),
 ])
@@ -429,3 +432,185 @@ def test_progress_bar_is_quiet_off_a_terminal_and_draws_when_forced():
     assert "work [#####.....]  50%" in text
     assert "work shading [########..]  75%" in text
     assert re.search(r"\[##########\] 100%  \d+\.\d s\x1b\[K\n$", text)
+
+
+# ---------------------------------------------------------------------------------------------
+# bad input, round two (issue 11): refused up front, bounded, nothing overwritten, no stray files
+
+
+@pytest.mark.parametrize("extra, fragments", [
+    (["--samples", "2"], ("--samples", "square number", "got 2")),
+    (["--samples", "1000000"], ("--samples: 1000000 samples is more than the 4096",)),
+    (["--resolution", "70000", "10"], ("--resolution W: 70000 pixels is more than Blender "
+                                       "renders (65536 a side)",)),
+    (["--resolution", "2", "2"], ("--resolution W: expected at least 4 pixels",)),
+    (["--demo", "ellipsoid"], ("--demo 'ellipsoid'", "built-in Blender scenes are sphere")),
+])
+def test_render_request_is_refused_before_blender_starts(capsys, tmp_path, monkeypatch, extra,
+                                                         fragments):
+    # A missing Blender interpreter would be the error if the request got that far.
+    monkeypatch.setenv("PHONG_STUDY_BPY_PYTHON", str(tmp_path / "no-python"))
+    out = tmp_path / "o"
+    args = extra if "--demo" in extra else ["--demo", "sphere", *extra]
+    assert_bad_input(run(capsys, "render", *args, "-o", out), *fragments)
+    assert not out.exists()
+
+
+def test_a_render_too_large_to_verify_is_refused_before_blender_starts(capsys, tmp_path,
+                                                                        monkeypatch):
+    from blender_phong.evaluate import available_bytes
+
+    if available_bytes() is None:
+        pytest.skip("no /proc/meminfo: the evaluator cannot know the available memory")
+    monkeypatch.setenv("PHONG_STUDY_BPY_PYTHON", str(tmp_path / "no-python"))
+    # 50000² = 2.5 Gpixel: about 1.4 TB to evaluate at 600 B a pixel
+    assert_bad_input(run(capsys, "render", "--demo", "sphere", "--resolution", "50000", "50000",
+                         "-o", tmp_path / "o"), "--resolution 50000 50000", "GiB",
+                     "could not be verified")
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("output, fragment", [
+    ("", "-o: expected an image file name ending in .exr or .png"),
+    (".", "-o: expected an image file name"),
+    ("{tmp}", "is a folder, expected an image file name"),
+    ("{tmp}/ref.jpg", "expected a name ending in .exr"),
+    ("{tmp}/scene.json", "expected a name ending in .exr"),
+    # the scene's arrays file, were it named like an image
+    ("{study}/arrays.exr", "would write arrays.exr over the input"),
+])
+def test_evaluate_output_must_be_a_new_image_file(capsys, study, tmp_path, output, fragment):
+    doc = json.loads((study / "scene.json").read_text())
+    doc["arrays"] = "arrays.exr"
+    (study / "scene.npz").rename(study / "arrays.exr")
+    (study / "scene.json").write_text(json.dumps(doc))
+    before = {p.name: p.read_bytes() for p in study.iterdir()}
+    target = output.format(tmp=tmp_path, study=study)
+    assert_bad_input(run(capsys, "evaluate", study / "scene.json", "-o", target), fragment)
+    assert {p.name: p.read_bytes() for p in study.iterdir()} == before
+
+
+def test_compare_never_writes_its_report_over_the_render(capsys, study, tmp_path):
+    # The issue's example: `compare RENDER --report DIR` where DIR holds the render (a PNG
+    # named like the report's own render.png).
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    ev_png = folder / "render.png"
+    render = imageio.read_render(study / "render.exr")
+    imageio.write_png(ev_png, render.rgb + 0.2)  # fails: the report would write its images
+    before = ev_png.read_bytes()
+    line = assert_bad_input(run(capsys, "compare", ev_png, study / "scene.json", "--report",
+                                folder), "--report", "render.png", "over the input")
+    assert str(ev_png) in line
+    assert ev_png.read_bytes() == before
+    assert sorted(p.name for p in folder.iterdir()) == ["render.png"]
+
+
+def test_every_file_a_report_writes_is_guarded(capsys, study, tmp_path):
+    # cli.REPORT_FILES is what the overwrite check knows compare.write_report writes: compare a
+    # failing render with a report and see every name it wrote among them.
+    render = imageio.read_render(study / "render.exr")
+    imageio.write_exr(tmp_path / "worse.exr", render.rgb + 5e-4)
+    code, _, _ = run(capsys, "compare", tmp_path / "worse.exr", study / "scene.json", "--report",
+                     tmp_path / "r")
+    assert code == 1
+    written = {p.name for p in (tmp_path / "r").iterdir()}
+    assert written == set(cli.REPORT_FILES)
+
+
+def test_a_failed_command_leaves_no_folder_it_made(capsys, study, tmp_path, monkeypatch):
+    from blender_phong import evaluate
+
+    def out_of_memory(scene, progress=None):
+        raise MemoryError("out of memory while shading")
+
+    monkeypatch.setattr(evaluate, "evaluate", out_of_memory)
+    target = tmp_path / "new" / "deeper" / "ref.exr"
+    assert_bad_input(run(capsys, "evaluate", study / "scene.json", "-o", target),
+                     "out of memory while shading")
+    assert not (tmp_path / "new").exists()
+    # an interrupted compare removes its new report folder the same way
+    monkeypatch.setattr(evaluate, "evaluate", lambda *a, **k: (_ for _ in ()).throw(
+        KeyboardInterrupt))
+    code, _, err = run(capsys, "compare", study / "render.exr", study / "scene.json",
+                       "--report", tmp_path / "rep" / "x")
+    assert code == 130 and err.strip() == "blender-phong: interrupted"
+    assert not (tmp_path / "rep").exists()
+
+
+@pytest.mark.parametrize("channels, fragment", [
+    (("A",), "holds only alpha (coverage) (channel A), not a colour render"),
+    (("Z",), "holds only depth (channel Z), not a colour render"),
+    (("R", "G"), "has channels R, G, expected R, G, B"),
+])
+def test_wrong_kind_of_image_is_bad_input(capsys, study, tmp_path, channels, fragment):
+    import OpenImageIO as oiio
+
+    path = tmp_path / "odd.exr"
+    spec = oiio.ImageSpec(160, 120, len(channels), oiio.FLOAT)
+    spec.channelnames = channels
+    out = oiio.ImageOutput.create(str(path))
+    out.open(str(path), spec)
+    out.write_image(np.ones((120, 160, len(channels)), dtype=np.float32))
+    out.close()
+    assert_bad_input(run(capsys, "compare", path, study / "scene.json"), "odd.exr", fragment)
+
+
+def test_an_exr_header_declaring_a_huge_image_is_refused_before_reading(capsys, study,
+                                                                        tmp_path):
+    import OpenImageIO as oiio
+
+    path = tmp_path / "bomb.exr"
+    spec = oiio.ImageSpec(4, 4, 3, oiio.FLOAT)
+    spec.full_width = spec.full_height = 100_000   # the display window: 10 Gpixel
+    out = oiio.ImageOutput.create(str(path))
+    out.open(str(path), spec)
+    out.write_image(np.ones((4, 4, 3), dtype=np.float32))
+    out.close()
+    assert path.stat().st_size < 2000
+    assert_bad_input(run(capsys, "compare", path, study / "scene.json"), "bomb.exr",
+                     "display window is 100000x100000 pixels", "65536")
+
+
+def test_relative_outputs_land_in_the_current_folder(capsys, study, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, "evaluate", study / "scene.json", "-o", "ref.exr")
+    assert code == 0, err
+    assert (tmp_path / "ref.exr").is_file()
+    code, _, err = run(capsys, "compare", study / "render.exr", study / "scene.json",
+                       "--report", "rep")
+    assert code == 0, err
+    assert (tmp_path / "rep" / "report.json").is_file()
+    assert_bad_input(run(capsys, "render", "--demo", "sphere", "-o", ""),
+                     "the output folder is empty")
+
+
+@pytest.mark.parametrize("text", ["[" * 100_000 + "]" * 100_000, '{"a": NaN}', "[1, 2]",
+                                  '"just a string"'])
+def test_a_broken_render_json_only_leaves_the_report_without_it(capsys, study, text):
+    (study / "render.json").write_text(text)
+    code, out, err = run(capsys, "verify", study, "--json")
+    assert code == 0, err
+    assert json.loads(out)["render_info"] is None
+
+
+@pytest.mark.parametrize("edit, fragments", [
+    # the issue's overflow examples: each would have given inf or NaN pixels with exit 0
+    (lambda d: d["lights"][0].update(intensity=1.7e308), ("can reach", "more than float64")),
+    (lambda d: d["lights"][0].update(color=[1e300, 1.0, 1.0]),
+     ("can reach 1.35e+300", "more than an EXR image (float32) holds")),
+    (lambda d: d["lights"][0].update(attenuation=[1e-320, 0.0, 0.0]),
+     ("can reach inf", "raise the attenuation's k_c")),
+    (lambda d: d["objects"][0].update(matrix_world=[[1e200, 0, 0, 0], [0, 1e200, 0, 0],
+                                                    [0, 0, 1e200, 0], [0, 0, 0, 1]]),
+     ("objects['Sphere'].positions (after matrix_world): a coordinate reaches 1e+200",
+      "scale the scene down")),
+])
+def test_overflowing_values_are_refused_not_rendered_as_inf(capsys, study, tmp_path, edit,
+                                                             fragments):
+    doc = json.loads((study / "scene.json").read_text())
+    edit(doc)
+    (study / "scene.json").write_text(json.dumps(doc))
+    assert_bad_input(run(capsys, "evaluate", study / "scene.json", "-o", tmp_path / "r.exr"),
+                     *fragments)
+    assert not (tmp_path / "r.exr").exists()

@@ -187,3 +187,248 @@ def test_round_trip_of_random_scenes(tmp_path_factory, n, m, data, ka, kd, ks, p
     np.testing.assert_array_equal(back.objects[0].positions, pos)
     np.testing.assert_array_equal(back.objects[0].corner_normals, normals)
     np.testing.assert_array_equal(back.objects[0].triangles, tris)
+
+
+# --- bad input, round two (issue 11) ------------------------------------------------------------
+
+
+def saved(tmp_path, edit=None):
+    """small_scene() saved to tmp_path; ``edit(doc)`` changes its JSON first. Returns the path."""
+    path = small_scene().save(tmp_path / "scene.json")
+    if edit is not None:
+        doc = json.loads(path.read_text())
+        edit(doc)
+        path.write_text(json.dumps(doc))
+    return path
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ('{"schema": "a", "schema": "b"}', "the key 'schema' appears twice"),
+    ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+    ('{"schema_version": ' + "9" * 5000 + "}", "not a valid scene file"),
+])
+def test_json_that_python_cannot_take_at_face_value(tmp_path, text, fragment):
+    (tmp_path / "scene.json").write_text(text)
+    with pytest.raises(SceneError, match=fragment):
+        Scene.load(tmp_path / "scene.json")
+
+
+def test_an_integer_too_large_for_a_float_names_its_field(tmp_path):
+    def edit(doc):
+        doc["camera"]["lens"] = 10 ** 400
+    with pytest.raises(SceneError, match="camera.lens: expected a finite number, got an integer "
+                                         "of 401 digits"):
+        Scene.load(saved(tmp_path, edit))
+
+
+@pytest.mark.parametrize("arrays, fragment", [
+    ("../scene.npz", "expected the name of a file beside the scene file"),
+    ("/dev/zero", "expected the name of a file beside the scene file"),
+    ("sub/scene.npz", "expected the name of a file beside the scene file"),
+    ("", "expected the name of a file beside the scene file"),
+    ("..", "expected the name of a file beside the scene file"),
+    ("elsewhere.npz", "leads outside the scene's folder"),
+    ("fifo.npz", "is not a regular file"),
+])
+def test_the_arrays_file_must_be_beside_the_json(tmp_path, arrays, fragment):
+    import os
+
+    folder = tmp_path / "study"
+    folder.mkdir()
+    outside = tmp_path / "outside.npz"
+    small_scene().save(tmp_path / "outside.json")
+    (folder / "elsewhere.npz").symlink_to(outside)
+    os.mkfifo(folder / "fifo.npz")
+
+    def edit(doc):
+        doc["arrays"] = arrays
+    path = small_scene().save(folder / "scene.json")
+    doc = json.loads(path.read_text())
+    edit(doc)
+    path.write_text(json.dumps(doc))
+    with pytest.raises(SceneError, match=fragment):
+        Scene.load(path)
+
+
+def _npy(shape, dtype="<f8", data=b""):
+    """A .npy file's bytes: a valid header declaring ``shape``, then ``data``."""
+    import io
+
+    buf = io.BytesIO()
+    np.lib.format.write_array_header_1_0(buf, {"descr": dtype, "fortran_order": False,
+                                               "shape": tuple(shape)})
+    return buf.getvalue() + data
+
+
+def rewrite_npz(path, members):
+    """Rewrite the NPZ at ``path`` with {array name: .npy bytes} in place of its own members."""
+    import io
+    import zipfile
+
+    with np.load(path) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    with zipfile.ZipFile(path, "w") as zf:
+        for key, value in arrays.items():
+            buf = io.BytesIO()
+            np.save(buf, value)
+            zf.writestr(key + ".npy", members.get(key, buf.getvalue()))
+
+
+def test_an_npz_member_declaring_terabytes_is_refused_from_its_header(tmp_path):
+    path = saved(tmp_path)
+    # 24 TB declared, no data
+    rewrite_npz(tmp_path / "scene.npz", {"objects.0.positions": _npy((10 ** 12, 3))})
+    assert (tmp_path / "scene.npz").stat().st_size < 5000
+    with pytest.raises(SceneError, match=r"scene.npz: its arrays needs 2.24e\+04 GiB"):
+        Scene.load(path)
+
+
+def test_an_unused_npz_member_is_never_read(tmp_path):
+    import zipfile
+
+    path = saved(tmp_path)
+    # a member the scene does not use, declaring 24 TB and holding nothing: never read
+    with zipfile.ZipFile(tmp_path / "scene.npz", "a") as zf:
+        zf.writestr("unused.npy", _npy((10 ** 12, 3)))
+    assert len(Scene.load(path).objects) == 2
+
+
+def test_an_object_array_is_refused_from_its_header(tmp_path):
+    path = saved(tmp_path)
+    rewrite_npz(tmp_path / "scene.npz", {"objects.1.triangles": _npy((3,), "|O")})
+    with pytest.raises(SceneError, match="objects.1.triangles.npy' holds Python objects"):
+        Scene.load(path)
+
+
+def test_attenuation_errors_speak_of_attenuation():
+    with pytest.raises(SceneError, match=r"attenuation: expected finite numbers for "
+                                         r"\[k_c, k_l, k_q\]"):
+        Light(matrix_world=np.eye(4), attenuation=[1.0, float("nan"), 0.0])
+    with pytest.raises(SceneError, match=r"attenuation: expected \[k_c, k_l, k_q\] >= 0"):
+        Light(matrix_world=np.eye(4), attenuation=[1.0, -1.0, 0.0])
+
+
+def test_the_formula_bound_is_where_float64_would_overflow():
+    # k_a + k_d + k_s = 1 + 0 + 0 and one light: the bound is c_l / k_c exactly.
+    from blender_phong import limits
+
+    mat = Material(ambient=[1, 1, 1], diffuse=[0, 0, 0], specular=[0, 0, 0])
+    ok = Light(matrix_world=np.eye(4), intensity=limits.FORMULA_MAX)
+    assert limits.formula_bound([ok], [mat]) == limits.FORMULA_MAX
+    Scene(camera=Camera(matrix_world=np.eye(4)), lights=[ok], materials=[mat], objects=[])
+    over = Light(matrix_world=np.eye(4), intensity=limits.FORMULA_MAX, color=[1, 1, 1.001])
+    with pytest.raises(SceneError, match="can reach 9e\\+307, more than float64 holds"):
+        Scene(camera=Camera(matrix_world=np.eye(4)), lights=[over], materials=[mat],
+              objects=[])
+    # a tiny k_c multiplies the light: 1 / 1e-310 overflows on its own
+    tiny = Light(matrix_world=np.eye(4), attenuation=[1e-310, 0.0, 0.0])
+    assert limits.formula_bound([tiny], [mat]) == math.inf
+    # an infinite light on black materials is inf · 0 = NaN in the evaluator: refused too
+    black = Material(ambient=[0, 0, 0], diffuse=[0, 0, 0], specular=[0, 0, 0])
+    assert limits.formula_bound([tiny], [black]) == math.inf
+
+
+def test_at_the_formula_bound_the_evaluator_stays_finite():
+    # The derived bound is tight enough to matter and safe: a scene right at it evaluates to a
+    # finite image whose brightest value is the bound itself (n·L = 1 and k_a = k_d at the
+    # pixel facing a light straight above it, no specular).
+    from blender_phong import limits, meshgen
+    from blender_phong.evaluate import evaluate
+
+    L = np.eye(4)
+    L[:3, 3] = [0, 0, 3]
+    big = limits.FORMULA_MAX / 2
+    mat = Material(ambient=[1, 1, 1], diffuse=[1, 1, 1], specular=[0, 0, 0], exponent=1)
+    plane = meshgen.plane(2.0, 1)
+    C = np.eye(4)
+    C[2, 3] = 5
+    scene = Scene(camera=Camera(matrix_world=C, resolution_x=9, resolution_y=9),
+                  lights=[Light(matrix_world=L, intensity=big)], materials=[mat],
+                  objects=[MeshObject("P", np.eye(4), plane.positions, plane.triangles,
+                                      plane.corner_normals)])
+    assert limits.formula_bound(scene.lights, scene.materials) == limits.FORMULA_MAX
+    image = evaluate(scene).image
+    assert np.all(np.isfinite(image))
+    assert image.max() == pytest.approx(limits.FORMULA_MAX, rel=1e-12)
+
+
+@pytest.mark.parametrize("scale", [1e95, 1e101])
+def test_world_coordinates_within_the_bound_evaluate_finite(scale):
+    # Every position scaled by `scale` (camera, light, vertices): below MAX_COORDINATE
+    # (8.1e101) the image is finite and is the same picture as at scale 1 (perspective and the
+    # formula are scale-free). The vertices are scaled, not M, so the normals stay unit.
+    from blender_phong import limits, meshgen
+    from blender_phong.evaluate import evaluate
+
+    assert scale < limits.MAX_COORDINATE
+
+    def scene_at(k):
+        C = np.eye(4)
+        C[:3, 3] = [0.1 * k, 0.05 * k, 5 * k]
+        L = np.eye(4)
+        L[:3, 3] = [k, 2 * k, 4 * k]
+        m = meshgen.uv_sphere(12, 6)
+        return Scene(camera=Camera(matrix_world=C, clip_start=0.1 * k, clip_end=8 * k,
+                                   resolution_x=40, resolution_y=30),
+                     lights=[Light(matrix_world=L)], materials=[Material()],
+                     objects=[MeshObject("S", np.eye(4), m.positions * k, m.triangles,
+                                         m.corner_normals)])
+    far, near = evaluate(scene_at(scale)), evaluate(scene_at(1.0))
+    assert np.all(np.isfinite(far.image))
+    assert np.array_equal(far.coverage, near.coverage)
+    assert np.allclose(far.image, near.image, atol=1e-9)
+
+
+def test_world_coordinates_beyond_the_bound_are_refused():
+    from blender_phong import limits
+
+    M = np.diag([1e102, 1e102, 1e102, 1.0])
+    with pytest.raises(SceneError, match=r"objects\['Tri'\].positions \(after matrix_world\): a "
+                                         r"coordinate reaches 1e\+102, more than the 8.1e\+101"):
+        MeshObject("Tri", M, [[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]],
+                   np.tile([0.0, 0.0, 1.0], (1, 3, 1)))
+    far = np.eye(4)
+    far[0, 3] = 2 * limits.MAX_COORDINATE
+    with pytest.raises(SceneError, match=r"camera.matrix_world \(position\)"):
+        Camera(matrix_world=far)
+    with pytest.raises(SceneError, match=r"lights\['Light'\].matrix_world \(position\)"):
+        Light(matrix_world=far)
+
+
+@pytest.mark.parametrize("make, fragment", [
+    (lambda: Camera(matrix_world=np.eye(4), resolution_x=65537),
+     "camera.resolution_x: expected an integer <= 65536"),
+    (lambda: Camera(matrix_world=np.eye(4), resolution_x=40000, resolution_percentage=200),
+     "is 80000x2160, more than 65536 pixels a side"),
+    (lambda: Camera(matrix_world=np.eye(4), resolution_y=10 ** 20),
+     "camera.resolution_y: expected an integer <= 65536"),
+    (lambda: RenderInfo(aa_samples=8192), "more than the 4096"),
+    (lambda: Camera(matrix_world=np.diag([1e-110, 1e-110, 1e-110, 1.0])), "zero scale"),
+])
+def test_sizes_are_bounded(make, fragment):
+    with pytest.raises(SceneError, match=fragment):
+        make()
+
+
+def test_a_large_scale_is_not_mistaken_for_a_zero_one():
+    # det = 1e600 overflows float64; the matrix itself is fine.
+    ob = tri_object()
+    ob2 = MeshObject("Big", np.diag([1e200, 1e200, 1e200, 1.0]), ob.positions * 1e-150,
+                     ob.triangles, ob.corner_normals)
+    assert np.isfinite(ob2.matrix_world).all()
+
+
+@pytest.mark.parametrize("aa", [1, 4])
+def test_the_memory_check_before_a_render_is_the_evaluators_own_estimate(aa):
+    # limits.evaluation_refusal (used before Blender renders) must refuse exactly where
+    # evaluate.check_memory (used before evaluating) would: the same estimate.
+    from blender_phong import limits
+    from blender_phong.evaluate import estimate_bytes
+
+    scene = small_scene()
+    scene.render = RenderInfo(engine="cycles", aa_samples=aa)
+    need = estimate_bytes(scene)
+    w, h = scene.camera.size
+    tris = sum(len(ob.triangles) for ob in scene.objects)
+    assert limits.evaluation_refusal(w, h, tris, aa, have=need) is None
+    assert "needs" in limits.evaluation_refusal(w, h, tris, aa, have=need - 1)

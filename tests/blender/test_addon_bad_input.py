@@ -90,6 +90,26 @@ def nan_exponent():
     mat.phong_study["exponent"] = float("nan")  # as a script could, bypassing the update
 case("nan_exponent", R, setup=nan_exponent)
 mat.phong_study["exponent"] = 32.0
+# issue 11: refused before the render, by the same preflight as the CLI's
+def samples(): st.aa_samples = 3
+case("aa_samples_not_square", R, setup=samples)
+st.aa_samples = 1
+def tolerance():
+    st.use_engine_tolerance = False
+    st.tolerance = 0.0
+case("tolerance_zero", V, setup=tolerance)
+st.use_engine_tolerance = True
+grove_set = bpy.data.collections.new("Trees")
+grove_set.objects.link(mesh_object("Trunk"))
+bpy.context.scene.collection.objects.unlink(bpy.data.objects["Trunk"])
+grove = link(bpy.data.objects.new("Grove", None))
+grove.instance_type, grove.instance_collection = "COLLECTION", grove_set
+case("collection_instance", R)
+grove.hide_render = True
+sphere = bpy.data.objects["Sphere"]
+def squash(): sphere.scale = (1.0, 0.0, 1.0)
+case("zero_scale", C, setup=squash)
+sphere.scale = (1.0, 1.0, 1.0)
 emit(results)
 '''
 
@@ -114,6 +134,10 @@ EXPECT = {
     "unwritable": "is not writable",
     "relative_unsaved": "is relative to the .blend file, which is not saved yet",
     "nan_exponent": "Material 'Red · Phong Study' has exponent nan",
+    "aa_samples_not_square": "AA Samples: expected a square number (1, 4, 9, 16, ...)",
+    "tolerance_zero": "The Verify tolerance 0 is not a number > 0",
+    "collection_instance": "'Grove' instances collection 'Trees' in renders",
+    "zero_scale": "Mesh 'Sphere' has a zero scale",
 }
 
 

@@ -133,6 +133,36 @@ with bpy.data.libraries.load(lib_path, link=True) as (src, dst):
     dst.objects = ["LibCube"]
 s.collection.objects.link(dst.objects[0])
 save("linked")
+# Issue 11: refused before the render, not after it.
+s = base(); s.camera = bpy.data.objects.new("Marker", None)
+s.collection.objects.link(s.camera); save("camera_empty")
+s = base(); s.camera.data.type = "PANO"; save("camera_pano")
+s = base(); s.camera.scale = (0.0, 1.0, 1.0); save("camera_zero_scale")
+s = base(); bpy.data.objects["Sphere"].scale = (1.0, 0.0, 1.0); save("mesh_zero_scale")
+s = base(); bpy.data.objects["Lamp"].scale = (0.0, 0.0, 0.0); save("light_zero_scale")
+s = base(); bpy.data.objects["Sphere"].data.vertices[3].co = (float("nan"), 0.0, 0.0)
+save("nan_vertex")
+s = base(); mod = bpy.data.objects["Sphere"].modifiers.new("Smooth", "SUBSURF")
+mod.levels, mod.render_levels = 1, 2; save("render_levels")
+s = base()
+trees = bpy.data.collections.new("Trees")
+trees.objects.link(bpy.data.objects.new("Trunk", bpy.data.meshes.new("TrunkMesh")))
+trunk = bpy.data.objects["Trunk"]
+trunk.data.from_pydata([(0, 0, 0), (1, 0, 0), (0, 1, 0)], [], [(0, 1, 2)])
+grove = bpy.data.objects.new("Grove", None)
+grove.instance_type, grove.instance_collection = "COLLECTION", trees
+s.collection.objects.link(grove); save("collection_instance")
+s = base(); lamp = bpy.data.objects["Lamp"]
+if not hasattr(bpy.types.Light, "phong_study"):
+    phong_study.register()
+lamp.data.phong_study.use_attenuation = True
+lamp.data.phong_study.attenuation = (0.0, 1.0, 0.0); save("attenuation_kc_zero")
+s = base(); bpy.data.objects["Lamp"].data.phong_study.intensity = 1e38
+bpy.data.objects["Lamp"].data.color = (1.0, 1.0, 10.0); save("huge_intensity")
+s = base(); bpy.data.objects["Lamp"].data.phong_study.intensity = 1e5; save("eevee_overflow")
+s = base()
+text = bpy.data.objects.new("Two\nLines", bpy.data.curves.new("LabelData", "FONT"))
+s.collection.objects.link(text); save("newline_name")
 phong_study.unregister()
 print("BUILT", flush=True)
 from phong_study import headless
@@ -183,6 +213,8 @@ def render_refused(blends, tmp_path, name, *fragments, extra=()):
     line = assert_one_error_line(code, err, *fragments)
     assert [file_state(p) for p in watched] == before
     assert not (out / "render.exr").exists() and not (out / "scene.json").exists()
+    # nothing at all: the output folder is made only once nothing is refused
+    assert not out.exists()
     return line
 
 
@@ -204,12 +236,34 @@ REFUSED = {
     "nan_exponent": ("Material 'Clay · Phong Study' has exponent nan", "finite value ≥ 0"),
     "negative_ambient": ("Material 'Clay · Phong Study' has ambient (0, -0.25, 0)",),
     "linked": ("'LibCube' is linked from library", "Make Local"),
+    # issue 11: each was refused only after the render, or not at all
+    "camera_empty": ("The scene's camera 'Marker' is an empty object, not a camera",
+                     "make a camera active"),
+    "camera_pano": ("Camera 'Camera' is panoramic", "perspective and orthographic"),
+    "camera_zero_scale": ("Camera 'Camera' has a zero scale",),
+    "mesh_zero_scale": ("Mesh 'Sphere' has a zero scale", "non-zero scale"),
+    "light_zero_scale": ("Light 'Lamp' has a zero scale",),
+    "nan_vertex": ("Mesh 'Sphere' has vertex 3 at (nan, 0.0, 0.0)", "finite position"),
+    "render_levels": ("Mesh 'Sphere': modifier 'Smooth' has 1 viewport and 2 render levels",),
+    "collection_instance": ("'Grove' instances collection 'Trees' in renders",
+                            "Make Instances Real", "disable 'Grove' in renders"),
+    "attenuation_kc_zero": ("Light 'Lamp' has attenuation k_c, k_l, k_q = (0, 1, 0)",
+                            "k_c > 0"),
+    # colour 10 × intensity 1e38 × (k_a + k_d + k_s = 0.05 + 0.8 + 0.5)
+    "huge_intensity": ("can reach 1.35e+39", "a Cycles render (float32)"),
+    "newline_name": ("'Two\\nLines' is a text object that renders",),
 }
 
 
 @pytest.mark.parametrize("name", sorted(REFUSED))
 def test_render_refuses_the_bad_blend_and_leaves_it_as_it_was(blends, tmp_path, name):
     render_refused(blends, tmp_path, name, *REFUSED[name])
+
+
+def test_eevee_half_float_film_bounds_the_formula(blends, tmp_path):
+    # intensity 1e5: fine in Cycles' float32, past EEVEE's half float (65504)
+    render_refused(blends, tmp_path, "eevee_overflow", "can reach 1.35e+05",
+                   "EEVEE's half-float film", extra=("--engine", "eevee"))
 
 
 def test_osl_with_eevee_is_refused_before_blender_starts(blends, tmp_path):
@@ -327,3 +381,85 @@ def test_a_resolution_too_large_for_memory_is_refused_before_allocating(blends, 
     # verify refuses on loading the scene, before it reads render.exr
     code, _, err = cli("verify", out, timeout=120)
     assert_one_error_line(code, err, f"{side}x{side}", "needs about", "GiB", "available")
+
+
+# --- no stray files: refused, failed and interrupted renders leave nothing behind --------------
+
+def test_a_corrupt_blend_is_one_line_without_blenders_own_prefix(tmp_path):
+    bad = tmp_path / "broken.blend"
+    bad.write_bytes(b"BLENDER-v404" + bytes(range(256)) * 4)
+    code, _, err = cli("render", bad, "-o", tmp_path / "out")
+    line = assert_one_error_line(code, err, "broken.blend")
+    assert "Error:" not in line  # bpy.ops reports start with "Error: "; said once is enough
+    assert not (tmp_path / "out").exists()
+
+
+def _private_tmp(tmp_path):
+    """An environment whose system temp folder is a fresh, empty folder of the test's own, so
+    what a render leaves in the temp folder can be seen (the machine's /tmp is shared)."""
+    import os
+
+    folder = tmp_path / "system-tmp"
+    folder.mkdir()
+    return {**os.environ, "TMPDIR": str(folder)}, folder
+
+
+@pytest.mark.parametrize("name", ["good", "no_camera"])
+def test_a_render_leaves_nothing_in_the_temp_folder(blends, tmp_path, name):
+    # Blender makes a session folder blender_* (and its render buffers) in the temp folder; a
+    # bpy process that skips its exit handlers would leave it there, every time.
+    env, tmp = _private_tmp(tmp_path)
+    proc = subprocess.run([console_script(), "render", str(blends / f"{name}.blend"), "-o",
+                           str(tmp_path / "out")], capture_output=True, text=True, env=env,
+                          timeout=600)
+    assert proc.returncode == (0 if name == "good" else 2), proc.stderr
+    assert list(tmp.iterdir()) == []
+    if name == "good":
+        assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [
+            "render.exr", "render.json", "scene.json", "scene.npz"]
+
+
+def test_an_interrupted_render_leaves_nothing_behind(blends, tmp_path):
+    import os
+    import signal
+    import time
+
+    env, tmp = _private_tmp(tmp_path)
+    out = tmp_path / "out"
+    # large enough that the render is still running when the signal comes
+    proc = subprocess.Popen([console_script(), "render", str(blends / "good.blend"), "-o",
+                             str(out), "--resolution", "1600", "1200", "--samples", "64"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            start_new_session=True)
+    deadline = time.monotonic() + 300
+    while not list(out.glob(".phong_study-partial-*")):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C in a terminal: parent and child
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "blender-phong: interrupted", err
+    assert not out.exists()  # it did not exist before: nothing of the render is left
+    assert list(tmp.iterdir()) == []
+
+
+def test_an_interrupted_render_keeps_the_earlier_study(blends, tmp_path):
+    # A study already in the folder stays as it was until a new one is complete.
+    import os
+    import signal
+    import time
+
+    out, _, _ = render_ok(blends, tmp_path, "good")
+    before = {p.name: file_state(p) for p in out.iterdir()}
+    proc = subprocess.Popen([console_script(), "render", str(blends / "good.blend"), "-o",
+                             str(out), "--resolution", "1600", "1200", "--samples", "64"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    deadline = time.monotonic() + 300
+    while not list(out.glob(".phong_study-partial-*")):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)
+    proc.communicate(timeout=300)
+    assert proc.returncode == 130
+    assert {p.name: file_state(p) for p in out.iterdir()} == before

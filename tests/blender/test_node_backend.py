@@ -196,6 +196,6 @@ def test_headless_bad_input_is_one_line_and_exit_2(tmp_path):
                                      [str(tmp_path / "missing.blend"), "-o", str(tmp_path)],
                                      capture=True, timeout=300)
     assert proc.returncode == 2
-    errors = [ln for ln in proc.stderr.splitlines() if "missing.blend: no such file" in ln]
+    errors = [ln for ln in proc.stderr.splitlines() if "missing.blend: no such .blend file" in ln]
     assert len(errors) == 1
     assert "Traceback" not in proc.stderr
