@@ -263,9 +263,10 @@ def _settings_checks(scene, objects, engine, samples, verify, found):
     if verify:
         settings = scene.phong_study
         tol = settings.tolerance
-        if not settings.use_engine_tolerance and not (math.isfinite(tol) and tol > 0.0):
-            refuse(f"The Verify tolerance {tol:g} is not a number > 0: set one in the Phong "
-                   "panel, or tick Engine Tolerance")
+        if not settings.use_engine_tolerance and not (0.0 < tol <= limits.MAX_TOLERANCE):
+            refuse(f"The Verify tolerance {tol:g} is not a number > 0 and at most "
+                   f"{limits.MAX_TOLERANCE:.3g}: set one in the Phong panel, or tick Engine "
+                   "Tolerance")
 
 
 def _linear(matrix_world):
@@ -322,7 +323,8 @@ def geometry_error(ob):
     mesh.vertices.foreach_get("co", co)
     if not np.all(np.isfinite(co)):
         bad = int(np.flatnonzero(~np.isfinite(co.reshape(-1, 3)).all(axis=1))[0])
-        return (f"Mesh {quoted(ob.name)} has vertex {bad} at {tuple(co.reshape(-1, 3)[bad])}: move "
+        at = tuple(float(x) for x in co.reshape(-1, 3)[bad])
+        return (f"Mesh {quoted(ob.name)} has vertex {bad} at {at}: move "
                 "it to a finite position (or delete it) in Edit Mode")
     for mod in ob.modifiers:
         if mod.show_render != mod.show_viewport:

@@ -54,11 +54,15 @@ def nonnegative_float(text):
     return value
 
 
-def positive_float(text):
-    """argparse type: a finite number > 0 (a tolerance: 0 would judge float renders by bits)."""
+def tolerance(text):
+    """argparse type: a tolerance, a number > 0 (0 would judge float renders bit for bit) and at
+    most :data:`limits.MAX_TOLERANCE`."""
     value = _float(text)
     if not (value > 0 and math.isfinite(value)):
         raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text}")
+    if value > limits.MAX_TOLERANCE:
+        raise argparse.ArgumentTypeError(f"expected at most {limits.MAX_TOLERANCE:.3g} (no two "
+                                         f"float32 renders differ by more), got {text}")
     return value
 
 

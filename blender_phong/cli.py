@@ -34,9 +34,9 @@ from .arguments import (
     check_render_request,
     one_line,
     out_folder,
-    positive_float,
     positive_int,
     remove_made,
+    tolerance,
 )
 
 PROG = "blender-phong"
@@ -156,7 +156,7 @@ def build_parser():
 
 
 def _compare_options(parser, report_help):
-    parser.add_argument("--tol", type=positive_float, metavar="T",
+    parser.add_argument("--tol", type=tolerance, metavar="T",
                         help="max abs error per pixel (default from the scene's render.engine: "
                         "cycles 1e-4, eevee 2e-3)")
     parser.add_argument("--report", metavar="DIR", help=report_help)

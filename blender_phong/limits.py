@@ -40,6 +40,11 @@ MAX_SAMPLES = 64 * 64
 FLOAT64_MAX = float(np.finfo(np.float64).max)
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 
+#: The largest Verify/compare tolerance: no two finite float32 images differ by more than twice
+#: this, so a larger one would judge nothing (and the heat-map's log scale spans decades around
+#: it, which must stay finite).
+MAX_TOLERANCE = FLOAT32_MAX
+
 #: Blender's largest pixel aspect ratio (``RenderSettings.pixel_aspect_x`` hard maximum).
 MAX_PIXEL_ASPECT = 200.0
 

@@ -273,6 +273,9 @@ def test_verify_missing_folder_and_files(capsys, tmp_path):
     (["compare", "r.exr", "s.json", "--tol", "-1"], "> 0"),
     # 0 judges float renders bit for bit (and has no log scale for the heat-map)
     (["compare", "r.exr", "s.json", "--tol", "0"], "expected a finite number > 0, got 0"),
+    # larger than any float32 difference (the property tests found 1e308 overflowing the
+    # heat-map's scale)
+    (["compare", "r.exr", "s.json", "--tol", "1e308"], "expected at most 3.4e+38"),
     (["render", "--demo", "x", "-o", "o", "--mode", "wire"], "invalid choice"),
     (["render", "--demo", "x", "-o", "o", "--resolution", "0", "10"], ">= 1"),
 ])

@@ -166,18 +166,6 @@ def _plane_objects(size=2.0, subdivisions=4, name="Plane", material=0):
     return _object(name, meshgen.plane(size, subdivisions), materials=(material,))
 
 
-def _bowl(n=6, size=2.0, depth=0.6):
-    """A paraboloid bowl z = depth · (x² + y²) / (size/2)² over an n × n grid, smooth normals
-    (exact paraboloid normals), with a vertex at its lowest point (n even)."""
-    m = meshgen.plane(size, n)
-    p = m.positions.copy()
-    a = depth / (size / 2.0) ** 2
-    p[:, 2] = a * (p[:, 0] ** 2 + p[:, 1] ** 2)
-    normals = np.stack([-2 * a * p[:, 0], -2 * a * p[:, 1], np.ones(len(p))], axis=1)
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    return meshgen.Mesh(p, m.triangles, normals[m.triangles])
-
-
 # ---------------------------------------------------------------------------------------------
 # checks: each asserts the case's right answer on an evaluation (named for the doc)
 
