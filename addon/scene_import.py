@@ -6,6 +6,8 @@ cases, benchmarks and demos describe a scene once, as a pure ``blender_phong.sce
 build it here, so Blender and the evaluator start from the same numbers.
 """
 
+import math
+
 import bpy
 from mathutils import Matrix
 
@@ -52,6 +54,22 @@ def build_light(scene, light):
     ob = _link(scene, bpy.data.objects.new(light.name, data))
     ob.matrix_world = _matrix(light.matrix_world)
     return ob
+
+
+def physical_energy(kind, intensity, distance=1.0):
+    """Blender's light power (W; a sun's strength in W/m²) that lights a white diffuse surface
+    the way a study light of ``intensity`` does, for a path tracer rendering the same scene
+    without the study (the bench's default-settings row, the local-versus-global demo).
+
+    Cycles shows a diffuse surface of albedo ρ under irradiance E as ρ E / π, with
+    E = P / (4π d²) from a point light of power P at distance d, and E = strength from a sun;
+    the study shows ρ c · a. A sun of strength π c matches everywhere; a point light of
+    4π² d² c matches an unattenuated study light at ``distance`` d, and a study light with
+    a = 1/d² (k_q = 1) at every distance with d = 1.
+    """
+    if kind == "SUN":
+        return math.pi * intensity
+    return 4.0 * math.pi ** 2 * distance ** 2 * intensity
 
 
 def build_material(m, backend="NODES"):

@@ -16,7 +16,6 @@ the difference left is what local illumination gives up.
     blender-phong demo local_global -o DIR
 """
 
-import math
 import os
 import sys
 import time
@@ -75,9 +74,9 @@ def main():
         objects.append(demo.give_material(ob, demo.material(name, colour)))
     light = demo.point_light(scene, "Lamp", (0.0, -0.3, 3.0), (1.0, 0.95, 0.85),
                              intensity=LIGHT_INTENSITY, attenuation=(K_C, 0.0, 1.0))
-    # Cycles: a diffuse surface of albedo ρ at distance d from a point light of power P shows
-    # ρ P / (4π² d²); the study shows ρ c / d². Equal when P = 4π² c.
-    light.data.energy = 4.0 * math.pi ** 2 * LIGHT_INTENSITY
+    # the study's light falls off as 1/d² (k_q = 1), as Cycles' does: one power matches at
+    # every distance
+    light.data.energy = demo.addon("scene_import").physical_energy("POINT", LIGHT_INTENSITY)
     light.data.shadow_soft_size = 0.05
     demo.camera(scene, (0.02, -7.4, 2.0), (0.0, 0.0, 1.95), lens=38, resolution=args.resolution)
     demo.apply_study(scene, objects, mode="PHONG", ambient=(0.02, 0.02, 0.02),

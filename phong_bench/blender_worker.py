@@ -88,14 +88,12 @@ def _principled_material(spec, cell):
 
 def _physical_light(spec, distance):
     """A light in watts, chosen so a white diffuse surface ``distance`` away sees about the
-    formula's c_l · k_d · n·L (Cycles: radiance = albedo · E / π with E = P / (4π d²) for a
-    point, E = strength for a sun). Only an approximation: the study itself has no watts."""
+    formula's c_l · k_d · n·L (``scene_import.physical_energy``). Only an approximation: the
+    study itself has no watts."""
     data = bpy.data.lights.new(spec.name, spec.type)
     data.color = tuple(map(float, spec.color))
-    if spec.type == "SUN":
-        data.energy = math.pi * spec.intensity
-    else:
-        data.energy = 4.0 * math.pi ** 2 * distance ** 2 * spec.intensity
+    data.energy = scene_import.physical_energy(spec.type, spec.intensity, distance)
+    if spec.type != "SUN":
         data.shadow_soft_size = 0.0
     ob = _link(bpy.data.objects.new(spec.name, data))
     ob.matrix_world = Matrix(spec.matrix_world.tolist())
