@@ -230,8 +230,9 @@ def evaluation_refusal(width, height, triangles, samples=1, have=None):
                                                    resolution_percentage=100),
                             objects=[SimpleNamespace(triangles=range(triangles))],
                             render=SimpleNamespace(aa_samples=samples))
+    shown = f", {triangles} triangles" if triangles else ""
     return memory_refusal(f"evaluating {width}x{height} pixels ({width * height / 1e6:.1f} "
-                          f"Mpixel, {triangles} triangles)", estimate_bytes(shape), have)
+                          f"Mpixel{shown})", estimate_bytes(shape), have)
 
 
 def is_singular(linear):
