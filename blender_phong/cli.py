@@ -1,13 +1,14 @@
 """``blender-phong``: evaluate scenes, compare renders, render and verify studies headless.
 
 Exit codes: 0 success / within tolerance, 1 outside tolerance (compare, verify), 2 bad input.
-Every bad input (missing or malformed file, newer schema, size mismatch, unwritable folder, no
-Blender, a scene too large for memory) is one line on stderr, ``blender-phong: error: <what>``,
-never a traceback. Only the project's own error types, OSError and MemoryError are turned into
-that line: anything else is a bug and keeps its traceback.
+Every bad input (docs/bad-input.md: a missing or malformed file, a value past its bound, an
+output over an input, no Blender, ...) is one line on stderr, ``blender-phong: error: <what>``,
+never a traceback, and every check runs before anything is written or rendered. Only the
+project's own error types, OSError and MemoryError are turned into that line: anything else is
+a bug and keeps its traceback.
 
-OpenImageIO and the evaluator are imported inside the verbs, so ``blender-phong --help`` and
-``render`` (which only starts a Blender child process) stay light.
+OpenImageIO is imported inside the verbs that read or write images, so ``--help`` and
+``render`` (which only starts a Blender child process) never load it.
 """
 
 from __future__ import annotations
