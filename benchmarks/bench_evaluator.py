@@ -3,12 +3,13 @@
 Each case runs in its own child process so its peak memory (ru_maxrss of that child) is the
 case's own. Prints one line per case and a summary; figures are recorded in docs/performance.md.
 
-    python benchmarks/bench_evaluator.py            # the full table (a few minutes on 2 cores)
+    python benchmarks/bench_evaluator.py --cycles   # the full table (about 10 minutes on 2 cores)
     python benchmarks/bench_evaluator.py --quick    # the headline case only
 
-Cases: 1920×1080 with ~20k and ~100k triangles, 1 and 4 lights, each shading mode; then linear
-growth with pixels (three resolutions, 100k triangles) and with triangles (three counts at
-1920×1080), both per-pixel Phong with 4 lights.
+Cases: 1920×1080 with ~20k and ~100k triangles, 4 lights, each shading mode (with ``--cycles``
+also Cycles' study render of the same scene, per mode, in the same run: the ratio); then growth
+with pixels (320×240 … 3840×2160, 100k triangles) and with triangles (1k … 1M at 1920×1080, and
+1M at 3840×2160), per-pixel Phong with 4 lights, each with its peak memory.
 """
 
 from __future__ import annotations
@@ -95,15 +96,13 @@ def machine():
             f"numpy {np.__version__}")
 
 
-def cycles_ratio(case, repeat=3):
-    """Evaluator time / Cycles study-render time on the same scene, measured in one run: the
-    evaluator (best of ``repeat``) in a child, then Cycles (median of ``repeat`` warm renders,
-    the scene built by the add-on from the same scene file) in a bpy child."""
+def cycles_time(case, repeat=3):
+    """Cycles' study-render time of the case's scene: the scene file built by the add-on in a
+    bpy child, one warm-up, then the median of ``repeat`` renders. Returns (info, seconds)."""
     import tempfile
 
     from blender_phong import blender_runner
 
-    ev = spawn(dict(case, repeat=repeat))
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "scene.json")
         sphere_scene(case["triangles"], case["width"], case["height"], case["lights"],
@@ -114,8 +113,7 @@ def cycles_ratio(case, repeat=3):
     if proc.returncode != 0:
         raise RuntimeError(f"Cycles run failed: {proc.stderr[-2000:]}")
     cy = json.loads(proc.stdout.strip().splitlines()[-1])
-    cycles = float(np.median(cy["renders"]))
-    return ev, cy, cycles
+    return cy, float(np.median(cy["renders"]))
 
 
 def line(r):
@@ -130,35 +128,43 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="only 1920x1080, 100k, phong, 4 lights")
     ap.add_argument("--cycles", action="store_true",
-                    help="also time Cycles (study settings, bpy) on the headline scene")
+                    help="also time Cycles (study settings, bpy) on the same scenes, per mode")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
         run_case(json.loads(args.child))
         return 0
 
-    print(machine())
+    print(machine(), f"threads {threads()}, load {load()}")
     headline = dict(width=1920, height=1080, triangles=100_000, lights=4, mode="phong")
     cases = [headline]
     if not args.quick:
-        cases = [dict(width=1920, height=1080, triangles=t, lights=k, mode=m)
-                 for t in (20_000, 100_000) for k in (1, 4) for m in ("flat", "gouraud", "phong")]
-    print("-- 1920x1080, each mode" if not args.quick else "-- headline")
-    results = []
+        cases = [dict(width=1920, height=1080, triangles=t, lights=4, mode=m)
+                 for t in (20_000, 100_000) for m in ("flat", "gouraud", "phong")]
+    print("-- 1920x1080, 4 lights, each mode" + (", against Cycles on the same scene"
+                                                 if args.cycles else ""))
+    ratios = []
     for c in cases:
-        r = spawn(c)
-        results.append(r)
-        print(line(r), flush=True)
+        r = spawn(dict(c, repeat=3 if args.cycles else 2))
+        text = line(r)
+        if args.cycles:
+            cy, cycles = cycles_time(c)
+            ratios.append((c, r["seconds"] / cycles))
+            text += f"  Cycles {cycles:.3f} s ({cy['blender']}): ratio {r['seconds'] / cycles:.2f}"
+        print(text, flush=True)
     if not args.quick:
         print("-- growth with pixels (100k triangles, phong, 4 lights)")
-        pix = [spawn(dict(headline, width=w, height=h)) for w, h in
-               ((480, 270), (960, 540), (1920, 1080))]
+        pix = [spawn(dict(headline, width=w, height=h, repeat=1)) for w, h in
+               ((320, 240), (640, 480), (1280, 720), (1920, 1080), (3840, 2160))]
         for r in pix:
             print(line(r), flush=True)
-        print("-- growth with triangles (1920x1080, phong, 4 lights)")
-        tri = [spawn(dict(headline, triangles=t)) for t in (25_000, 50_000, 100_000)]
+        print("-- growth with triangles (1920x1080, phong, 4 lights; last: 3840x2160)")
+        tri = [spawn(dict(headline, triangles=t, repeat=1))
+               for t in (1_000, 10_000, 100_000, 1_000_000)]
         for r in tri:
             print(line(r), flush=True)
+        big = spawn(dict(headline, width=3840, height=2160, triangles=1_000_000, repeat=1))
+        print(line(big), flush=True)
         for name, rs, key in (("pixels", pix, lambda r: r["width"] * r["height"]),
                               ("triangles", tri, lambda r: r["triangles_actual"])):
             x = np.array([key(r) for r in rs], dtype=float)
@@ -167,18 +173,29 @@ def main(argv=None):
             resid = np.max(np.abs(y - (slope * x + icpt)) / y)
             print(f"linear fit in {name}: t = {icpt:.3f} s + {slope:.3e} s × {name}; "
                   f"worst relative residual {resid:.1%}")
-    h = [r for r in results if r["triangles"] == 100_000 and r["lights"] == 4
-         and r["mode"] == "phong"][0]
-    if args.cycles:
-        ev, cy, cycles = cycles_ratio(headline)
-        print(f"-- same scene in Cycles ({cy['blender']}, study settings, median of "
-              f"{len(cy['renders'])} warm renders): {cycles:.3f} s (warm-up {cy['warmup']:.3f} s,"
-              f" scene build {cy['build']:.3f} s); evaluator {ev['seconds']:.3f} s; "
-              f"evaluator / Cycles = {ev['seconds'] / cycles:.2f}")
-    verdict = "meets" if h["seconds"] < 1.5 and h["peak_mb"] < 2048 else "misses"
-    print(f"goal (1920x1080, 100k triangles, phong, 4 lights: < 1.5 s, < 2 GB): {verdict} "
-          f"({h['seconds']:.3f} s, {h['peak_mb']:.0f} MB)")
+        hd = [r for r in pix if r["width"] == 1920][0]
+        print(f"memory goals: 1920x1080 100k peak {hd['peak_mb']:.0f} MB "
+              f"({'<' if hd['peak_mb'] < 1024 else '>='} 1 GB); 3840x2160 1M peak "
+              f"{big['peak_mb']:.0f} MB ({'<' if big['peak_mb'] < 2048 else '>='} 2 GB)")
+    if ratios:
+        worst = max(q for c, q in ratios if c["triangles"] == 100_000)
+        print(f"speed goal (evaluator / Cycles <= 0.5 at 1920x1080, 100k, 4 lights, every mode): "
+              f"{'meets' if worst <= 0.5 else 'misses'} (worst ratio {worst:.2f}); load {load()}")
     return 0
+
+
+def load():
+    """The 1-, 5- and 15-minute load averages (uptime), for the record beside the figures."""
+    try:
+        return " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "unknown"
+
+
+def threads():
+    from blender_phong.evaluate import threads as t
+
+    return t()
 
 
 if __name__ == "__main__":

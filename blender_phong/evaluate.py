@@ -16,20 +16,25 @@ from __future__ import annotations
 
 import copy
 import math
+import os
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from . import lighting, raster, shading, transform
 
-#: Bytes of memory one image pixel costs, measured (benchmarks/bench_evaluator.py, peak RSS at
-#: 1920×1080, 100k triangles, 38 % of the frame covered, 4 lights: 986 MB ≈ 475 B/pixel), rounded
-#: up; see docs/performance.md.
-BYTES_PER_PIXEL = 600
+#: Bytes of memory one image pixel costs: the outputs (image and three terms, float64; ids;
+#: masks) are ~120 B/pixel, everything else is bounded by a strip (raster.STRIP_PIXELS) per
+#: thread. Measured (benchmarks/bench_evaluator.py, peak RSS): 1920×1080 with 100k triangles
+#: 398 MB, 3840×2160 with 1M triangles 1345 MB; see docs/performance.md.
+BYTES_PER_PIXEL = 160
 
-#: Fixed overhead: the interpreter with numpy, and one rasteriser batch (raster.CHUNK cells).
+#: Fixed overhead: the interpreter with numpy, and per worker thread one strip's temporaries.
 BYTES_FIXED = 200 * 2**20
+BYTES_PER_THREAD = 200 * 2**20
 
 
 class ResolutionTooLarge(MemoryError):
@@ -182,7 +187,7 @@ def estimate_bytes(scene):
     # per triangle: world/camera corners, coefficients, normals (~ 1 kB with temporaries);
     # anti-aliased, the four terms' sums and envelopes (16 more (H, W, 3) float64 arrays)
     per_pixel = BYTES_PER_PIXEL + (16 * 24 if scene.render.aa_samples > 1 else 0)
-    return BYTES_FIXED + w * h * per_pixel + tris * 1024
+    return BYTES_FIXED + threads() * BYTES_PER_THREAD + w * h * per_pixel + tris * 1024
 
 
 def available_bytes():
@@ -212,39 +217,97 @@ def check_memory(scene):
 
 @dataclass
 class _Pass:
-    """One sample pass (every pixel sampled at one offset)."""
+    """One sample pass (every pixel sampled at one offset), flat (H·W, ...) arrays."""
 
     terms: lighting.Terms          # (H·W, 3) each, zero where nothing is hit
     total: np.ndarray              # (H·W, 3), background where nothing is hit
-    raster: raster.Raster
+    triangle: np.ndarray           # (H, W) int64, −1 for none
+    object: np.ndarray             # (H, W) int64, −1 for none
     ties: np.ndarray               # (H·W,) bool, the nearest hit is a terminator tie
     candidates: Candidates
     counts: dict
-    raster_seconds: float
+    raster_seconds: float          # summed over strips (threads overlap them)
+    shading_seconds: float
+
+    @property
+    def coverage(self):
+        return self.triangle >= 0
 
 
-def _sample_pass(scene, geom, lights, offset, progress=None):
+def threads():
+    """Worker threads for the strips: ``$PHONG_STUDY_THREADS``, else one per core (numpy
+    releases the GIL inside its loops, so strips run in parallel)."""
+    env = os.environ.get("PHONG_STUDY_THREADS", "")
+    if env.strip().isdigit() and int(env) >= 1:
+        return int(env)
+    return max(1, min(os.cpu_count() or 1, 8))
+
+
+def _sample_pass(scene, geom, lights, offset, progress=None, workers=None):
     """Rasterise and shade one sample offset, with every candidate a correct renderer may show
-    there (the nearest hit's tie variants and float32 range, the band triangles, what lies
-    behind open edges)."""
+    there (the nearest hit's tie variants, the band triangles, what lies behind open edges,
+    depth ties), strip by strip: memory stays bounded by a strip, and strips run in parallel
+    on ``workers`` threads (default :func:`threads`)."""
     w, h = transform.image_size(scene.camera)
     t0 = time.perf_counter()
-    rast = raster.rasterize(scene.camera, geom.soup, offset=offset, progress=progress)
-    t_raster = time.perf_counter() - t0
+    v = raster.view(scene.camera, geom.soup, offset)
+    t_view = time.perf_counter() - t0
+    terms = lighting.Terms(*(np.zeros((h * w, 3)) for _ in range(3)))
+    total = np.zeros((h * w, 3))
+    triangle = np.full((h, w), -1, dtype=np.int64)
+    obj = np.full((h, w), -1, dtype=np.int64)
+    ties = np.zeros(h * w, dtype=bool)
+    rows = raster.strips(v)
+    lock = threading.Lock()
+    done = [0]
+
+    def strip(r0, r1):
+        t0 = time.perf_counter()
+        rast = raster.rasterize_rows(v, r0, r1)
+        t1 = time.perf_counter()
+        parts, counts = _shade_strip(scene, geom, lights, rast, r0 * w, terms, total, ties)
+        triangle[r0:r1], obj[r0:r1] = rast.triangle, rast.object
+        if progress is not None:
+            with lock:
+                done[0] += 1
+                progress(done[0], len(rows))
+        return parts, counts, t1 - t0, time.perf_counter() - t1
+
+    workers = threads() if workers is None else workers
+    if workers > 1 and len(rows) > 1:
+        with ThreadPoolExecutor(max_workers=min(workers, len(rows))) as pool:
+            results = list(pool.map(lambda r: strip(*r), rows))
+    else:
+        results = [strip(*r) for r in rows]
+    counts = {"triangles": 0, "corners": 0, "pixels": 0}
+    parts = []
+    for p, c, _, _ in results:
+        parts += p
+        for k in counts:
+            counts[k] += c[k]
+    return _Pass(terms, total, triangle, obj, ties, Candidates.concat(parts), counts,
+                 t_view + sum(r[2] for r in results), sum(r[3] for r in results))
+
+
+def _shade_strip(scene, geom, lights, rast, base, terms, total, ties):
+    """Shade one strip's raster (its pixels start at flat index ``base``) into the pass's
+    arrays; returns (candidate parts, counts)."""
     tri_img = rast.triangle.reshape(-1)
     covered = np.flatnonzero(tri_img >= 0)
     tri = tri_img[covered]
-    bary = rast.barycentric.reshape(-1, 3)[covered]
-    position = rast.position.reshape(-1, 3)[covered]
-    got = shading.shade_hits(scene, geom, tri, bary, position, lights)
-    terms = lighting.Terms(*(np.zeros((h * w, 3)) for _ in range(3)))
+    got = shading.shade_hits(scene, geom, tri, rast.barycentric.reshape(-1, 3)[covered],
+                             rast.position.reshape(-1, 3)[covered], lights)
+    n = len(tri_img)
+    at = covered + base
     for name in ("ambient", "diffuse", "specular"):
-        getattr(terms, name)[covered] = getattr(got.terms, name)
-    total = terms.ambient + terms.diffuse + terms.specular
-    total[tri_img < 0] = scene.render.background
-    ties = np.zeros(h * w, dtype=bool)
-    ties[covered] = got.ties
-    parts = [_rows(covered[got.variant_of], got.variants, tri[got.variant_of], TIE)]
+        getattr(terms, name)[base:base + n][covered] = getattr(got.terms, name)
+    block = total[base:base + n]
+    block[:] = scene.render.background
+    colour = np.add(got.terms.ambient, got.terms.diffuse)
+    colour += got.terms.specular
+    block[covered] = colour
+    ties[at] = got.ties
+    parts = [_rows(at[got.variant_of], got.variants, tri[got.variant_of], TIE)]
     extra = rast.extra
     hit = np.flatnonzero(extra.triangle >= 0)
     if len(hit):
@@ -260,7 +323,7 @@ def _sample_pass(scene, geom, lights, offset, progress=None):
         parts.append(Candidates(extra.pixel[miss], np.broadcast_to(
             scene.render.background, (len(miss), 3)).copy(), zero, zero.copy(), zero.copy(),
             np.full(len(miss), -1, np.int64), np.full(len(miss), BEHIND, np.int8)))
-    return _Pass(terms, total, rast, ties, Candidates.concat(parts), got.counts, t_raster)
+    return parts, got.counts
 
 
 def _rows(pixel, terms, triangle, kind):
@@ -330,14 +393,13 @@ def evaluate(scene, progress=None):
 
     w, h = transform.image_size(scene.camera)
 
-    def raster_progress(done, total):
+    def strip_progress(done, total):
         if progress is not None and total:
-            progress(int(80 * done / total), 100)
+            progress(int(100 * done / total), 100)
 
-    t0 = time.perf_counter()
-    one = _sample_pass(scene, geom, lights, (0.5, 0.5), raster_progress)
+    one = _sample_pass(scene, geom, lights, (0.5, 0.5), strip_progress)
     timings["raster"] += one.raster_seconds
-    timings["shading"] += time.perf_counter() - t0 - one.raster_seconds
+    timings["shading"] += one.shading_seconds
     counts = dict(one.counts, candidates=len(one.candidates))
     edge = np.zeros(h * w, dtype=bool)
     edge[one.candidates.pixel] = True
@@ -348,8 +410,8 @@ def evaluate(scene, progress=None):
     return Evaluation(image=one.total.reshape(shape), ambient=one.terms.ambient.reshape(shape),
                       diffuse=one.terms.diffuse.reshape(shape),
                       specular=one.terms.specular.reshape(shape),
-                      coverage=one.raster.coverage, edge=edge.reshape(h, w),
-                      triangle=one.raster.triangle, object=one.raster.object,
+                      coverage=one.coverage, edge=edge.reshape(h, w),
+                      triangle=one.triangle, object=one.object,
                       ambiguous=one.ties.reshape(h, w), candidates=one.candidates,
                       object_names=tuple(ob.name for ob in scene.objects),
                       offsets=geom.soup.offsets, timings=timings, evaluations=counts,
@@ -398,12 +460,12 @@ def _supersampled(scene, geom, lights, timings, t_start, progress):
     counts = {"triangles": 0, "corners": 0, "pixels": 0, "candidates": 0}
     triangle = obj = None
     for p, offset in enumerate(offsets):
-        def raster_progress(done, total, p=p):
+        def strip_progress(done, total, p=p):
             if progress is not None and total:
-                progress(p * 100 + int(80 * done / total), passes * 100)
+                progress(p * 100 + int(90 * done / total), passes * 100)
 
         t0 = time.perf_counter()
-        one = _sample_pass(wide, geom, lights, offset, raster_progress)
+        one = _sample_pass(wide, geom, lights, offset, strip_progress)
         timings["raster"] += one.raster_seconds
         for k, v in one.counts.items():
             counts[k] += v
@@ -427,16 +489,16 @@ def _supersampled(scene, geom, lights, timings, t_start, progress):
                                                       h, w))
             high[name] = np.maximum(high[name], _window(hi, np.maximum, x0, x1, y0, y1,
                                                         margin, h, w))
-        cov = one.raster.coverage[inner]
+        cov = one.coverage[inner]
         hits += cov
         ambiguous |= one.ties.reshape(H, W)[inner]
         has = np.zeros(H * W, dtype=bool)
         has[cand.pixel] = True
         edge |= has.reshape(H, W)[inner]
         if triangle is None:
-            triangle, obj = one.raster.triangle[inner].copy(), one.raster.object[inner].copy()
+            triangle, obj = one.triangle[inner].copy(), one.object[inner].copy()
         else:
-            edge |= one.raster.object[inner] != obj
+            edge |= one.object[inner] != obj
         timings["shading"] += time.perf_counter() - t0 - one.raster_seconds
         if progress is not None:
             progress((p + 1) * 100, passes * 100)

@@ -107,13 +107,31 @@ def dot(a, b):
     return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
 
 
+#: Squared lengths between these need no pre-scaling: their squares neither overflow nor
+#: underflow (rule 5), so the fast path of normalize and length is exact there.
+_SQ_LO, _SQ_HI = 1e-290, 1e290
+
+
+def _plain(sq):
+    """True when every squared length in ``sq`` is 0 or within the range needing no scaling."""
+    if not sq.size:
+        return True
+    return bool(sq.max() < _SQ_HI) and bool(np.min(sq, initial=1.0, where=sq > 0) > _SQ_LO)
+
+
 def normalize(v):
     """Unit vectors along ``v`` (..., 3); a zero (or sub-``ZERO_LENGTH``) vector stays zero.
 
     Pre-scaling by the largest component keeps the squares from overflowing for huge vectors and
-    from underflowing for tiny ones.
+    from underflowing for tiny ones; when no vector needs it (the usual case) it is skipped.
     """
     v = np.asarray(v, dtype=np.float64)
+    with np.errstate(over="ignore", under="ignore"):     # out of range: the scaled path
+        sq = dot(v, v)
+    if _plain(sq):
+        inv = np.zeros(sq.shape)
+        np.divide(1.0, np.sqrt(sq), out=inv, where=sq > 0)
+        return v * inv[..., None]
     scale = _max_abs(v)
     safe = scale > ZERO_LENGTH
     w = v / np.where(safe, scale, 1.0)[..., None]
@@ -125,6 +143,10 @@ def normalize(v):
 def length(v):
     """Euclidean length over the last axis, (..., 3) → (...), without overflow or underflow."""
     v = np.asarray(v, dtype=np.float64)
+    with np.errstate(over="ignore", under="ignore"):
+        sq = dot(v, v)
+    if _plain(sq):
+        return np.sqrt(sq)
     scale = _max_abs(v)
     w = v / np.where(scale > 0, scale, 1.0)[..., None]
     return np.sqrt(dot(w, w)) * scale
@@ -135,7 +157,8 @@ def _smoothstep(x):
     return x * x * (3.0 - 2.0 * x)
 
 
-def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights, flip=None):
+def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights, flip=None,
+          unit=False):
     """Evaluate the Phong model at shading points.
 
     points : (..., 3) float64, world space
@@ -149,6 +172,7 @@ def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights, flip=Non
         that light is inverted (a float32 renderer at a terminator tie may land on the other
         side; see ``shading.terminator_ties``): a flipped unlit point gets the specular of R =
         2(n·L)n − L with no diffuse, a flipped lit one neither
+    unit : the caller promises unit (or zero) normals and eye vectors: they are used as given
     returns : Terms, each (..., 3) float64
     """
     if not isinstance(lights, LightArrays):
@@ -157,89 +181,129 @@ def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights, flip=Non
     if points.shape[-1:] != (3,):
         raise ValueError(f"points: expected shape (..., 3), got {points.shape}")
     shape = points.shape[:-1]
-    n = np.broadcast_to(np.asarray(normals, dtype=np.float64), points.shape)
-    e = np.broadcast_to(np.asarray(eye, dtype=np.float64), points.shape)
-    k_a = np.broadcast_to(np.asarray(k_a, dtype=np.float64), points.shape)
-    k_d = np.broadcast_to(np.asarray(k_d, dtype=np.float64), points.shape)
-    k_s = np.broadcast_to(np.asarray(k_s, dtype=np.float64), points.shape)
-    p = np.broadcast_to(np.asarray(exponent, dtype=np.float64), shape)
-    blinn = np.broadcast_to(np.asarray(blinn, dtype=bool), shape)
+    count = int(np.prod(shape, dtype=np.int64))
+
+    def per_point(x, tail=(3,)):
+        """(count, 3) rows, or the (3,) value itself when it is the same at every point."""
+        x = np.asarray(x, dtype=np.float64)
+        if x.shape == tail:
+            return x
+        return np.broadcast_to(x, shape + tail).reshape((count,) + tail)
+
+    n, e = per_point(normals), per_point(eye)
+    k_a, k_d, k_s = per_point(k_a), per_point(k_d), per_point(k_s)
+    p = np.asarray(exponent, dtype=np.float64)
     if np.any(p < 0) or not np.all(np.isfinite(p)):
         raise ValueError("exponent: expected finite values >= 0")
-
-    # Work in chunks that stay in cache: the arithmetic is memory-bound on large arrays.
-    count = int(np.prod(shape, dtype=np.int64))
-    flat = [x.reshape(count, 3) for x in (points, n, e, k_a, k_d, k_s)]
-    p, blinn = p.reshape(count), blinn.reshape(count)
+    p = p if p.ndim == 0 else per_point(p, ())
+    blinn = np.asarray(blinn, dtype=bool)
+    blinn = blinn if blinn.ndim == 0 else per_point(blinn, ()).astype(bool)
+    flat = points.reshape(count, 3)
     if flip is not None:
         flip = np.broadcast_to(np.asarray(flip, dtype=bool), shape + (len(lights),))
         flip = flip.reshape(count, len(lights))
     ambient, diffuse, specular = (np.zeros((count, 3)) for _ in range(3))
+
+    def rows(x, sl):
+        return x if x.ndim < (2 if x.shape[-1:] == (3,) else 1) else x[sl]
+
+    # Work in chunks that stay in cache: the arithmetic is memory-bound on large arrays.
     for start in range(0, count, _CHUNK):
         sl = slice(start, start + _CHUNK)
-        _shade_chunk(*(x[sl] for x in flat), p[sl], blinn[sl], lights,
+        _shade_chunk(flat[sl], rows(n, sl), rows(e, sl), rows(k_a, sl), rows(k_d, sl),
+                     rows(k_s, sl), p if p.ndim == 0 else p[sl],
+                     blinn if blinn.ndim == 0 else blinn[sl], lights,
                      ambient[sl], diffuse[sl], specular[sl],
-                     None if flip is None else flip[sl])
+                     None if flip is None else flip[sl], unit)
     return Terms(ambient=ambient.reshape(points.shape), diffuse=diffuse.reshape(points.shape),
                  specular=specular.reshape(points.shape))
 
 
 def _shade_chunk(points, n, e, k_a, k_d, k_s, p, blinn, lights, ambient, diffuse, specular,
-                 flip=None):
-    """The formula on flat (k, 3) arrays, accumulated into ambient/diffuse/specular in place."""
-    shape = points.shape[:-1]
-    n, e = normalize(n), normalize(e)
+                 flip=None, unit=False):
+    """The formula on flat (k, 3) arrays, accumulated into ambient/diffuse/specular in place.
+
+    k_a, k_d, k_s are (k, 3) or (3,); p and blinn (k,) or scalars. R·e is expanded as
+    2 (n·L)(n·e) − L·e, so n·e is computed once for all lights (exact for unit n and L).
+    """
+    k = len(points)
+    if not unit:
+        n, e = normalize(n), normalize(e)
+    if n.ndim == 1:
+        n = np.broadcast_to(n, (k, 3))
+    if e.ndim == 1:
+        e = np.broadcast_to(e, (k, 3))
+    any_phong = not bool(np.all(blinn))
+    any_blinn = bool(np.any(blinn))
+    n_e = dot(n, e) if any_phong else None
     for i in range(len(lights)):
         kind = lights.kind[i]
         if kind == SUN:
-            L = np.broadcast_to(lights.direction[i], points.shape)
-            dist = np.full(shape, np.inf)
-            weight = np.ones(shape)
+            L = lights.direction[i]
+            ndl = n @ L
+            l_e = e @ L if any_phong else None
+            at_point = None
+            weight = None                            # 1: no attenuation
         else:
             to_light = lights.position[i] - points
-            dist = length(to_light)
-            L = normalize(to_light)
+            with np.errstate(over="ignore", under="ignore"):
+                sq = dot(to_light, to_light)
+            if _plain(sq):
+                dist = np.sqrt(sq)
+                inv = np.zeros(k)
+                np.divide(1.0, dist, out=inv, where=sq > 0)
+                L = to_light * inv[:, None]
+            else:                                    # rule 5: pre-scaled, safe at extremes
+                dist = length(to_light)
+                L = normalize(to_light)
+            at_point = dist < LIGHT_AT_POINT
+            ndl = np.where(at_point, 0.0, dot(n, L))
+            l_e = dot(L, e) if any_phong else None
             kc, kl, kq = lights.attenuation[i]
-            # k_c > 0 is validated in scene.Light, so the denominator never reaches zero
-            weight = 1.0 / (kc + kl * dist + kq * dist * dist)
+            weight = None
+            if kl != 0.0 or kq != 0.0 or kc != 1.0:
+                # k_c > 0 is validated in scene.Light, so the denominator never reaches zero
+                weight = 1.0 / (kc + kl * dist + kq * dist * dist)
             if kind == SPOT:
                 # cosine between the spot's axis (it shines along −direction) and light → point
-                cos_t = dot(-L, -lights.direction[i])
+                cos_t = L @ lights.direction[i]
                 edge = cos_t - lights.spot_cos[i]
                 smooth = lights.spot_smooth[i]
                 cone = np.where(edge > 0, 1.0, 0.0)
                 if smooth > 0:
                     cone = cone * _smoothstep(edge / smooth)
-                weight = weight * cone
-        c = lights.radiance[i] * weight[..., None]
-        ambient += c * k_a
-
-        at_point = dist < LIGHT_AT_POINT
-        ndl = np.where(at_point, 0.0, dot(n, L))
-        lit = ndl > 0
-        if flip is None:
-            diffuse += c * k_d * np.maximum(ndl, 0.0)[..., None]
+                weight = cone if weight is None else weight * cone
+        c = lights.radiance[i]
+        if weight is None:                           # c_l the same at every point: (3,)
+            ambient += c * k_a
         else:
+            c = c * weight[:, None]
+            ambient += c * k_a
+
+        lit = ndl > 0
+        if flip is not None:
             lit = lit ^ flip[:, i]
-            diffuse += c * k_d * np.where(lit, np.maximum(ndl, 0.0), 0.0)[..., None]
+            ndl_lit = np.where(lit, np.maximum(ndl, 0.0), 0.0)
+        else:
+            ndl_lit = np.maximum(ndl, 0.0)
+        diffuse += (c * k_d) * ndl_lit[:, None]
 
         # Only the model(s) in use are computed. R = 2(n·L)n − L is unit for unit n and L (and
-        # −L for a zero n), so it needs no renormalisation.
-        if not blinn.any():
-            base = dot(2.0 * ndl[..., None] * n - L, e)
-        elif blinn.all():
-            base = dot(n, normalize(L + e))
-        else:
-            base = np.where(blinn, dot(n, normalize(L + e)),
-                            dot(2.0 * ndl[..., None] * n - L, e))
-        base = np.clip(base, 0.0, 1.0)           # rule 1: clamp before pow
+        # −L for a zero n), so R·e = 2 (n·L)(n·e) − L·e needs no renormalisation.
+        if any_phong:
+            base = 2.0 * ndl * n_e - l_e
+        if any_blinn:
+            h = normalize(L + e)
+            b_base = dot(n, h)
+            base = b_base if not any_phong else np.where(blinn, b_base, base)
+        np.clip(base, 0.0, 1.0, out=base)            # rule 1: clamp before pow
         with np.errstate(under="ignore"):
-            spec = np.power(base, p)             # rule 3: 0**0 == 1
-        spec = np.where(lit, spec, 0.0)          # rule 2: nothing on the unlit side
-        specular += c * k_s * spec[..., None]
+            spec = np.power(base, p)                 # rule 3: 0**0 == 1
+        spec = np.where(lit, spec, 0.0)              # rule 2: nothing on the unlit side
+        specular += (c * k_s) * spec[:, None]
 
 
-def shade_material(points, normals, eye, material, lights, flip=None):
+def shade_material(points, normals, eye, material, lights, flip=None, unit=False):
     """:func:`shade` for one :class:`blender_phong.scene.Material` at every point."""
     return shade(points, normals, eye, material.ambient, material.diffuse, material.specular,
-                 material.exponent, material.specular_model == "blinn", lights, flip)
+                 material.exponent, material.specular_model == "blinn", lights, flip, unit)

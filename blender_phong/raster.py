@@ -38,6 +38,10 @@ from .tolerances import EDGE_PIXELS, FLOAT32_EDGE_ULPS, FLOAT32_POSITION_ULPS, R
 #: so ~ 50 MB per batch, large enough that numpy's per-call overhead is negligible.
 CHUNK = 1 << 19
 
+#: Pixels per strip of rows: the rasteriser's and the shading's working set is bounded by one
+#: strip (about 100 MB of temporaries), whatever the image size; strips run in parallel.
+STRIP_PIXELS = 1 << 18
+
 #: The most a triangle's screen box is padded for its edge band (pixels).
 MAX_BAND_PAD = 4.0
 
@@ -304,11 +308,12 @@ class _State:
 class _Tiler:
     """Tests a batch of triangles against the pixel grid of their boxes, by broadcasting."""
 
-    def __init__(self, coef, state, width, height, ox, oy, key_lo, key_hi, uncertainty, widest,
-                 persp, open_edges, depth_tie):
+    def __init__(self, coef, state, width, height, row0, ox, oy, key_lo, key_hi, uncertainty,
+                 widest, persp, open_edges, depth_tie):
         self.coef, self.state = coef, state
         self.uncertainty, self.widest, self.persp = uncertainty, widest, persp
         self.width, self.height, self.ox, self.oy = width, height, ox, oy
+        self.row0 = row0
         self.key_lo, self.key_hi = key_lo, key_hi
         self.open_edges, self.depth_tie = open_edges, depth_tie
 
@@ -343,7 +348,7 @@ class _Tiler:
 
         def pixels(mask):
             t, r, q = np.nonzero(mask)
-            pix = (self.height - 1 - (j0[t] + r)) * self.width + (i0[t] + q)
+            pix = (self.height - 1 - self.row0 - (j0[t] + r)) * self.width + (i0[t] + q)
             return t, pix
 
         t, hp = pixels(robust)
@@ -481,8 +486,8 @@ def hits_at(camera, tris, tri, pixel, offset):
     C_inv = transform.camera_inverse(camera.matrix_world)
     cam = transform.transform_points(C_inv, tris.world[used].reshape(-1, 3)).reshape(-1, 3, 3)
     coef, grad, _ = _setup(camera, cam)
-    b = _barycentric(coef, grad, local, pixel, width, height, np.asarray(offset[0], float),
-                     np.asarray(offset[1], float))
+    b = _barycentric(_weights(coef, grad), local, pixel, width, height,
+                     np.asarray(offset[0], float), np.asarray(offset[1], float))
     return b, _mix(b, tris.world[tri])
 
 
@@ -498,16 +503,26 @@ def float32_pixels(camera, tris, tri, position):
     return unc / np.maximum(depth, camera.clip_start)
 
 
-def _barycentric(coef, grad, tri, pix, width, height, ox, oy):
+def _weights(coef, grad):
+    """(m, 9) coefficients of the unnormalised barycentric weights W_i = |∇w_i| · distance_i =
+    a_i x + b_i y + c_i (edge i's row of ``coef`` times its gradient): b_i = W_i / Σ W."""
+    out = np.zeros((len(coef), 9))
+    for i in range(3):
+        out[:, 3 * i:3 * i + 3] = coef[:, 3 * i:3 * i + 3] * grad[:, i, None]
+    return out
+
+
+def _barycentric(weights, tri, pix, width, height, ox, oy):
     """3D barycentrics (k, 3) of the ray through sample ``pix`` (flat image index) on the plane
-    of triangle ``tri`` (k,): b_i ∝ |∇w_i| · distance_i."""
-    px = pix % width
-    py = height - 1 - pix // width
-    x, y = px + ox, py + oy
-    c = coef[tri]
-    dist = c[:, 0:9:3] * x[:, None] + c[:, 1:9:3] * y[:, None] + c[:, 2:9:3]   # (k, 3)
-    wts = dist * grad[tri]
-    return wts / (wts[:, 0] + wts[:, 1] + wts[:, 2])[:, None]
+    of triangle ``tri`` (k,), from :func:`_weights` (one gather per sample)."""
+    x = (pix % width) + ox
+    y = (height - 1 - pix // width) + oy
+    c = weights[tri]
+    b = np.zeros((len(tri), 3))
+    for i in range(3):
+        b[:, i] = c[:, 3 * i] * x + c[:, 3 * i + 1] * y + c[:, 3 * i + 2]
+    b /= (b[:, 0] + b[:, 1] + b[:, 2])[:, None]
+    return b
 
 
 def _mix(b, W):
@@ -515,22 +530,37 @@ def _mix(b, W):
     return b[:, 0, None] * W[:, 0] + b[:, 1, None] * W[:, 1] + b[:, 2, None] * W[:, 2]
 
 
-def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
-    """Rasterise a :class:`Soup` as seen by ``camera``.
+@dataclass
+class View:
+    """A :class:`Soup` as one camera sees it at one sample offset: the per-triangle set-up that
+    every strip of rows shares (:func:`view`, then :func:`rasterize_rows`)."""
 
-    offset : (ox, oy), where inside each pixel the sample lies (window units; (0.5, 0.5) is the
-        centre, as Cycles samples with a 0.01-wide filter)
-    progress : optional callable(done, total) over candidate pairs
-    returns : :class:`Raster`
+    camera: object
+    tris: Soup
+    width: int
+    height: int
+    ox: float
+    oy: float
+    persp: bool
+    coef: np.ndarray            # (m, 12) normalised edge functions and depth key
+    grad: np.ndarray            # (m, 3) |∇w_i|
+    weights: np.ndarray         # (m, 9) barycentric weights (_weights)
+    ok: np.ndarray              # (m,) bool, a triangle with a proper screen projection
+    ids: np.ndarray             # (n,) the live triangles (in the clip slab, on screen)
+    i0: np.ndarray              # (n,) pixel boxes of the live triangles, window columns and
+    i1: np.ndarray              # rows, inclusive, clipped to the image
+    j0: np.ndarray
+    j1: np.ndarray
+    uncertainty: np.ndarray     # (m,) edge_uncertainty
+    widest: np.ndarray          # (m,) the widest band a triangle can have
+    open_edges: np.ndarray      # (m, 3) bool
+    depth_tie: float            # BU: hits closer in depth than this are a tie
+    key_lo: float
+    key_hi: float
 
-    Besides the nearest hit, every sample within the edge band of a triangle gets the other
-    hits a correct renderer may produce there (``Raster.extra``): each triangle whose band it
-    lies in and that is not hidden, and what lies behind them where a ray moved within the band
-    can get past them all (the nearest *robust* hit, a triangle covering the sample by more
-    than the band, or the background). Hidden means behind the robust hit, or behind an object
-    whose band triangles at the sample have only closed edges (see :func:`open_edges`) near
-    it: such an object covers the whole band, as a watertight renderer's mesh does.
-    """
+
+def view(camera, tris, offset=(0.5, 0.5)):
+    """The :class:`View` of ``tris`` by ``camera`` for samples at ``offset`` in each pixel."""
     width, height = transform.image_size(camera)
     ox, oy = float(offset[0]), float(offset[1])
     persp = camera.type == "PERSP"
@@ -553,13 +583,8 @@ def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
         j1 = np.floor(np.clip(ymax - oy + pad, -1, height)).astype(np.int64)
     i0, j0 = np.maximum(i0, 0), np.maximum(j0, 0)
     i1, j1 = np.minimum(i1, width - 1), np.minimum(j1, height - 1)
-    bw, bh = i1 - i0 + 1, j1 - j0 + 1
-    live = ok & inside_slab & (bw > 0) & (bh > 0)
+    live = ok & inside_slab & (i1 >= i0) & (j1 >= j0)
     ids = np.flatnonzero(live)
-    bw, bh, i0, j0 = bw[ids], bh[ids], i0[ids], j0[ids]
-
-    npix = width * height
-    state = _State(zkey=np.full(npix, np.inf), winner=np.full(npix, -1, dtype=np.int64))
     if persp:      # key = −1/depth grows with depth, so the slab is a key interval
         key_lo, key_hi = -1.0 / camera.clip_start, -1.0 / camera.clip_end
     else:
@@ -568,13 +593,65 @@ def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
     magnitude = max(float(np.abs(tris.world).max()) if m else 0.0,
                     float(np.abs(camera.matrix_world[:3, 3]).max()))
     depth_tie = 2 * FLOAT32_POSITION_ULPS * float(np.finfo(np.float32).eps) * magnitude
-    tiler = _Tiler(coef, state, width, height, ox, oy, key_lo, key_hi, uncertainty, widest,
-                   persp, open_edges(tris, coef, ok), depth_tie)
+    return View(camera, tris, width, height, ox, oy, persp, coef, grad, _weights(coef, grad),
+                ok, ids, i0[ids],
+                i1[ids], j0[ids], j1[ids], uncertainty, widest, open_edges(tris, coef, ok),
+                depth_tie, key_lo, key_hi)
+
+
+def strips(view, pixels=None):
+    """Image row ranges [(r0, r1), ...] of about ``pixels`` (default ``STRIP_PIXELS``) pixels
+    each, top to bottom."""
+    pixels = STRIP_PIXELS if pixels is None else pixels
+    rows = max(1, pixels // max(view.width, 1))
+    return [(r, min(r + rows, view.height)) for r in range(0, view.height, rows)]
+
+
+def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
+    """Rasterise a :class:`Soup` as seen by ``camera``: the whole image as one strip.
+
+    offset : (ox, oy), where inside each pixel the sample lies (window units; (0.5, 0.5) is the
+        centre, as Cycles samples with a 0.01-wide filter)
+    progress : optional callable(done, total) over candidate pairs
+    returns : :class:`Raster`
+    """
+    v = view(camera, tris, offset)
+    return rasterize_rows(v, 0, v.height, progress)
+
+
+def rasterize_rows(view, r0, r1, progress=None):
+    """Rasterise image rows r0 … r1 − 1 (top row first) of a :class:`View`.
+
+    returns : :class:`Raster` with (r1 − r0, width) arrays; ``extra.pixel`` are flat indices of
+        the whole image
+
+    Besides the nearest hit, every sample within the edge band of a triangle gets the other
+    hits a correct renderer may produce there (``Raster.extra``): each triangle whose band it
+    lies in and that is not hidden, and what lies behind them where a ray moved within the band
+    can get past them all (the nearest *robust* hit, a triangle covering the sample by more
+    than the band, or the background). Hidden means behind the robust hit, or behind an object
+    whose band triangles at the sample have only closed edges (see :func:`open_edges`) near
+    it: such an object covers the whole band, as a watertight renderer's mesh does.
+    """
+    v = view
+    width, height = v.width, v.height
+    # window rows of the strip: image row r is window row height − 1 − r
+    jlo, jhi = height - r1, height - 1 - r0
+    mine = (v.j1 >= jlo) & (v.j0 <= jhi)
+    ids = v.ids[mine]
+    i0, j0 = v.i0[mine], np.maximum(v.j0[mine], jlo)
+    bw, bh = v.i1[mine] - i0 + 1, np.minimum(v.j1[mine], jhi) - j0 + 1
+
+    npix = (r1 - r0) * width
+    state = _State(zkey=np.full(npix, np.inf), winner=np.full(npix, -1, dtype=np.int64))
+    tiler = _Tiler(v.coef, state, width, height, r0, v.ox, v.oy, v.key_lo, v.key_hi,
+                   v.uncertainty, v.widest, v.persp, v.open_edges, v.depth_tie)
 
     # Group triangles by bounding-box size, rounded up to a few grid sizes, so each group is one
     # broadcast (triangles × rows × columns) with no per-candidate gathers.
     gw, gh = _grid_size(bw), _grid_size(bh)
     groups, inverse = np.unique(gw * (max(width, height) + 1) + gh, return_inverse=True)
+    inverse = inverse.reshape(-1)
     order = np.argsort(inverse, kind="stable")
     bounds = np.searchsorted(inverse[order], np.arange(len(groups) + 1))
     total_cells = int(np.sum(gw * gh))
@@ -601,12 +678,15 @@ def rasterize(camera, tris, offset=(0.5, 0.5), progress=None):
                 done += cw * ch
                 if progress is not None:
                     progress(done, total_cells)
-    return _finish(state, tris, coef, grad, width, height, ox, oy, persp, depth_tie)
+    return _finish(state, v, r0, r1)
 
 
-def _finish(state, tris, coef, grad, width, height, ox, oy, persp, depth_tie):
-    """The nearest hit per pixel, its barycentrics, and the other candidates (Raster)."""
-    npix = width * height
+def _finish(state, view, r0, r1):
+    """The nearest hit per pixel of rows r0 … r1 − 1, its barycentrics, and the other
+    candidates (Raster)."""
+    tris, persp, depth_tie = view.tris, view.persp, view.depth_tie
+    width, height = view.width, view.height
+    npix = (r1 - r0) * width
     zrobust, robust = state.zkey, state.winner
     zkey, winner = zrobust.copy(), robust.copy()
     extra = _no_extra()
@@ -667,11 +747,11 @@ def _finish(state, tris, coef, grad, width, height, ox, oy, persp, depth_tie):
         pos = np.zeros((len(cand_px), 3))
         tri_c = cand_tri >= 0
         if tri_c.any():
-            b = _barycentric(coef, grad, cand_tri[tri_c], cand_px[tri_c], width, height, ox,
-                             oy)
+            b = _barycentric(view.weights, cand_tri[tri_c], cand_px[tri_c] + r0 * width,
+                             width, height, view.ox, view.oy)
             bary[tri_c] = b
             pos[tri_c] = _mix(b, tris.world[cand_tri[tri_c]])
-        extra = Extra(cand_px, cand_tri, bary, pos, cand_kind)
+        extra = Extra(cand_px + r0 * width, cand_tri, bary, pos, cand_kind)
         edge[cand_px] = True
 
     covered = np.flatnonzero(winner >= 0)
@@ -680,13 +760,14 @@ def _finish(state, tris, coef, grad, width, height, ox, oy, persp, depth_tie):
     position = np.zeros((npix, 3))
     depth_img = np.full(npix, np.inf)
     if len(covered):
-        b = _barycentric(coef, grad, tri, covered, width, height, ox, oy)
+        b = _barycentric(view.weights, tri, covered + r0 * width, width, height, view.ox,
+                         view.oy)
         bary[covered] = b
         position[covered] = _mix(b, tris.world[tri])
         depth_img[covered] = _key_to_depth(zkey[covered], persp)
     obj = np.full(npix, -1, dtype=np.int64)
     obj[covered] = tris.object[tri]
-    shape = (height, width)
+    shape = (r1 - r0, width)
     return Raster(triangle=winner.reshape(shape), object=obj.reshape(shape),
                   barycentric=bary.reshape(shape + (3,)), depth=depth_img.reshape(shape),
                   position=position.reshape(shape + (3,)), edge=edge.reshape(shape),

@@ -137,7 +137,7 @@ def shade_hits(scene, geom, tri, bary, points, lights=None, variants=True):
         if material.shading == "phong":
             p = points[sel]
             n, e = phong_normals(scene.camera, geom, t, bary[sel], p)
-            terms = lighting.shade_material(p, n, e, material, lights)
+            terms = lighting.shade_material(p, n, e, material, lights, unit=True)
             if float(np.max(material.specular)) > 0:
                 tied = terminator_ties(scene.camera, p, n, lights)
                 at = np.flatnonzero(tied.any(axis=1))
@@ -147,7 +147,7 @@ def shade_hits(scene, geom, tri, bary, points, lights=None, variants=True):
                         q = at[rows]
                         variant_of.append(sel[q])
                         variant_terms.append(lighting.shade_material(
-                            p[q], n[q], e[q], material, lights, flip=flip))
+                            p[q], n[q], e[q], material, lights, flip=flip, unit=True))
             counts["pixels"] += len(sel)
         else:
             used = np.zeros(len(geom.material), dtype=bool)
@@ -215,14 +215,14 @@ def _flat(camera, geom, tris, material, lights):
         points = world.mean(axis=1)
         normals = geom.face_normal[tris]
     return lighting.shade_material(points, normals, eye_vectors(camera, points), material,
-                                   lights)
+                                   lights, unit=True)
 
 
 def _gouraud(camera, geom, tris, material, lights):
     """One evaluation per corner of the triangles in ``tris`` → Terms (k, 3, 3)."""
     points = geom.soup.world[tris]
     return lighting.shade_material(points, geom.corner_normal[tris],
-                                   eye_vectors(camera, points), material, lights)
+                                   eye_vectors(camera, points), material, lights, unit=True)
 
 
 def phong_normals(camera, geom, tris, bary, points):

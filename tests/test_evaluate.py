@@ -180,3 +180,32 @@ def test_a_point_light_in_the_surface_plane_makes_every_pixel_a_terminator_tie()
     assert not evaluate.evaluate(_floor_scene(1.0)).ambiguous.any()
     assert not evaluate.evaluate(_floor_scene(0.0, shading="gouraud")).ambiguous.any()
     assert not evaluate.evaluate(_floor_scene(0.0, k_s=0.0)).ambiguous.any()   # no jump without k_s
+
+
+def test_strips_and_threads_do_not_change_the_evaluation(monkeypatch):
+    """The image is evaluated in strips of rows on worker threads: any strip height and any
+    number of threads give the same evaluation, bit for bit (candidates included)."""
+    from blender_phong import raster
+
+    sc = demo.build("ellipsoid", resolution=(96, 72))
+    monkeypatch.setenv("PHONG_STUDY_THREADS", "1")
+    whole = evaluate.evaluate(sc)
+    monkeypatch.setattr(raster, "STRIP_PIXELS", 96 * 5)          # 15 strips of 5 rows
+    for workers in ("1", "2", "3"):
+        monkeypatch.setenv("PHONG_STUDY_THREADS", workers)
+        ev = evaluate.evaluate(sc)
+        for name in ("image", "ambient", "diffuse", "specular", "triangle", "object", "edge",
+                     "coverage", "ambiguous"):
+            np.testing.assert_array_equal(getattr(ev, name), getattr(whole, name), name)
+        order = lambda c: np.lexsort((c.triangle, c.pixel))  # noqa: E731
+        a, b = ev.candidates, whole.candidates
+        np.testing.assert_array_equal(a.pixel[order(a)], b.pixel[order(b)])
+        np.testing.assert_array_equal(a.image[order(a)], b.image[order(b)])
+        assert ev.timings["total"] > 0
+
+
+def test_threads_come_from_the_environment(monkeypatch):
+    monkeypatch.setenv("PHONG_STUDY_THREADS", "3")
+    assert evaluate.threads() == 3
+    monkeypatch.setenv("PHONG_STUDY_THREADS", "nonsense")
+    assert evaluate.threads() >= 1
