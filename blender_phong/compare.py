@@ -28,6 +28,7 @@ import numpy as np
 
 from .evaluate import KIND_NAMES, Candidates
 from .imageio import AOV_NAMES
+from .lighting import dot
 from .tolerances import CYCLES_MAX_ABS, EEVEE_MAX_ABS
 
 #: PSNR peak: 1.0, the display white of a linear image (values may exceed it; PSNR is a summary).
@@ -150,6 +151,7 @@ class Metrics:
     _object_errors: np.ndarray = field(default=None, repr=False, compare=False)
     _background_errors: np.ndarray = field(default=None, repr=False, compare=False)
     _second: tuple = field(default=None, repr=False, compare=False)
+    _judgement: Judgement = field(default=None, repr=False, compare=False)
 
     @property
     def compared_pixels(self):
@@ -225,12 +227,11 @@ class Metrics:
             reasons.append(f"{self.nonfinite} pixel{'s' * (self.nonfinite != 1)} NaN or inf "
                            f"(first {where})")
         if obj:
-            worst = self.max_abs if tol == self.tol else float(self._object_errors[-1])
+            worst = self.max_abs
             reasons.append(f"{obj} pixel{'s' * (obj != 1)} beyond {t} (worst {_sci(worst)} "
                            f"{_where(self.worst, self.worst_triangle)})")
         if bg:
-            worst = self.background_max_abs if tol == self.tol else \
-                float(self._background_errors[-1])
+            worst = self.background_max_abs
             reasons.append(f"{bg} background pixel{'s' * (bg != 1)} beyond {t} (worst "
                            f"{_sci(worst)} {_where(self.background_worst, None)}, where the "
                            f"scene has no object)")
@@ -299,8 +300,8 @@ def _fmt_psnr(x):
     return "inf dB" if math.isinf(x) else f"{x:.1f} dB"
 
 
-def _count_within(sorted_errors, tol):
-    return int(np.searchsorted(sorted_errors, tol, side="right"))
+def _count_within(errors, tol):
+    return int(np.count_nonzero(errors <= tol))
 
 
 def pixel_errors(render, reference):
@@ -349,20 +350,24 @@ def _argmax_xy(err, mask):
     return int(x), int(y)
 
 
-def _metrics(render, reference, coverage, tol, evaluation, name, cand):
+def _metrics(render, reference, coverage, tol, evaluation, name, cand, j=None):
     h, w = reference.shape[:2]
-    j = judge(render, reference, *_candidate_values(cand, name))
+    if j is None:
+        j = judge(render, reference, *_candidate_values(cand, name))
     finite = np.isfinite(j.best)
     obj_mask, bg_mask = coverage, ~coverage
-    obj_err = np.sort(j.best[obj_mask])
-    bg_err = np.sort(j.best[bg_mask])
+    obj_err = j.best[obj_mask]
+    bg_err = j.best[bg_mask]
     render = np.asarray(render, np.float64)
-    with np.errstate(invalid="ignore"):
-        sq = np.where(finite[..., None], (render - j.matched) ** 2, np.inf)
-    rmse = float(np.sqrt(sq[obj_mask].mean())) if obj_err.size else 0.0
-    bg_rmse = float(np.sqrt(sq[bg_mask].mean())) if bg_err.size else 0.0
-    worst = _argmax_xy(np.where(finite, j.best, np.inf), obj_mask)
-    bg_worst = _argmax_xy(np.where(finite, j.best, np.inf), bg_mask)
+    with np.errstate(invalid="ignore", over="ignore"):
+        diff = render - j.matched
+        d2 = dot(diff, diff)                       # per pixel, summed over channels
+    d2[~finite] = np.inf
+    rmse = float(np.sqrt(d2[obj_mask].sum() / (3 * obj_err.size))) if obj_err.size else 0.0
+    bg_rmse = float(np.sqrt(d2[bg_mask].sum() / (3 * bg_err.size))) if bg_err.size else 0.0
+    best = np.where(finite, j.best, np.inf)
+    worst = _argmax_xy(best, obj_mask)
+    bg_worst = _argmax_xy(best, bg_mask)
     bad = ~finite
     first_bad = None
     if bad.any():
@@ -380,9 +385,9 @@ def _metrics(render, reference, coverage, tol, evaluation, name, cand):
         width=w, height=h, tol=float(tol),
         object_pixels=int(obj_mask.sum()), background_pixels=int(bg_mask.sum()),
         candidate_pixels=int(edge.sum()),
-        max_abs=float(obj_err[-1]) if obj_err.size else 0.0, rmse=rmse, psnr=_psnr(rmse),
+        max_abs=float(obj_err.max()) if obj_err.size else 0.0, rmse=rmse, psnr=_psnr(rmse),
         within=_count_within(obj_err, tol),
-        background_max_abs=float(bg_err[-1]) if bg_err.size else 0.0,
+        background_max_abs=float(bg_err.max()) if bg_err.size else 0.0,
         background_rmse=bg_rmse, background_within=_count_within(bg_err, tol),
         nonfinite=int(bad.sum()), second_candidate_pixels=int(second.sum()),
         second_by_kind=by_kind,
@@ -390,7 +395,8 @@ def _metrics(render, reference, coverage, tol, evaluation, name, cand):
         background_worst=bg_worst, first_nonfinite=first_bad,
         first_nonfinite_triangle=_triangle_at(evaluation, first_bad),
         tie_pixels=0 if ties is None else int((coverage & np.asarray(ties, bool)).sum()),
-        _object_errors=obj_err, _background_errors=bg_err, _second=(j.primary, j.best))
+        _object_errors=obj_err, _background_errors=bg_err, _second=(j.primary, j.best),
+        _judgement=j)
 
 
 def _psnr(rmse):
@@ -426,33 +432,31 @@ def compare(render, evaluation, tol, aovs=None):
         images[name] = (arr, np.asarray(ref, np.float64))
     # ranges are asked for where the combined image fails only: the AOVs are diagnostics (black
     # under OSL), and a range found there would cost nine evaluations per pixel for nothing
-    cand = _with_float32_ranges(evaluation, {"image": images["image"]}, tol)
-    metrics = _metrics(render, reference, coverage, tol, evaluation, "image", cand)
+    cand, j = _with_float32_ranges(evaluation, render, reference, tol)
+    metrics = _metrics(render, reference, coverage, tol, evaluation, "image", cand, j)
     for name, (arr, ref) in images.items():
         if name != "image":
             metrics.aovs[name] = _metrics(arr, ref, coverage, tol, evaluation, name, cand)
     return metrics
 
 
-def _with_float32_ranges(evaluation, images, tol):
-    """The evaluation's candidates, plus, at the pixels none of them matches (in any of the
-    ``images``), the float32 ranges of their triangles (``Evaluation.float32_ranges``): asked
-    for only there, since they cost nine evaluations of the formula per pixel."""
+def _with_float32_ranges(evaluation, render, reference, tol):
+    """(candidates, judgement or None): the evaluation's candidates, plus, at the pixels none
+    of them matches, the float32 ranges of their triangles (``Evaluation.float32_ranges``):
+    asked for only there, since they cost nine evaluations of the formula per pixel. The
+    judgement of the combined image comes back when it is final (no range was added)."""
     cand = getattr(evaluation, "candidates", None)
+    j = judge(render, reference, *_candidate_values(cand, "image"))
     ranges = getattr(evaluation, "float32_ranges", None)
     if ranges is None:
-        return cand
-    failing = []
-    for name, (arr, ref) in images.items():
-        best = judge(arr, ref, *_candidate_values(cand, name)).best
-        failing.append(np.flatnonzero((np.isfinite(best) & (best > tol)).reshape(-1)))
-    failing = np.unique(np.concatenate(failing))
+        return cand, j
+    failing = np.flatnonzero((np.isfinite(j.best) & (j.best > tol)).reshape(-1))
     if not len(failing):
-        return cand
+        return cand, j
     extra = ranges(failing)
     if extra is None or not len(extra):
-        return cand
-    return Candidates.concat([cand, extra]) if cand is not None else extra
+        return cand, j
+    return (Candidates.concat([cand, extra]) if cand is not None else extra), None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -532,7 +536,7 @@ def _label(value):
     return f"1e{exp}" if abs(mant - 1) < 1e-6 else f"{mant:.0f}e{exp}"
 
 
-def heatmap(render, evaluation, tol):
+def heatmap(render, evaluation, tol, judgement=None):
     """The error heat-map with its colour bar: (H', W', 3) uint8 display colours.
 
     Each pixel shows its error (to its best candidate) on a log scale centred on ``tol``
@@ -542,9 +546,12 @@ def heatmap(render, evaluation, tol):
     bar with decade labels and a white tick at the tolerance, and the three marks' swatches.
     """
     _check_shapes(render, evaluation)
-    reference = np.asarray(evaluation.image, dtype=np.float64)
-    cand = _with_float32_ranges(evaluation, {"image": (render, reference)}, tol)
-    j = judge(render, reference, *_candidate_values(cand, "image"))
+    j = judgement
+    if j is None:
+        reference = np.asarray(evaluation.image, dtype=np.float64)
+        cand, j = _with_float32_ranges(evaluation, render, reference, tol)
+        if j is None:
+            j = judge(render, reference, *_candidate_values(cand, "image"))
     finite = np.isfinite(j.best)
     rgb = colormap(error_scale(np.where(finite, j.best, 0.0), tol))
     rgb[j.second(tol)] = SECOND_COLOUR
@@ -641,7 +648,8 @@ def write_report(folder, render, evaluation, metrics, doc, *, images=None):
     if images is None:
         images = not doc.get("passed", False)
     written = []
-    imageio.write_png(folder / "diff.png", heatmap(render, evaluation, metrics.tol))
+    imageio.write_png(folder / "diff.png", heatmap(render, evaluation, metrics.tol,
+                                                   metrics._judgement))
     written.append(folder / "diff.png")
     if images:
         imageio.write_png(folder / "render.png", render)
