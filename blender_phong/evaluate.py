@@ -187,7 +187,11 @@ def estimate_bytes(scene):
     # per triangle: world/camera corners, coefficients, normals (~ 1 kB with temporaries);
     # anti-aliased, the four terms' sums and envelopes (16 more (H, W, 3) float64 arrays)
     per_pixel = BYTES_PER_PIXEL + (16 * 24 if scene.render.aa_samples > 1 else 0)
-    return BYTES_FIXED + threads() * BYTES_PER_THREAD + w * h * per_pixel + tris * 1024
+    # each busy thread holds one strip's temporaries; an image smaller than a strip, less
+    rows = max(1, raster.STRIP_PIXELS // max(w, 1))
+    busy = min(threads(), -(-h // rows))
+    per_thread = BYTES_PER_THREAD * min(1.0, w * h / raster.STRIP_PIXELS)
+    return int(BYTES_FIXED + busy * per_thread + w * h * per_pixel + tris * 1024)
 
 
 def available_bytes():
