@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import meshgen
+from . import meshgen, variants
 from .scene import Camera, Light, Material, MeshObject, RenderInfo, Scene
 
 NAMES = ("ellipsoid", "modes", "ortho")
@@ -97,7 +97,7 @@ def _modes_parts():
     base = dict(ambient=[0.05, 0.05, 0.05], diffuse=[0.2, 0.5, 0.8], specular=[0.6, 0.6, 0.6],
                 exponent=30.0)
     materials = [Material(name=f"{m.capitalize()}", shading=m, **base)
-                 for m in ("flat", "gouraud", "phong")]
+                 for m in variants.MODE_NAMES]
     mesh = meshgen.uv_sphere(12, 6)
     objects = [_object(f"Sphere {m.name}", mesh, trs((2.4 * (i - 1), 0.0, 0.0)), i)
                for i, m in enumerate(materials)]

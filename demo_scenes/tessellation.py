@@ -19,9 +19,11 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _common as demo  # noqa: E402
 import numpy as np  # noqa: E402
 
+from blender_phong import variants  # noqa: E402
+
 NAME = "tessellation"
 LEVELS = ((6, 3), (8, 4), (12, 6), (16, 8), (24, 12), (40, 20))  # (segments, rings)
-MODES = ("FLAT", "GOURAUD", "PHONG")
+MODES = tuple(c.ident for c in variants.MODES)  # FLAT, GOURAUD, PHONG
 RADIUS = 1.0
 
 

@@ -17,8 +17,10 @@ import bpy
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _common as demo  # noqa: E402
 
+from blender_phong import variants  # noqa: E402
+
 NAME = "triptych"
-MODES = ("FLAT", "GOURAUD", "PHONG")
+MODES = tuple(c.ident for c in variants.MODES)  # FLAT, GOURAUD, PHONG
 
 
 def main():

@@ -5,6 +5,8 @@ Backends: 'NODES' (shader + geometry nodes, Cycles and EEVEE) and 'OSL' (Cycles 
 in osl_builder.py). Both light the material with ``livelinks.study_lights(scene)``.
 """
 
+from blender_phong import variants
+
 from .. import livelinks
 from . import geometry
 
@@ -21,9 +23,9 @@ def build_study(obj, material, scene):
     """
     settings = material.phong_study
     lights = livelinks.study_lights(scene)
-    if settings.backend not in ("NODES", "OSL"):
+    if settings.backend.lower() not in variants.BACKEND_NAMES:
         raise ValueError(f"material '{material.name}': unknown backend {settings.backend!r}")
-    if settings.shading_mode not in ("FLAT", "GOURAUD", "PHONG"):
+    if settings.shading_mode.lower() not in variants.MODE_NAMES:
         raise ValueError(f"material '{material.name}': unknown shading mode "
                          f"{settings.shading_mode!r}")
     # First, so a refusal (not a mesh) comes before the material's tree is touched.

@@ -124,7 +124,7 @@ def reads_corner_normals(material):
     if material is None:
         return False
     s = material.phong_study
-    return s.is_study and s.backend in ("NODES", "OSL") and s.shading_mode == "PHONG"
+    return s.is_study and s.shading_mode == "PHONG"
 
 
 def slot_materials(obj, material=None):

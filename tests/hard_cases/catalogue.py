@@ -21,11 +21,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from blender_phong import meshgen, transform
+from blender_phong import meshgen, transform, variants
 from blender_phong.demo import look_at, trs
 from blender_phong.scene import Camera, Light, Material, MeshObject, RenderInfo, Scene
 
-MODES = ("flat", "gouraud", "phong")
+MODES = variants.MODE_NAMES
 WIDTH, HEIGHT = 160, 120
 
 
