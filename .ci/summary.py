@@ -1,10 +1,12 @@
 """Add up the pytest runs of `make test` (one JSON per venv, written by tests/conftest.py).
 
-usage: python3 .ci/summary.py [--require-blender] NAME=PATH [NAME=PATH ...]
+usage: python3 .ci/summary.py [--require-blender] [--real-blender=NAME] NAME=PATH [...]
 
 Prints one line per run and a closing ``total: N passed, N failed, N skipped`` line. Exits 1
 when any run failed, errored, stopped early (no JSON), ran no test, or, with
-``--require-blender``, ran no Blender test. Standard library only: it runs before any venv.
+``--require-blender``, ran no Blender test: a bpy-wheel test, or for the run named by
+``--real-blender=NAME`` (the real-Blender tier), a real-Blender test. Standard library only: it
+runs before any venv.
 """
 
 from __future__ import annotations
@@ -16,7 +18,8 @@ from pathlib import Path
 
 def main(argv: list[str]) -> int:
     require_blender = "--require-blender" in argv
-    runs = [a.split("=", 1) for a in argv if a != "--require-blender"]
+    real = {a.split("=", 1)[1] for a in argv if a.startswith("--real-blender=")}
+    runs = [a.split("=", 1) for a in argv if not a.startswith("--")]
     if not runs or any(len(r) != 2 for r in runs):
         print(__doc__.strip().splitlines()[2], file=sys.stderr)
         return 2
@@ -33,14 +36,18 @@ def main(argv: list[str]) -> int:
             continue
         for key in totals:
             totals[key] += run[key]
+        ran = (f"{run.get('real_blender_ran', 0)} real-Blender tests ran" if name in real
+               else f"{run['blender_ran']} Blender tests ran")
         print(f"{name}: {run['environment']}: {run['passed']} passed, {run['failed']} failed, "
               f"{run['skipped']} skipped, {run['errors']} errors, "
-              f"{run['blender_ran']} Blender tests ran (pytest exit {run['exitstatus']})")
+              f"{ran} (pytest exit {run['exitstatus']})")
         if run["failed"] or run["errors"] or run["exitstatus"] not in (0, 5):
             problems.append(f"{name} failed (pytest exit {run['exitstatus']})")
         if run["passed"] + run["failed"] == 0:
             problems.append(f"{name} ran no test")
-        if require_blender and run["blender_ran"] == 0:
+        if require_blender and name in real and run.get("real_blender_ran", 0) == 0:
+            problems.append(f"{name} ran no real-Blender test")
+        elif require_blender and name not in real and run["blender_ran"] == 0:
             problems.append(f"{name} ran no Blender test")
 
     for problem in problems:

@@ -52,6 +52,8 @@ def parse_args(argv):
     p.add_argument("--resolution", nargs=2, type=int, metavar=("W", "H"))
     p.add_argument("--samples", type=int, default=1, metavar="N",
                    help="samples per pixel (a square: 1, 4, 9, ...); 1 samples pixel centres")
+    p.add_argument("--verbose", action="store_true",
+                   help="list every render setting changed for the study, and why")
     args = p.parse_args(argv)
     # the CLI's own checks, so that a direct call is refused the same way
     check_render_request(args.blend, args.demo, args.backend, args.engine, args.resolution,
@@ -151,15 +153,20 @@ def run(argv):
     materials = preflight.study_materials(objects)
     for warning in warnings:
         print(f"warning: {warning}", file=sys.stderr)
+    source = f"demo '{args.demo}'" if args.demo else os.path.basename(args.blend)
+    width, height = (scene.render.resolution_x * scene.render.resolution_percentage // 100,
+                     scene.render.resolution_y * scene.render.resolution_percentage // 100)
+    print(f"Phong Study: rendering {source} ({len(objects)} object(s), {len(materials)} "
+          f"material(s)) {args.mode} / {args.backend} / {args.engine} at {width}x{height} in "
+          f"Blender {bpy.app.version_string}", flush=True)
     result = render_into(scene, os.path.abspath(args.output), engine, args.samples)
-    print(f"Phong Study: {args.mode} / {args.backend} / {args.engine}, "
-          f"{len(objects)} object(s), {len(materials)} material(s)")
-    print("Render settings (what and why):")
-    for name, value, why in result["settings"]:
-        print(f"  {name} = {value!r}: {why}")
-    print(f"render: {result['render']} ({result['render_seconds']:.3f} s)")
-    print(f"scene: {result['scene']}")
-    print(f"info: {result['info']}")
+    if args.verbose:
+        print("Render settings (what and why):")
+        for name, value, why in result["settings"]:
+            print(f"  {name} = {value!r}: {why}")
+    print(f"render: {result['render']} ({result['render_seconds']:.2f} s)")
+    print(f"scene files: {result['scene']} (+ .npz); the {len(result['settings'])} render "
+          f"settings changed for the study, and why: {result['info']}")
     return 0
 
 

@@ -19,6 +19,10 @@ VERIFY_SUBDIR = "verify"
 COMPARISON_SUBDIR = "comparison"
 COMPARISON_IMAGE = "comparison.png"
 
+#: The tooltip opening of each mode button: "Flat · per triangle: evaluate ...".
+_MODE_DESCRIPTIONS = {c.ident: f"{c.label}: {c.description}" for c in variants.MODES}
+
+
 def _report_all(op, messages):
     for level, text in messages:
         op.report({level}, text)
@@ -118,6 +122,11 @@ class PHONG_OT_set_mode(Operator):
 
     mode: EnumProperty(name="Mode", items=properties.SHADING_MODES, default="PHONG")
 
+    @classmethod
+    def description(cls, context, props):
+        # The tooltip of each of the three buttons: the docstring, with what its mode does.
+        return f"{_MODE_DESCRIPTIONS[props.mode]}. {cls.__doc__}"
+
     def execute(self, context):
         from .preflight import study_materials
         materials = study_materials(context.selected_objects)
@@ -133,58 +142,159 @@ class PHONG_OT_set_mode(Operator):
         return {"FINISHED"}
 
 
-class PHONG_OT_render_study(Operator):
+class _SteppedOperator:
+    """A long operator in steps, with progress a person can see.
+
+    ``_start(context)`` checks the input (reporting and returning None when it is bad) and
+    returns a generator that does the work, yielding ``(done, total, text)`` after each step and
+    returning the operator's result set. ``execute`` (scripts, ``--background``) runs it
+    through; ``invoke`` (a click) runs one step per timer event, so Blender redraws in between:
+    a progress bar in the Phong tab, the step in the status bar, the progress cursor. Esc
+    cancels between steps; the generator's ``finally`` puts the user's state back either way.
+
+    The render operators name their output folder (``subdir``) and write ``_steps_of(context,
+    out_dir, render_study, materials)``; the shared checks run first (``_prepare_render``).
+    """
+
+    subdir = RENDER_SUBDIR
+    #: Whether the render is verified (the preflight then checks what the evaluator needs).
+    verifies = False
+
+    def _start(self, context):
+        prepared = _prepare_render(self, context, self.subdir, verify=self.verifies)
+        if prepared is None:
+            return None
+        return self._steps_of(context, *prepared)
+
+    def execute(self, context):
+        steps = self._start(context)
+        if steps is None:
+            return {"CANCELLED"}
+        progress = _Progress(context, self.bl_label)
+        try:
+            while True:
+                try:
+                    progress.show(*next(steps))
+                except StopIteration as stop:
+                    return stop.value
+        finally:
+            steps.close()
+            progress.end()
+
+    def invoke(self, context, event):
+        steps = self._start(context)
+        if steps is None:
+            return {"CANCELLED"}
+        self._steps = steps
+        self._progress = _Progress(context, self.bl_label)
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.05, window=context.window)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._finish(context)
+            self.report({"WARNING"}, f"{self.bl_label} cancelled")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"RUNNING_MODAL"}  # the study is being rendered: no edits meanwhile
+        try:
+            self._progress.show(*next(self._steps))
+        except StopIteration as stop:
+            self._finish(context)
+            return stop.value
+        except Exception:
+            self._finish(context)
+            raise
+        return {"RUNNING_MODAL"}
+
+    def _finish(self, context):
+        context.window_manager.event_timer_remove(self._timer)
+        self._steps.close()
+        self._progress.end()
+
+
+class _Progress:
+    """Progress of a stepped operator: ``window_manager.phong_study`` (drawn as a bar in the
+    Phong tab), the status bar text and the progress cursor (``progress_begin/update/end``)."""
+
+    def __init__(self, context, label):
+        self.context = context
+        self.label = label
+        self.wm = context.window_manager
+        self.wm.progress_begin(0, 100)
+        self.wm.phong_study.task = label
+        self.wm.phong_study.progress = 0.0
+        self.wm.phong_study.step = "Starting"
+        self._redraw()
+
+    def show(self, done, total, text):
+        factor = done / total if total else 1.0
+        self.wm.phong_study.progress = factor
+        self.wm.phong_study.step = text
+        self.wm.progress_update(int(100 * factor))
+        self._redraw(f"{self.label}: {text} ({done}/{total}) · Esc to cancel")
+
+    def end(self):
+        self.wm.phong_study.task = ""
+        self.wm.phong_study.step = ""
+        self.wm.progress_end()
+        self._redraw(None)
+
+    def _redraw(self, status=False):
+        workspace = getattr(self.context, "workspace", None)
+        if status is not False and workspace is not None:
+            workspace.status_text_set(status)
+        screen = getattr(self.context, "screen", None)
+        for area in (screen.areas if screen is not None else ()):
+            if area.type in ("VIEW_3D", "PROPERTIES"):
+                area.tag_redraw()
+
+
+class PHONG_OT_render_study(_SteppedOperator, Operator):
     """Render the study objects in their current shading mode with the study's render
     settings, and write the evaluator's scene files next to the render"""
 
     bl_idname = "phong.render_study"
     bl_label = "Render Study"
     bl_options = {"REGISTER", "UNDO"}
+    subdir = RENDER_SUBDIR
 
-    def execute(self, context):
-        prepared = _prepare_render(self, context, RENDER_SUBDIR)
-        if prepared is None:
-            return {"CANCELLED"}
-        out_dir, render_study, materials = prepared
+    def _steps_of(self, context, out_dir, render_study, materials):
         scene = context.scene
-        wm = context.window_manager
-        wm.progress_begin(0, 1)
+        yield 0, 1, f"Rendering {_modes_label(materials)}"
         try:
             seconds, path = _timed_render(render_study, scene, out_dir)
         except Exception as exc:
             self.report({"ERROR"}, f"The study render of scene '{scene.name}' failed: {exc}")
             return {"CANCELLED"}
-        finally:
-            wm.progress_end()
         scene.phong_study.render_time = seconds
         self.report({"INFO"}, f"Rendered {_modes_label(materials)} in {seconds:.2f} s: {path}")
         return {"FINISHED"}
 
 
-class PHONG_OT_render_comparison(Operator):
+class PHONG_OT_render_comparison(_SteppedOperator, Operator):
     """Render the study in flat, Gouraud and Phong shading and put the three side by side
     in one image, each labelled with its mode and its render time"""
 
     bl_idname = "phong.render_comparison"
     bl_label = "Render Comparison"
     bl_options = {"REGISTER", "UNDO"}
+    subdir = COMPARISON_SUBDIR
 
-    def execute(self, context):
+    def _steps_of(self, context, out_dir, render_study, materials):
         import os
 
         from . import comparison
-        prepared = _prepare_render(self, context, COMPARISON_SUBDIR)
-        if prepared is None:
-            return {"CANCELLED"}
-        out_dir, render_study, materials = prepared
         scene = context.scene
-        wm = context.window_manager
         modes = [ident for ident, _, _ in properties.SHADING_MODES]
         saved = {m.name: m.phong_study.shading_mode for m in materials}
+        total = len(modes) + 1
         tiles = []
-        wm.progress_begin(0, len(modes) + 1)
         try:
             for k, mode in enumerate(modes):
+                yield k, total, f"Rendering {variants.label(variants.MODES, mode)}"
                 for material in materials:
                     if material.phong_study.shading_mode != mode:
                         material.phong_study.shading_mode = mode
@@ -193,58 +303,59 @@ class PHONG_OT_render_comparison(Operator):
                 seconds, path = _timed_render(render_study, scene, sub)
                 tiles.append((comparison.load_linear_rgb(path),
                               f"{variants.label(variants.MODES, mode)} · {seconds:.2f} s"))
-                wm.progress_update(k + 1)
+            yield len(modes), total, "Composing the comparison image"
             target = os.path.join(os.path.dirname(out_dir), COMPARISON_IMAGE)
             comparison.write_comparison(tiles, target)
         except Exception as exc:
             self.report({"ERROR"}, f"The comparison of scene '{scene.name}' failed: {exc}")
             return {"CANCELLED"}
         finally:
-            # The user's modes come back whatever happened.
+            # The user's modes come back whatever happened, a cancel included.
             for material in materials:
                 if material.phong_study.shading_mode != saved[material.name]:
                     material.phong_study.shading_mode = saved[material.name]
-            wm.progress_end()
         scene.phong_study.comparison_path = target
         self.report({"INFO"}, "Comparison: " + "; ".join(label for _, label in tiles) +
                     f": {target}")
         return {"FINISHED"}
 
 
-class PHONG_OT_verify(Operator):
-    """Render the study, evaluate the formula without Blender and compare: shows the max
-    error, the share of pixels within tolerance and the render time, and writes a report with
-    a heat-map"""
+class PHONG_OT_verify(_SteppedOperator, Operator):
+    """Render the study, evaluate the formula without Blender and compare: shows the verdict,
+    the max error, the share of pixels within tolerance and the render time, and writes a
+    report with a heat-map"""
 
     bl_idname = "phong.verify"
     bl_label = "Verify"
     bl_options = {"REGISTER", "UNDO"}
+    subdir = VERIFY_SUBDIR
+    verifies = True
 
-    def execute(self, context):
+    def _start(self, context):
         from . import verify
-        prepared = _prepare_render(self, context, VERIFY_SUBDIR, verify=True)
-        if prepared is None:
-            return {"CANCELLED"}
-        out_dir, render_study, materials = prepared
+        try:
+            verify.check_evaluator()  # before the render: what to install, at once
+        except verify.VerifyError as exc:
+            self.report({"ERROR"}, str(exc))
+            return None
+        return super()._start(context)
+
+    def _steps_of(self, context, out_dir, render_study, materials):
+        from . import verify
         scene = context.scene
         settings = scene.phong_study
-        wm = context.window_manager
-        wm.progress_begin(0, 2)
+        yield 0, 2, f"Rendering {_modes_label(materials)}"
         try:
-            try:
-                seconds, _ = _timed_render(render_study, scene, out_dir)
-            except Exception as exc:
-                self.report({"ERROR"}, f"The study render of scene '{scene.name}' failed: {exc}")
-                return {"CANCELLED"}
-            wm.progress_update(1)
-            try:
-                result = verify.run_verify(out_dir, properties.effective_tolerance(settings))
-            except verify.VerifyError as exc:
-                self.report({"ERROR"}, str(exc))
-                return {"CANCELLED"}
-            wm.progress_update(2)
-        finally:
-            wm.progress_end()
+            seconds, _ = _timed_render(render_study, scene, out_dir)
+        except Exception as exc:
+            self.report({"ERROR"}, f"The study render of scene '{scene.name}' failed: {exc}")
+            return {"CANCELLED"}
+        yield 1, 2, "Evaluating the formula and comparing"
+        try:
+            result = verify.run_verify(out_dir, properties.effective_tolerance(settings))
+        except verify.VerifyError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
         settings.has_result = True
         settings.passed = result.passed
         settings.max_error = result.max_error

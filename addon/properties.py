@@ -100,6 +100,10 @@ def _material_update(self, context):
     material = self.id_data
     if _deferred[0] or not self.is_study or context is None or context.scene is None:
         return
+    if self.backend == "OSL" and not bpy.app.build_options.cycles_osl:
+        # Nothing to build with: the material keeps its tree, the panels say OSL is unavailable
+        # and a render is refused with the reason (study.check_render).
+        return
     rebuild_material(material, context.scene)
 
 
@@ -156,7 +160,7 @@ class PHONG_MaterialSettings(PropertyGroup):
         default=DEFAULT_EXPONENT, update=_material_update,
     )
     specular_model: EnumProperty(
-        name="Specular Model",
+        name="Highlight",
         description="How the specular term measures closeness to the mirror direction",
         items=SPECULAR_MODELS, default="PHONG", update=_material_update,
     )
@@ -326,8 +330,30 @@ class PHONG_ObjectSettings(PropertyGroup):
         del bpy.types.Object.phong_study
 
 
+# --- window manager (not saved in files) -----------------------------------------------------
+
+class PHONG_WindowSettings(PropertyGroup):
+    """The long operation running now (Render Comparison, Verify...), for the progress bar."""
+
+    task: StringProperty(name="Task", default="",
+                         description="The Phong Study operation running now (empty: none)")
+    step: StringProperty(name="Step", default="", description="What it is doing")
+    progress: FloatProperty(name="Progress", default=0.0, min=0.0, max=1.0, subtype="FACTOR",
+                            description="How far it is")
+
+    @classmethod
+    def register(cls):
+        bpy.types.WindowManager.phong_study = PointerProperty(
+            name="Phong Study", description="Phong Study progress", type=cls)
+
+    @classmethod
+    def unregister(cls):
+        del bpy.types.WindowManager.phong_study
+
+
 # Registration order: nested groups before the groups that hold them.
 classes = (
+    PHONG_WindowSettings,
     PHONG_MaterialSettings,
     PHONG_LightSettings,
     PHONG_SceneSettings,

@@ -1,6 +1,9 @@
 """One study render: configure, render to ``render.exr`` (multilayer: Combined + the ambient,
 diffuse and specular AOVs), export the evaluator's scene files beside it, and record timings
 and the settings report in ``render.json``.
+
+Progress is the caller's to show (the operators show theirs step by step): Blender's progress
+API is not nested, so this module does not begin its own.
 """
 
 import json
@@ -14,24 +17,6 @@ from . import export, render_settings
 RENDER_NAME = "render.exr"
 SCENE_NAME = "scene.json"
 INFO_NAME = "render.json"
-
-
-class _Progress:
-    """window_manager.progress_* when there is a window manager (the UI), else nothing."""
-
-    def __init__(self, steps):
-        wm = getattr(bpy.context, "window_manager", None)
-        self.wm = wm if wm is not None and getattr(bpy.context, "window", None) else None
-        if self.wm is not None:
-            self.wm.progress_begin(0, steps)
-
-    def update(self, step):
-        if self.wm is not None:
-            self.wm.progress_update(step)
-
-    def end(self):
-        if self.wm is not None:
-            self.wm.progress_end()
 
 
 def render_study(scene, out_dir, engine="CYCLES", aa_samples=1, restore=False):
@@ -51,26 +36,23 @@ def render_study(scene, out_dir, engine="CYCLES", aa_samples=1, restore=False):
     exr_path = os.path.join(out_dir, RENDER_NAME)
     json_path = os.path.join(out_dir, SCENE_NAME)
     undo = []
-    progress = _Progress(3)
     old_path = scene.render.filepath
     try:
         report = render_settings.configure_study_render(scene, engine, aa_samples, undo=undo)
+        # As plain values now: what the study created (its black world) is gone after restore.
+        settings = [[name, _jsonable(value), why] for name, value, why in report]
         scene.render.filepath = exr_path
-        progress.update(1)
         t0 = time.perf_counter()
         bpy.ops.render.render(write_still=True, scene=scene.name)
         render_seconds = time.perf_counter() - t0
-        progress.update(2)
         t0 = time.perf_counter()
         depsgraph = bpy.context.evaluated_depsgraph_get()
         export.export_scene(depsgraph, scene, json_path, engine.lower(), aa_samples)
         export_seconds = time.perf_counter() - t0
-        progress.update(3)
     finally:
         scene.render.filepath = old_path
         if restore:
             render_settings.restore_settings(undo)
-        progress.end()
     if not os.path.isfile(exr_path):
         raise RuntimeError(f"Blender finished the render but wrote no file at {exr_path}")
     info = {
@@ -83,7 +65,7 @@ def render_study(scene, out_dir, engine="CYCLES", aa_samples=1, restore=False):
         "export_seconds": export_seconds,
         "render": RENDER_NAME,
         "scene": SCENE_NAME,
-        "settings": [[name, _jsonable(value), why] for name, value, why in report],
+        "settings": settings,
     }
     info_path = os.path.join(out_dir, INFO_NAME)
     with open(info_path, "w", encoding="utf-8") as f:

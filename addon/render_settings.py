@@ -48,6 +48,10 @@ class _Recorder:
     def note(self, label, value, why):
         self.report.append((label, value, why))
 
+    def added(self, remove):
+        """Something was created for the study: ``remove()`` takes it away on restore."""
+        self.undo.append((None, remove, None))
+
 
 def _black_world(scene, rec):
     """A world that adds nothing: black background, strength 0 (the user's world is untouched,
@@ -55,6 +59,9 @@ def _black_world(scene, rec):
     world = bpy.data.worlds.get(WORLD_NAME)
     if world is None:
         world = bpy.data.worlds.new(WORLD_NAME)
+        name = world.name
+        # Restored after the scene's own world is back (undo runs newest first).
+        rec.added(lambda: _remove_if_unused(bpy.data.worlds, name))
     world.color = (0.0, 0.0, 0.0)
     tree = world.node_tree
     if tree is not None:
@@ -112,6 +119,7 @@ def _aovs(scene, rec):
             aov = layer.aovs.add()
             aov.name = term
             aov.type = "COLOR"
+            rec.added(lambda layer=layer, term=term: _remove_aov(layer, term))
             rec.note(f"{layer.name}.aovs[{term!r}]", "COLOR",
                      f"the study shaders write the {term} term to this AOV")
 
@@ -220,11 +228,26 @@ def configure_study_render(scene, engine="CYCLES", aa_samples=1, undo=None):
 
 
 def restore_settings(undo):
-    """Put back what :func:`configure_study_render` changed (newest first). AOVs it added stay:
-    they are harmless and the study materials need them."""
+    """Put back what :func:`configure_study_render` changed (newest first) and remove what it
+    added (the black world, the AOVs on the view layers), so the user's scene is as it was."""
     for owner, attr, old in reversed(undo):
         try:
-            setattr(owner, attr, old)
-        except (AttributeError, TypeError, ValueError):
+            if owner is None:
+                attr()
+            else:
+                setattr(owner, attr, old)
+        except (AttributeError, TypeError, ValueError, ReferenceError, RuntimeError):
             pass
+
+
+def _remove_if_unused(collection, name):
+    block = collection.get(name)
+    if block is not None and block.users == 0:
+        collection.remove(block)
+
+
+def _remove_aov(layer, name):
+    aov = next((a for a in layer.aovs if a.name == name), None)
+    if aov is not None:
+        layer.aovs.remove(aov)
 

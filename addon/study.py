@@ -296,6 +296,13 @@ def _purge_unused():
         if material.phong_study.is_study and material.users == 0 and material.library is None:
             bpy.data.materials.remove(material)
             removed += 1
+    # The OSL backend's shader texts, once no study material of that name is left.
+    from .builders.osl_builder import TEXT_PREFIX
+    for text in list(bpy.data.texts):
+        if text.name.startswith(TEXT_PREFIX) and text.library is None:
+            material = bpy.data.materials.get(text.name[len(TEXT_PREFIX):])
+            if material is None or not material.phong_study.is_study:
+                bpy.data.texts.remove(text)
     # Groups the builders made are named after the study; drop those left without a user.
     for _ in range(4):  # nested groups free their children one level per pass
         orphans = [g for g in bpy.data.node_groups

@@ -1,11 +1,27 @@
 """Panels: Material tab "Phong Study", Light data "Phong Study", and the 3D Viewport sidebar tab
-"Phong" (apply / restore, quick mode switching, render, compare, verify, last result)."""
+"Phong".
+
+The sidebar tab is laid out as Blender's own panels are: one control per thing, labels on the
+left of a property split, sub-panels a person can fold.
+- **Phong Study**: Apply / Restore, and the shading mode of the selected study objects as one
+  row of three buttons (the mode the active material shows is pressed in).
+- **Material**: the active object's study material (the coefficients, specular model,
+  backend; the OSL backend is shown unavailable, with the reason, where this Blender has none).
+- **Render & Verify**: the study's render settings and the three render buttons, with a
+  progress bar while one of them runs.
+- **Last Result**: the last Verify's verdict in words, its numbers, where the report and the
+  comparison image went.
+"""
 
 import bpy
 from bpy.types import Panel
 
-from . import properties
+from . import environment, properties
 from .livelinks import SUPPORTED_LIGHT_TYPES
+
+#: Short names of the modes for the sidebar's row of three buttons (the enum's own names, such
+#: as "Gouraud · per vertex", do not fit a third of the sidebar).
+_MODE_SHORT = {ident: name.split(" ")[0] for ident, name, _ in properties.SHADING_MODES}
 
 
 def _active_study_material(context):
@@ -22,17 +38,46 @@ def _wrapped_label(layout, context, text, icon="NONE"):
     """``text`` as label lines that fit the region's width (a label never wraps by itself)."""
     import textwrap
     region = getattr(context, "region", None)
-    scale = context.preferences.system.ui_scale if getattr(context, "preferences", None) else 1
-    # About 7 px per character of Blender's UI font at scale 1, less the panel's margins.
-    width = max(20, int(((region.width if region else 300) - 30) / (7 * scale)))
+    preferences = getattr(context, "preferences", None)
+    scale = preferences.system.ui_scale if preferences is not None else 1.0
+    # About 6.5 px per character of Blender's UI font at scale 1, less the panel's margins.
+    width = max(20, int(((region.width if region else 300) - 40) / (6.5 * scale)))
     col = layout.column(align=True)
     for k, line in enumerate(textwrap.wrap(text, width) or [""]):
-        col.label(text=line, icon=icon if k == 0 else "BLANK1" if icon != "NONE" else "NONE")
+        col.label(text=line, icon=icon if k == 0 else ("BLANK1" if icon != "NONE" else "NONE"))
 
 
-def _draw_material_settings(layout, settings):
-    layout.prop(settings, "shading_mode")
-    layout.prop(settings, "backend")
+def _split_label(layout, text):
+    """A property-split row for a control that is not a property (its label on the left, right
+    aligned, as ``use_property_split`` draws it). Returns the right-hand column."""
+    split = layout.split(factor=0.4, align=True)
+    left = split.column()
+    left.alignment = "RIGHT"
+    left.label(text=text)
+    return split.column()
+
+
+def _draw_backend(layout, settings):
+    """The backend as two buttons, OSL unavailable (greyed, with the reason) where this Blender
+    cannot render it."""
+    reason = environment.osl_unavailable_reason()
+    row = _split_label(layout, "Backend").row(align=True)
+    row.use_property_split = False  # prop_enum would draw a label of its own
+    row.prop_enum(settings, "backend", "NODES")
+    sub = row.row(align=True)
+    sub.enabled = reason is None
+    sub.prop_enum(settings, "backend", "OSL")
+    if reason is not None:
+        # The reason in full is the tooltip of the greyed OSL button's row: a label has none,
+        # so say it short here (environment.osl_unavailable_reason has the long form).
+        note = _split_label(layout, "")
+        if settings.backend == "OSL":
+            note.label(text="No OSL here: use Nodes", icon="ERROR")
+        else:
+            note.label(text="No OSL in this Blender", icon="INFO")
+
+
+def _draw_coefficients(layout, settings):
     layout.prop(settings, "specular_model")
     col = layout.column()
     col.prop(settings, "ambient")
@@ -42,34 +87,57 @@ def _draw_material_settings(layout, settings):
 
 
 class PHONG_PT_material(Panel):
-    """The study material's coefficients and shading mode."""
+    """The study material's shading mode, backend and coefficients."""
 
     bl_label = "Phong Study"
     bl_idname = "PHONG_PT_material"
     bl_space_type = "PROPERTIES"
     bl_region_type = "WINDOW"
     bl_context = "material"
+    # Add-on panels can only follow Blender's own (bl_order >= 0, ties in registration order):
+    # this one comes after Surface and Settings, before Viewport Display (order 10). Kept short
+    # so it is visible without scrolling in a 1000-px-high window (tests/real_blender checks).
 
     @classmethod
     def poll(cls, context):
-        return getattr(context, "material", None) is not None
+        material = getattr(context, "material", None)
+        return material is not None and material.phong_study.is_study
 
     def draw(self, context):
         layout = self.layout
         layout.use_property_split = True
         layout.use_property_decorate = False
-        material = context.material
-        settings = material.phong_study
-        if not settings.is_study:
-            layout.label(text="Not a study material", icon="INFO")
-            layout.operator("phong.apply_study", icon="SHADING_RENDERED")
-            return
-        _draw_material_settings(layout, settings)
+        settings = context.material.phong_study
+        layout.prop(settings, "shading_mode")
+        _draw_backend(layout, settings)
+        _draw_coefficients(layout, settings)
         if settings.source is not None:
             layout.label(text=f"Stands in for '{settings.source.name}'", icon="MATERIAL")
         ob = context.object
         if ob is not None and ob.phong_study.applied:
             layout.operator("phong.restore", icon="LOOP_BACK")
+
+
+class PHONG_PT_material_apply(Panel):
+    """For a material that is not a study material: how to make one (closed by default, so the
+    user's own material work is not cluttered)."""
+
+    bl_label = "Phong Study"
+    bl_idname = "PHONG_PT_material_apply"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "material"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        material = getattr(context, "material", None)
+        return material is not None and not material.phong_study.is_study
+
+    def draw(self, context):
+        layout = self.layout
+        layout.label(text="Not a study material", icon="INFO")
+        layout.operator("phong.apply_study", icon="SHADING_RENDERED")
 
 
 class PHONG_PT_light(Panel):
@@ -103,14 +171,17 @@ class PHONG_PT_light(Panel):
         col.prop(settings, "attenuation")
 
 
-class PHONG_PT_viewport(Panel):
-    """Quick access: apply / restore and the shading mode of the selected objects."""
-
-    bl_label = "Phong Study"
-    bl_idname = "PHONG_PT_viewport"
+class _SidebarPanel:
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "Phong"
+
+
+class PHONG_PT_viewport(_SidebarPanel, Panel):
+    """Apply / restore, and the shading mode of the selected study objects."""
+
+    bl_label = "Phong Study"
+    bl_idname = "PHONG_PT_viewport"
 
     def draw(self, context):
         layout = self.layout
@@ -121,26 +192,39 @@ class PHONG_PT_viewport(Panel):
         if material is None:
             layout.label(text="Select a mesh and apply the study", icon="INFO")
             return
-        layout.label(text=material.name, icon="MATERIAL")
-        layout.prop(material.phong_study, "shading_mode", expand=True)
-        col = layout.column(align=True)
-        col.label(text="All selected:")
-        row = col.row(align=True)
-        for ident, name, _ in properties.SHADING_MODES:
-            row.operator("phong.set_mode", text=name.split(" ")[0]).mode = ident
+        layout.label(text="Shading Mode")
+        row = layout.row(align=True)
+        for ident, _, _ in properties.SHADING_MODES:
+            row.operator("phong.set_mode", text=_MODE_SHORT[ident],
+                         depress=material.phong_study.shading_mode == ident).mode = ident
+
+
+class PHONG_PT_viewport_material(_SidebarPanel, Panel):
+    """The active object's study material."""
+
+    bl_label = "Material"
+    bl_idname = "PHONG_PT_viewport_material"
+    bl_parent_id = "PHONG_PT_viewport"
+
+    @classmethod
+    def poll(cls, context):
+        return _active_study_material(context) is not None
+
+    def draw(self, context):
+        layout = self.layout
         layout.use_property_split = True
         layout.use_property_decorate = False
-        _draw_material_settings(layout, material.phong_study)
+        material = _active_study_material(context)
+        layout.label(text=material.name, icon="MATERIAL")
+        _draw_backend(layout, material.phong_study)
+        _draw_coefficients(layout, material.phong_study)
 
 
-class PHONG_PT_viewport_render(Panel):
+class PHONG_PT_viewport_render(_SidebarPanel, Panel):
     """Study render settings and the render / compare / verify buttons."""
 
     bl_label = "Render & Verify"
     bl_idname = "PHONG_PT_viewport_render"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Phong"
     bl_parent_id = "PHONG_PT_viewport"
 
     def draw(self, context):
@@ -159,16 +243,18 @@ class PHONG_PT_viewport_render(Panel):
         col.operator("phong.render_study", icon="RENDER_STILL")
         col.operator("phong.render_comparison", icon="IMAGE")
         col.operator("phong.verify", icon="CHECKMARK")
+        running = context.window_manager.phong_study
+        if running.task:
+            layout.progress(factor=running.progress, type="BAR",
+                            text=f"{running.task}: {running.step}")
 
 
-class PHONG_PT_viewport_result(Panel):
-    """The last Verify: max error, share within tolerance, render time, report."""
+class PHONG_PT_viewport_result(_SidebarPanel, Panel):
+    """The last Verify: its verdict in words, max error, share within tolerance, render time,
+    report; and the last comparison image."""
 
     bl_label = "Last Result"
     bl_idname = "PHONG_PT_viewport_result"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Phong"
     bl_parent_id = "PHONG_PT_viewport"
 
     def draw(self, context):
@@ -177,12 +263,12 @@ class PHONG_PT_viewport_result(Panel):
         if not settings.has_result:
             layout.label(text="No verify run yet")
         else:
-            if settings.passed:
-                layout.label(text=f"Passed · {settings.last_mode}", icon="CHECKMARK")
-            else:
-                layout.label(text=f"Failed · {settings.last_mode}", icon="ERROR")
+            icon = "CHECKMARK" if settings.passed else "ERROR"
+            layout.label(text=settings.last_mode, icon=icon)
             if settings.summary:
                 _wrapped_label(layout, context, settings.summary)
+            layout.use_property_split = True
+            layout.use_property_decorate = False
             col = layout.column()
             col.enabled = False  # results are read, not edited
             col.prop(settings, "max_error")
@@ -190,6 +276,7 @@ class PHONG_PT_viewport_result(Panel):
             col.prop(settings, "render_time")
             col.prop(settings, "report_path")
         if settings.comparison_path:
+            layout.use_property_split = True
             col = layout.column()
             col.enabled = False
             col.prop(settings, "comparison_path")
@@ -198,8 +285,10 @@ class PHONG_PT_viewport_result(Panel):
 # Parents before children.
 classes = (
     PHONG_PT_material,
+    PHONG_PT_material_apply,
     PHONG_PT_light,
     PHONG_PT_viewport,
+    PHONG_PT_viewport_material,
     PHONG_PT_viewport_render,
     PHONG_PT_viewport_result,
 )

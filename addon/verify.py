@@ -40,6 +40,8 @@ for name in ("numpy", "OpenImageIO", "blender_phong.cli"):
 if missing:
     print("PHONG_STUDY_MISSING " + "; ".join(missing), file=sys.stderr)
     sys.exit(3)
+if sys.argv[1:] == ["--check"]:
+    sys.exit(0)
 from blender_phong.cli import main
 sys.exit(main(["verify"] + sys.argv[1:]))
 """
@@ -110,13 +112,16 @@ def _summary(data):
     return "FAIL: some pixels are outside the tolerance (see the report)"
 
 
-def run_verify(out_dir, tolerance):
-    """Compare ``out_dir``'s render with the evaluator. tolerance: max abs error per channel."""
+#: Interpreters whose imports :func:`check_evaluator` has found complete in this session.
+_CHECKED = set()
+
+
+def _run_child(args, timeout):
+    """Run CHILD with ``args``; raises VerifyError when it cannot start or lacks a module."""
     python = eval_python()
-    cmd = [python, "-c", CHILD, out_dir, "--json", "--tol", repr(float(tolerance))]
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, env=child_env(),
-                              timeout=TIMEOUT_S)
+        proc = subprocess.run([python, "-c", CHILD, *args], capture_output=True, text=True,
+                              env=child_env(), timeout=timeout)
     except (OSError, subprocess.TimeoutExpired) as exc:
         raise VerifyError(f"Could not run the evaluator with '{python}' ({exc}): set "
                           "PHONG_STUDY_EVAL_PYTHON to a Python with numpy and OpenImageIO"
@@ -129,6 +134,26 @@ def run_verify(out_dir, tolerance):
                               "reinstall the Phong Study extension")
         raise VerifyError("Verify needs the evaluator's modules: " + environment.install_hint(
             [m for m in missing if m != "blender_phong"], python))
+    return proc, lines
+
+
+def check_evaluator():
+    """Raise VerifyError (saying what to install) unless the evaluator's Python can import
+    numpy, OpenImageIO and blender_phong. Checked once per interpreter and session, and before
+    the render, so a missing module is said at once rather than after the render."""
+    python = eval_python()
+    if python in _CHECKED:
+        return
+    proc, lines = _run_child(["--check"], timeout=120)
+    if proc.returncode != 0:
+        raise VerifyError(f"The evaluator's Python {python} failed to start: "
+                          f"{lines[-1] if lines else f'exit code {proc.returncode}'}")
+    _CHECKED.add(python)
+
+
+def run_verify(out_dir, tolerance):
+    """Compare ``out_dir``'s render with the evaluator. tolerance: max abs error per channel."""
+    proc, lines = _run_child([out_dir, "--json", "--tol", repr(float(tolerance))], TIMEOUT_S)
     if proc.returncode not in (0, 1):
         last = lines[-1] if lines else f"exit code {proc.returncode}"
         raise VerifyError(f"The evaluator refused '{out_dir}': {last}")

@@ -132,6 +132,7 @@ def build_parser():
     r.add_argument("--resolution", nargs=2, type=positive_int, metavar=("W", "H"))
     r.add_argument("--samples", type=positive_int, metavar="N",
                    help="anti-aliasing samples (a square: the evaluator supersamples a grid)")
+    _blender_options(r)
     r.set_defaults(func=cmd_render)
 
     v = sub.add_parser("verify", help="compare OUT_DIR/render.exr with the evaluation of "
@@ -146,6 +147,7 @@ def build_parser():
     d.add_argument("name", metavar="NAME")
     d.add_argument("-o", "--output", required=True, metavar="DIR")
     d.add_argument("--resolution", nargs=2, type=positive_int, metavar=("W", "H"))
+    _blender_options(d)
     d.set_defaults(func=cmd_demo)
 
     b = sub.add_parser("bench", help="the accuracy-versus-time study: error against the exact "
@@ -154,6 +156,53 @@ def build_parser():
     b.add_argument("bench_args", nargs=argparse.REMAINDER)
     b.set_defaults(func=cmd_bench)
     return p
+
+
+def _blender_options(parser):
+    parser.add_argument("--blender", metavar="PATH",
+                        help="a Blender program to run (default: $PHONG_STUDY_BLENDER, else the "
+                        "bpy wheel of this Python)")
+    parser.add_argument("--verbose", action="store_true",
+                        help="show Blender's own log (render progress, warnings) and every render "
+                        "setting; by default the log goes to OUT/blender.log")
+
+
+def _blender_log(args):
+    """Where the Blender child writes its own log: a temporary file (None with --verbose: the
+    terminal). :func:`_keep_log` moves it into the output folder afterwards; a refused render
+    leaves no folder, so the log cannot start there."""
+    if args.verbose:
+        return None
+    handle, path = tempfile.mkstemp(prefix="phong-study-blender-", suffix=".log")
+    os.close(handle)
+    return Path(path)
+
+
+def _keep_log(code, log, out_dir):
+    """Blender's log into ``out_dir/blender.log`` when there is a render to go with it (exit 0
+    or 1); after a crash (not 0, 1 or 2) it stays where it is and the one line says where;
+    after a refusal (2) it goes."""
+    if log is None or not log.exists():
+        return
+    if code in (0, 1) and Path(out_dir).is_dir():
+        shutil.move(str(log), str(Path(out_dir) / "blender.log"))
+    elif code not in (0, 1, 2):
+        print(f"{PROG}: Blender exited with status {code}; its log: {log}", file=sys.stderr)
+    else:
+        log.unlink()
+
+
+def _check_blender(args):
+    """The Blender to run: a program (--blender, $PHONG_STUDY_BLENDER) or the bpy wheel.
+    Raises BlenderNotFound / CLIError saying what to install or set."""
+    from .blender_runner import blender_program, bpy_python
+
+    if blender_program(args.blender) is not None:
+        return
+    python = bpy_python()  # BlenderNotFound says how to install bpy
+    if shutil.which(python) is None:
+        raise CLIError(f"{python}: the Python to run Blender in does not exist or cannot run "
+                       f"(check $PHONG_STUDY_BPY_PYTHON)")
 
 
 def _compare_options(parser, report_help):
@@ -332,14 +381,11 @@ def _render_info(path):
 
 
 def cmd_render(args):
-    from .blender_runner import bpy_python, run_module
+    from .blender_runner import run_module
 
     check_render_request(args.blend, args.demo, args.backend, args.engine, args.resolution,
                          args.samples)
-    python = bpy_python()  # BlenderNotFound says how to install bpy
-    if shutil.which(python) is None:
-        raise CLIError(f"{python}: the Python to run Blender in does not exist or cannot run "
-                       f"(check $PHONG_STUDY_BPY_PYTHON)")
+    _check_blender(args)
     out = out_folder(args.output, create=False)  # the child makes it, once nothing is refused
     _check_headless()
     child = [] if args.blend is None else [str(Path(args.blend).resolve())]
@@ -351,14 +397,19 @@ def cmd_render(args):
         child += ["--resolution", str(args.resolution[0]), str(args.resolution[1])]
     if args.samples is not None:
         child += ["--samples", str(args.samples)]
+    if args.verbose:
+        child += ["--verbose"]
     existed = out.is_dir()
     code = 1
+    log = _blender_log(args)
     try:
         with _private_temp_folder():
-            code = run_module("phong_study.headless", child).returncode
+            code = run_module("phong_study.headless", child, blender=args.blender,
+                              log=log).returncode
     finally:
         if code != 0:
             _remove_partial_render(out, existed)
+        _keep_log(code, log, out)
     return code
 
 
@@ -393,11 +444,16 @@ def _remove_partial_render(out, existed):
 
 
 def _check_headless():
-    """The add-on's headless entry must be installed. Checked by file, not by import: importing
-    the add-on package here would import bpy into this (OpenImageIO) process."""
-    spec = importlib.util.find_spec("phong_study")
-    folders = list(spec.submodule_search_locations or []) if spec is not None else []
-    if not any((Path(f) / "headless.py").is_file() for f in folders):
+    """The add-on's headless entry must be installed (pip) or beside this package (a checkout).
+    Checked by file, not by import: importing the add-on package here would import bpy into
+    this (OpenImageIO) process."""
+    from .blender_runner import BlenderNotFound, addon_init
+
+    try:
+        init = addon_init()
+    except BlenderNotFound:
+        init = None
+    if init is None or not (init.parent / "headless.py").is_file():
         raise CLIError("the add-on's headless entry (phong_study.headless) is not installed: "
                        "`pip install -e .` from the repository installs it")
 
@@ -406,7 +462,7 @@ def cmd_demo(args):
     """A classroom demo script when one is called NAME, else a built-in evaluator scene."""
     scripts = demo_scripts()
     if args.name in scripts:
-        return run_demo_script(scripts[args.name], Path(args.output), args.resolution)
+        return run_demo_script(scripts[args.name], Path(args.output), args.resolution, args)
     from . import demo
 
     if args.name in demo.NAMES:
@@ -427,21 +483,24 @@ def demo_scripts():
     return {p.stem: p for p in sorted(folder.glob("*.py")) if not p.name.startswith("_")}
 
 
-def run_demo_script(script, out_dir, resolution):
-    """Run ``script`` in a bpy child process, as ``blender --python script -- --out DIR``
-    would; its output streams through. Returns its exit code (0 all verified, 1 a verification
-    failed, 2 bad input)."""
-    from .blender_runner import bpy_python, run_script
+def run_demo_script(script, out_dir, resolution, args):
+    """Run ``script`` in Blender (a bpy child process, or the --blender program), as ``blender
+    --python script -- --out DIR`` would; its output streams through. Returns its exit code
+    (0 all verified, 1 a verification failed, 2 bad input)."""
+    from .blender_runner import run_script
 
-    python = bpy_python()  # BlenderNotFound says how to install bpy
-    if shutil.which(python) is None:
-        raise CLIError(f"{python}: the Python to run Blender in does not exist or cannot run "
-                       f"(check $PHONG_STUDY_BPY_PYTHON)")
+    _check_blender(args)
     out_dir = out_folder(out_dir)
     child = ["--", "--out", str(out_dir.resolve())]
     if resolution is not None:
         child += ["--resolution", str(resolution[0]), str(resolution[1])]
-    return run_script(script, child).returncode
+    log = _blender_log(args)
+    code = 1
+    try:
+        code = run_script(script, child, blender=args.blender, log=log).returncode
+    finally:
+        _keep_log(code, log, out_dir)
+    return code
 
 
 def run_demo(name, out_dir, args):

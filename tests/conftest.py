@@ -28,6 +28,11 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     group.addoption("--blender", choices=("auto", "require", "off"), default="auto",
                     help="run tests marked `blender`: auto = if bpy is installed (default), "
                          "require = fail when it is not, off = skip them")
+    group.addoption("--real-blender", choices=("auto", "require", "off"), default="auto",
+                    help="the real-Blender tier (tests/real_blender: a Blender program, its "
+                         "extension installer and GUI): auto = run it when the chroot is built "
+                         "or $PHONG_REAL_BLENDER is set (default), require = fail when neither "
+                         "is, off = do not collect it")
     group.addoption("--summary-json", metavar="PATH", default=None,
                     help="write this run's counts (passed, failed, ...) as JSON to PATH")
 
@@ -49,6 +54,13 @@ def pytest_configure(config: pytest.Config) -> None:
         raise pytest.UsageError(
             "--blender=require but this Python has no bpy: run `make test` (it builds .venv311 "
             "and .venv313), or `pip install -e .[blender]` on Python 3.11 / 3.13")
+
+
+def pytest_ignore_collect(collection_path: Path, config: pytest.Config) -> bool | None:
+    # The wheel runs of `make test` leave the real-Blender tier to its own run.
+    if config.getoption("--real-blender") == "off" and collection_path.name == "real_blender":
+        return True
+    return None
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
@@ -85,8 +97,11 @@ def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Co
         # Only test reports: collection errors are CollectReports without a `when`.
         return sum(1 for r in stats.get(key, []) if getattr(r, "when", None) is not None)
 
-    blender_ran = sum(1 for key in ("passed", "failed") for r in stats.get(key, [])
-                      if getattr(r, "when", None) == "call" and "blender" in r.keywords)
+    def ran(marker: str) -> int:
+        return sum(1 for key in ("passed", "failed") for r in stats.get(key, [])
+                   if getattr(r, "when", None) == "call" and marker in r.keywords)
+
+    blender_ran = ran("blender")
     counts = {
         "passed": count("passed"),
         "failed": count("failed"),
@@ -95,6 +110,7 @@ def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Co
         "xfailed": count("xfailed"),
         "xpassed": count("xpassed"),
         "blender_ran": blender_ran,
+        "real_blender_ran": ran("real_blender"),
         "hypothesis_tests": _HYPOTHESIS["tests"],
         "hypothesis_examples": _HYPOTHESIS["examples"],
     }
@@ -103,7 +119,8 @@ def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Co
     terminalreporter.write_line(
         f"phong-study: {head}: {counts['passed']} passed, {counts['failed']} failed, "
         f"{counts['skipped']} skipped, {counts['errors']} errors "
-        f"({blender_ran} Blender tests ran, exit status {int(exitstatus)})")
+        f"({blender_ran} Blender tests ran, {counts['real_blender_ran']} real-Blender tests ran, "
+        f"exit status {int(exitstatus)})")
     if _HYPOTHESIS["tests"]:
         terminalreporter.write_line(
             f"phong-study: hypothesis ran {_HYPOTHESIS['examples']} examples over "

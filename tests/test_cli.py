@@ -407,9 +407,12 @@ def test_render_without_the_headless_entry(capsys, tmp_path, monkeypatch):
     # blender_phong installed on its own (as the extension's wheel is): no add-on package
     import importlib.util
 
+    from blender_phong import blender_runner
+
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec",
                         lambda name, *a: None if name == "phong_study" else real(name, *a))
+    monkeypatch.setattr(blender_runner, "CHECKOUT_ADDON", tmp_path / "no-addon" / "__init__.py")
     assert_bad_input(run(capsys, "render", "--demo", "sphere", "-o", tmp_path / "o"),
                      "phong_study.headless")
 

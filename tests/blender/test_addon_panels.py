@@ -25,6 +25,16 @@ class Recorder:
     def prop(self, data, path, **kw):
         self._log.append(("prop", data, path, kw))
 
+    def prop_enum(self, data, path, value, **kw):
+        self._log.append(("prop", data, path, kw))
+        items = data.bl_rna.properties[path].enum_items.keys() \
+            if path in data.bl_rna.properties else ()
+        if value not in items:
+            self._log.append(("label", f"BAD ENUM {path}={value}", {}))
+
+    def progress(self, **kw):
+        self._log.append(("label", kw.get("text", ""), {}))
+
     def operator(self, idname, **kw):
         op = OperatorRecord(idname)
         self._log.append(("op", op, kw))
@@ -56,6 +66,8 @@ def check(log, panel, problems):
         icon = kw.get("icon")
         if icon is not None and icon not in ICONS:
             problems.append(f"{panel}: unknown icon {icon}")
+        if kind == "label" and entry[1].startswith("BAD ENUM"):
+            problems.append(f"{panel}: {entry[1]}")
         if kind == "prop":
             _, data, path, _ = entry
             if path not in data.bl_rna.properties:
@@ -124,7 +136,10 @@ st.has_result, st.passed, st.max_error, st.within_share = True, True, 3e-5, 0.99
 st.comparison_path = "/tmp/x.png"
 draw_all(sphere, sphere.active_material)
 st.passed, st.use_engine_tolerance = False, False
+st.summary = "FAIL: only 97.9% of the object's pixels could be judged, 99% needed"
+bpy.context.window_manager.phong_study.task = "Verify"  # a long operation running
 draw_all(sphere, sphere.active_material)
+bpy.context.window_manager.phong_study.task = ""
 bpy.ops.phong.restore()
 emit({"problems": problems, "drawn": drawn,
       "panels": [c.__name__ for c in ui.classes]})
