@@ -261,6 +261,9 @@ class PHONG_SceneSettings(PropertyGroup):
                                description="Wall-clock time of the last study render (seconds)")
     report_path: StringProperty(name="Report", default="", subtype="FILE_PATH",
                                 description="The last Verify's report")
+    saved_view: StringProperty(name="Saved View Settings", default="",
+                               description="The scene's own view settings (JSON), kept while "
+                                           "the study shows the viewport in Standard")
     summary: StringProperty(name="Verdict", default="",
                             description="The last Verify's verdict in one line, with the reason "
                                         "when it failed")

@@ -214,6 +214,9 @@ def apply_study(objects, scene, settings=None):
     if again:
         text += f"; {again} already had it and were rebuilt"
     messages.append(("INFO", text))
+    from . import view_settings
+    if (note := view_settings.apply(scene)) is not None:
+        messages.append(("INFO", note))
     return messages
 
 
@@ -336,5 +339,10 @@ def restore_study(objects):
     for ob in applied:
         _restore_object(ob, notes)
     _purge_unused()
+    from . import view_settings
+    for scene in bpy.data.scenes:
+        if not any(ob.phong_study.applied for ob in scene.objects):
+            if (note := view_settings.restore(scene)) is not None:
+                notes.append(("INFO", note))
     notes.append(("INFO", f"Restored the original materials of {len(applied)} object(s)"))
     return notes

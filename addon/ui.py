@@ -68,13 +68,12 @@ def _draw_backend(layout, settings):
     sub.enabled = reason is None
     sub.prop_enum(settings, "backend", "OSL")
     if reason is not None:
-        # The reason in full is the tooltip of the greyed OSL button's row: a label has none,
-        # so say it short here (environment.osl_unavailable_reason has the long form).
-        note = _split_label(layout, "")
+        # Full width, short enough for the narrowest sidebar (tests/real_blender checks that no
+        # label is cut off); environment.osl_unavailable_reason() has the long form.
         if settings.backend == "OSL":
-            note.label(text="No OSL here: use Nodes", icon="ERROR")
+            layout.label(text="No OSL here: use Nodes", icon="ERROR")
         else:
-            note.label(text="No OSL in this Blender", icon="INFO")
+            layout.label(text="This Blender has no OSL", icon="INFO")
 
 
 def _draw_coefficients(layout, settings):
@@ -187,7 +186,8 @@ class PHONG_PT_viewport(_SidebarPanel, Panel):
         layout = self.layout
         row = layout.row(align=True)
         row.operator("phong.apply_study", icon="SHADING_RENDERED")
-        row.operator("phong.restore", icon="LOOP_BACK")
+        # "Restore Originals" only just fits half the default sidebar (tests/real_blender).
+        row.operator("phong.restore", text="Restore", icon="LOOP_BACK")
         material = _active_study_material(context)
         if material is None:
             layout.label(text="Select a mesh and apply the study", icon="INFO")

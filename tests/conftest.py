@@ -116,6 +116,9 @@ def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Co
     }
     bpy = config.stash[BPY] or "no bpy"
     head = f"Python {platform.python_version()}, {bpy}"
+    real = getattr(config, "phong_real_blender", None)  # set by tests/real_blender/conftest.py
+    if real:
+        head += f", {real}"
     terminalreporter.write_line(
         f"phong-study: {head}: {counts['passed']} passed, {counts['failed']} failed, "
         f"{counts['skipped']} skipped, {counts['errors']} errors "

@@ -1,61 +1,86 @@
-"""Make the README's comparison image with the add-on's own Render Comparison operator.
+"""Make the README's comparison image, and the GUI screenshots of the docs, by a real click.
 
-    python tools/comparison_image.py docs/img/comparison.png
+    python tools/comparison_image.py docs/img/comparison.png [--screenshots docs/img/gui]
 
-Runs in a bpy child process (blender_phong.blender_runner): builds the headless demo scene,
-selects its meshes, Apply Study, then ``bpy.ops.phong.render_comparison``, and copies the
-labelled three-mode image it writes to the given path.
+Runs the real-Blender GUI session of the test suite (tests/real_blender/gui_session.py) in the
+real Blender (the chroot of ``.ci/real-blender``, or ``$PHONG_REAL_BLENDER``): the triptych demo's
+study opened in Blender on a virtual screen, the Phong tab opened and used with real clicks,
+**Render Comparison** clicked. The image that click wrote is copied to the given path; with
+``--screenshots`` the session's true screenshots are copied too.
 """
 
-import os
+from __future__ import annotations
+
+import argparse
+import json
 import shutil
 import sys
-import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from tools.real_blender import RealBlender, RealBlenderError  # noqa: E402
+
+#: The session's screenshots that the docs show, and their names there.
+DOC_SHOTS = {
+    "02-phong-tab.png": "phong-tab.png",
+    "03-material-tab.png": "material-tab.png",
+    "04-tooltip.png": "tooltip.png",
+    "05-material-phong.png": "material-preview.png",
+    "05-rendered-phong.png": "rendered-view.png",
+    "06-comparison-progress.png": "comparison-progress.png",
+    "07-verify-done.png": "verify-result.png",
+}
 
 
-def child(dest):
-    import bpy
-    import phong_study
-    from phong_study import headless
-
-    scene = headless.build_demo_sphere()
-    phong_study.register()
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python tools/comparison_image.py",
+                                description=__doc__.split("\n\n")[0])
+    p.add_argument("output", type=Path, help="where the comparison PNG goes")
+    p.add_argument("--screenshots", type=Path, help="copy the GUI screenshots here too")
+    p.add_argument("--resolution", nargs=2, type=int, default=(400, 400), metavar=("W", "H"))
+    args = p.parse_args(argv)
     try:
-        for ob in scene.objects:
-            ob.select_set(ob.type == "MESH")
-        bpy.context.view_layer.objects.active = bpy.data.objects["Sphere"]
-        assert bpy.ops.phong.apply_study() == {"FINISHED"}
-        scene.phong_study.output_dir = tempfile.mkdtemp(prefix="phong-comparison-")
-        assert bpy.ops.phong.render_comparison() == {"FINISHED"}
-        shutil.copy(bpy.path.abspath(scene.phong_study.comparison_path), dest)
-        print(f"wrote {dest}")
-    finally:
-        phong_study.unregister()
-
-
-def main(argv):
-    if len(argv) != 1:
-        print("usage: python tools/comparison_image.py OUT.png", file=sys.stderr)
+        rb = RealBlender()
+    except RealBlenderError as exc:
+        print(f"comparison_image: {exc}", file=sys.stderr)
         return 2
-    from blender_phong import blender_runner
-
-    dest = os.path.abspath(argv[0])
-    proc = blender_runner.run_script(__file__, ["--child", dest], capture=True, timeout=600)
-    sys.stdout.write(proc.stdout.splitlines()[-1] + "\n" if proc.stdout else "")
-    if proc.returncode != 0:
-        sys.stderr.write(proc.stderr[-3000:])
-    return proc.returncode
+    try:
+        rb.copy_project()
+        _, env, _ = rb.install_extension()
+        demo = rb.work / "study"
+        w, h = map(str, args.resolution)
+        made = rb.run([rb.blender, "--background", "--python",
+                       rb.path(rb.work / "project" / "demo_scenes" / "triptych.py"), "--",
+                       "--out", rb.path(demo), "--resolution", w, h], env=env, timeout=900)
+        if made.returncode != 0:
+            sys.stderr.write(made.stderr[-3000:])
+            return 1
+        out = rb.work / "gui"
+        session = rb.path(rb.work / "project" / "tests" / "real_blender" / "gui_session.py")
+        rb.gui([rb.blender, rb.path(demo / "triptych.blend"), "--python", session, "--",
+                rb.path(out)], env=env, timeout=1800)
+        result = json.loads((out / "result.json").read_text())
+        if result["problems"]:
+            print("comparison_image: the GUI session stopped: " + result["problems"][0],
+                  file=sys.stderr)
+            return 1
+        comparison = rb.host(result["last_result"]["comparison"])
+        args.output.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(comparison, args.output)
+        print(f"wrote {args.output} (clicked Render Comparison in Blender "
+              f"{result['blender']})")
+        if args.screenshots:
+            args.screenshots.mkdir(parents=True, exist_ok=True)
+            for shot, name in DOC_SHOTS.items():
+                if (out / shot).is_file():
+                    shutil.copy(out / shot, args.screenshots / name)
+                    print(f"wrote {args.screenshots / name}")
+    finally:
+        rb.cleanup()
+    return 0
 
 
 if __name__ == "__main__":
-    if sys.argv[1:2] == ["--child"]:
-        status = 0
-        try:
-            child(sys.argv[2])
-        except Exception as exc:  # report it in one line; the parent shows stderr
-            print(f"comparison image: {type(exc).__name__}: {exc}", file=sys.stderr)
-            status = 1
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(status)   # a bpy 4.5 process can hang at exit after a render
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(main())

@@ -35,7 +35,8 @@ DEFAULT_ROOT = Path(os.environ.get("PHONG_BLENDER_ROOT")
 BASE_ENV = {"PATH": "/usr/local/bin:/usr/bin:/bin", "HOME": "/root", "LANG": "C.UTF-8",
             "LC_ALL": "C.UTF-8", "TERM": "dumb"}
 #: Project files copied into a work folder (what the tests and demos need, not the venvs).
-PROJECT_FILES = ("addon", "blender_phong", "demo_scenes", "tests", "tools", "pyproject.toml")
+PROJECT_FILES = ("addon", "blender_phong", "benchmarks", "demo_scenes", "tests", "tools",
+                 "pyproject.toml")
 
 
 class RealBlenderError(RuntimeError):
@@ -144,6 +145,52 @@ class RealBlender:
         return subprocess.run(self.command(argv, env, cwd), env=host_env, cwd=None
                               if self.root is not None else cwd, capture_output=capture,
                               text=True, timeout=timeout)
+
+    def validator(self) -> Path | None:
+        """This Blender's own extension validator (bl_pkg's blender_ext.py), host path."""
+        if self.root is not None:
+            hits = sorted(self.root.glob("usr/share/blender/scripts/addons_core/bl_pkg/cli/"
+                                         "blender_ext.py"))
+        else:
+            hits = sorted(Path(shutil.which(self.binary)).resolve().parent.glob(
+                "*/scripts/addons_core/bl_pkg/cli/blender_ext.py"))
+        return hits[-1] if hits else None
+
+    def install_extension(self) -> tuple[Path, dict, subprocess.CompletedProcess]:
+        """Build the extension zip as a user does (``python -m tools.build_extension``, checked
+        by this Blender's own validator when it has one) and install it with ``blender
+        --command extension install-file -r user_default --enable`` into a fresh user folder
+        (``work/user``). Returns (zip path, the environment that selects that user folder,
+        the installer's CompletedProcess)."""
+        env = dict(os.environ)
+        validator = self.validator()
+        build_args = ["--no-validate"] if validator is None else []
+        if validator is not None:
+            env["BLENDER_EXT_PY"] = str(validator)
+        build = subprocess.run([sys.executable, "-m", "tools.build_extension", "--output-dir",
+                                str(self.work / "dist"), *build_args], cwd=ROOT,
+                               capture_output=True, text=True, env=env)
+        if build.returncode != 0:
+            raise RealBlenderError(f"building the extension failed: {build.stderr.strip()}")
+        zip_path = Path(build.stdout.strip().splitlines()[-1])
+        user = self.work / "user"
+        user.mkdir(exist_ok=True)
+        blender_env = {"BLENDER_USER_RESOURCES": self.path(user)}
+        install = self.run([self.blender, "--command", "extension", "install-file", "-r",
+                            "user_default", "--enable", self.path(zip_path)], env=blender_env,
+                           timeout=300)
+        return zip_path, blender_env, install
+
+    def gui(self, argv: list[str], *, env: dict | None = None, size: str = "1600x1000",
+            timeout: float | None = None) -> subprocess.CompletedProcess:
+        """Run ``argv`` (Blender with its GUI) on a virtual screen of ``size`` pixels: Xvfb
+        on display :99 (each chroot call has its own /tmp and network namespace, so two calls
+        never share a display), Mesa's software OpenGL."""
+        command = " ".join(shlex.quote(a) for a in argv)
+        script = (f"Xvfb :99 -screen 0 {size}x24 -nolisten tcp >/dev/null 2>&1 & xvfb=$!\n"
+                  "for i in $(seq 100); do [ -e /tmp/.X11-unix/X99 ] && break; sleep 0.1; done\n"
+                  f"DISPLAY=:99 {command}\nstatus=$?\nkill $xvfb\nexit $status\n")
+        return self.run(["sh", "-c", script], env=env, timeout=timeout)
 
     def cleanup(self) -> None:
         """Remove ``work`` (nothing is mounted on the host side, so this is a plain delete)."""

@@ -15,7 +15,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,17 +59,6 @@ class Session:
         return folder
 
 
-def _validator(rb):
-    """The running Blender's own extension validator (bl_pkg's blender_ext.py), host path."""
-    if rb.kind == "chroot":
-        hits = sorted(rb.root.glob("usr/share/blender/scripts/addons_core/bl_pkg/cli/"
-                                   "blender_ext.py"))
-    else:
-        hits = sorted(Path(rb.binary).resolve().parent.glob(
-            "*/scripts/addons_core/bl_pkg/cli/blender_ext.py"))
-    return hits[-1] if hits else None
-
-
 @pytest.fixture(scope="session")
 def real(request):
     mode = request.config.getoption("--real-blender")
@@ -83,26 +71,16 @@ def real(request):
         pytest.skip(str(exc))
     ARTEFACTS.mkdir(parents=True, exist_ok=True)
     project = rb.copy_project()
-    env = dict(os.environ)
-    validator = _validator(rb)
-    if validator is not None:
-        env["BLENDER_EXT_PY"] = str(validator)
-    build = subprocess.run([sys.executable, "-m", "tools.build_extension", "--output-dir",
-                            str(rb.work / "dist")], cwd=REPO, capture_output=True, text=True,
-                           env=env)
-    assert build.returncode == 0, build.stderr
-    zip_path = Path(build.stdout.strip().splitlines()[-1])
-    user = rb.work / "user"
-    user.mkdir()
-    session = Session(rb, project, user, zip_path, "")
-    install = session.blender(["--command", "extension", "install-file", "-r", "user_default",
-                               "--enable", rb.path(zip_path)], timeout=300)
+    assert rb.validator() is not None, "this Blender has no extension validator (bl_pkg)"
+    zip_path, _, install = rb.install_extension()
+    session = Session(rb, project, rb.work / "user", zip_path, "")
     assert install.returncode == 0 and 'STATUS Installed "phong_study"' in install.stdout, (
         install.stdout[-2000:], install.stderr[-2000:])
     version = session.blender(["--background", "--factory-startup", "--python-expr",
                                "import bpy; print('VERSION', bpy.app.version_string)"])
     session.version = next(line.split()[1] for line in version.stdout.splitlines()
                            if line.startswith("VERSION"))
+    request.config.phong_real_blender = f"real Blender {session.version} ({rb.kind})"
     yield session
     if os.environ.get("PHONG_KEEP_REAL_BLENDER"):
         print(f"\nreal-Blender work folder kept: {rb.work}")
