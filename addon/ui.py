@@ -245,8 +245,8 @@ class PHONG_PT_viewport_render(_SidebarPanel, Panel):
         col.operator("phong.verify", icon="CHECKMARK")
         running = context.window_manager.phong_study
         if running.task:
-            layout.progress(factor=running.progress, type="BAR",
-                            text=f"{running.task}: {running.step}")
+            # The step alone fits the bar; the status bar says which operation it is.
+            layout.progress(factor=running.progress, type="BAR", text=running.step)
 
 
 class PHONG_PT_viewport_result(_SidebarPanel, Panel):

@@ -16,6 +16,7 @@ import json
 import os
 import shutil
 import sys
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -72,10 +73,20 @@ def real(request):
     ARTEFACTS.mkdir(parents=True, exist_ok=True)
     project = rb.copy_project()
     assert rb.validator() is not None, "this Blender has no extension validator (bl_pkg)"
-    zip_path, _, install = rb.install_extension()
+    manifest = rb.work / "user" / "extensions" / "user_default" / "phong_study" / \
+        "blender_manifest.toml"
+    for attempt in range(2):
+        zip_path, _, install = rb.install_extension()
+        if manifest.is_file():
+            break
+        # Seen once on a loaded machine: the installer exited 0 having printed and installed
+        # nothing. Said out loud, then tried once more.
+        warnings.warn(f"the extension installer installed nothing (attempt {attempt + 1}, exit "
+                      f"{install.returncode}, stdout {install.stdout[-300:]!r}, stderr "
+                      f"{install.stderr[-300:]!r})", stacklevel=1)
     session = Session(rb, project, rb.work / "user", zip_path, "")
-    assert install.returncode == 0 and 'STATUS Installed "phong_study"' in install.stdout, (
-        install.stdout[-2000:], install.stderr[-2000:])
+    assert install.returncode == 0 and manifest.is_file(), (
+        install.returncode, install.stdout[-2000:], install.stderr[-2000:])
     version = session.blender(["--background", "--factory-startup", "--python-expr",
                                "import bpy; print('VERSION', bpy.app.version_string)"])
     session.version = next(line.split()[1] for line in version.stdout.splitlines()

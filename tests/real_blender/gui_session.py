@@ -131,6 +131,10 @@ class _Layout:
     def operator(self, idname, text=None, **kw):
         return _Button(idname, text)
 
+    def progress(self, text="", **kw):
+        if text:
+            self._labels.append({"text": text, "icon": False, "place": "full"})
+
     def __getattr__(self, name):  # prop, separator, progress...: not labels
         return lambda *args, **kw: _Anything()
 
@@ -238,7 +242,8 @@ def steps():
                         "report": bpy.path.abspath(st.report_path),
                         "comparison": bpy.path.abspath(st.comparison_path)}
     R["labels_after_verify"] = drawn_labels(v3d)
-    texts |= {lab["text"] for lab in R["labels"] + R["labels_after_verify"]}
+    texts |= {lab["text"] for lab in R["labels"] + R["labels_after_verify"] +
+              R.get("labels_while_running", [])}
     R["text_widths"] = text_widths(texts)
 
 
@@ -436,8 +441,9 @@ def click_and_watch(v3d, key, name):
             step = f"{task}: {wm.phong_study.step} ({wm.phong_study.progress:.2f})"
             if not seen or seen[-1] != step:
                 seen.append(step)
-            if not shot and wm.phong_study.progress > 0:
+            if not shot and wm.phong_study.progress >= 0.25:
                 D.shot(f"06-{name}-progress.png")
+                R.setdefault("labels_while_running", []).extend(drawn_labels(v3d))
                 shot = True
         elif seen:
             break

@@ -130,7 +130,9 @@ def test_no_label_is_cut_off(gui):
     full = max(c["rect"][1] - c["rect"][0] for c in sidebar.values())
     split_left = min(c["rect"][0] for c in sidebar.values() if c["kind"] == "prop") - min(
         c["rect"][0] for c in sidebar.values())
-    for label in gui["labels"] + gui["labels_after_verify"]:
+    running = gui["labels_while_running"]
+    assert any(lab["text"].startswith("Rendering") for lab in running), running  # the bar
+    for label in gui["labels"] + gui["labels_after_verify"] + running:
         room = full if label["place"] == "full" else split_left
         need = widths[label["text"]] + (20 * scale if label["icon"] else 0) + 8 * scale
         if need > room:
