@@ -7,7 +7,7 @@ linear value 0.5 shows as 0.46 under AgX where Standard shows sRGB(0.5) = 0.735,
 highlight above 1 rolls off instead of clipping. Under Standard (no look, exposure 0, gamma 1,
 no curves) a viewport pixel is the sRGB encoding of the linear value, the same transfer as the
 evaluator's PNGs and the comparison sheets, so the viewport can be checked against the formula
-(tests/real_blender/test_gui.py measures both). EXR renders are linear either way.
+(tests/real_blender/test_real_gui.py measures both). EXR renders are linear either way.
 
 The user's settings are kept as JSON on ``scene.phong_study.saved_view`` and put back when the
 last study object is restored, unless the user has chosen other view settings meanwhile (then

@@ -181,12 +181,13 @@ def _blender_log(args):
 def _keep_log(code, log, out_dir):
     """Blender's log into ``out_dir/blender.log`` when there is a render to go with it (exit 0
     or 1); after a crash (not 0, 1 or 2) it stays where it is and the one line says where;
-    after a refusal (2) it goes."""
+    after a refusal (2) or an interruption (``code`` None: the earlier study stays as it was)
+    it goes."""
     if log is None or not log.exists():
         return
     if code in (0, 1) and Path(out_dir).is_dir():
         shutil.move(str(log), str(Path(out_dir) / "blender.log"))
-    elif code not in (0, 1, 2):
+    elif code is not None and code not in (0, 1, 2):
         print(f"{PROG}: Blender exited with status {code}; its log: {log}", file=sys.stderr)
     else:
         log.unlink()
@@ -400,7 +401,7 @@ def cmd_render(args):
     if args.verbose:
         child += ["--verbose"]
     existed = out.is_dir()
-    code = 1
+    code = None  # stays None when interrupted
     log = _blender_log(args)
     try:
         with _private_temp_folder():
@@ -495,7 +496,7 @@ def run_demo_script(script, out_dir, resolution, args):
     if resolution is not None:
         child += ["--resolution", str(resolution[0]), str(resolution[1])]
     log = _blender_log(args)
-    code = 1
+    code = None  # stays None when interrupted
     try:
         code = run_script(script, child, blender=args.blender, log=log).returncode
     finally:

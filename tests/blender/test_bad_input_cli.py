@@ -415,8 +415,9 @@ def test_a_render_leaves_nothing_in_the_temp_folder(blends, tmp_path, name):
     assert proc.returncode == (0 if name == "good" else 2), proc.stderr
     assert list(tmp.iterdir()) == []
     if name == "good":
+        # blender.log: Blender's own log, kept out of the terminal (--verbose shows it instead)
         assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [
-            "render.exr", "render.json", "scene.json", "scene.npz"]
+            "blender.log", "render.exr", "render.json", "scene.json", "scene.npz"]
 
 
 def test_an_interrupted_render_leaves_nothing_behind(blends, tmp_path):

@@ -1,4 +1,4 @@
-"""A person's session in Blender's GUI with a saved study open (run by test_gui.py)::
+"""A person's session in Blender's GUI with a saved study open (run by test_real_gui.py)::
 
     DISPLAY=:99 blender STUDY.blend --python gui_session.py -- OUT_DIR
 

@@ -1,7 +1,7 @@
 """The headless CLI pointed at the real Blender: ``blender-phong render --blender PATH`` and
 ``blender-phong demo NAME --blender PATH``, run the way a Linux user with a distribution's
 Blender would: inside that system (its python3, numpy and OpenImageIO), from the checkout. The
-same CLI with the bpy wheel is tests/blender/test_variants.py and test_demos.py.
+same CLI with the bpy wheel is tests/blender/test_variants.py and tests/blender/test_demos.py.
 
 What a person reads in the terminal is checked too: a few lines saying what is rendered, where
 it went and the verdict; Blender's own log (its "Saved: ..." lines here, Cycles' ``Fra:1
