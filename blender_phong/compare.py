@@ -296,18 +296,8 @@ def _finite_or_none(x):
     return x if math.isfinite(x) else None
 
 
-def _fmt_psnr(x):
-    return "inf dB" if math.isinf(x) else f"{x:.1f} dB"
-
-
 def _count_within(errors, tol):
     return int(np.count_nonzero(errors <= tol))
-
-
-def pixel_errors(render, reference):
-    """(H, W) float64 max-over-channels |render − reference|; NaN where the render is not
-    finite."""
-    return judge(render, reference).primary
 
 
 def _check_shapes(render, evaluation):

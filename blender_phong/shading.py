@@ -48,9 +48,14 @@ def prepare(scene):
     fns, cns, mats = [], [], []
     for ob in scene.objects:
         fn = normalize(transform.face_normals(ob.matrix_world, ob.positions, ob.triangles))
-        cn = transform.transform_normals(ob.matrix_world, ob.corner_normals)
+        # Degenerate means "stored without a direction", judged where Blender stores it (object
+        # space, float32): (M⁻¹)ᵀ of a large uniform scale shrinks every normal, and a 1e7 scale
+        # would otherwise turn all of them into face normals.
+        stored = ob.corner_normals
+        degenerate = (dot(stored, stored) < DEGENERATE_NORMAL_SQ)[..., None]
+        cn = normalize(transform.transform_normals(ob.matrix_world, stored))
         fns.append(fn)
-        cns.append(_fallback(cn, fn[:, None, :]))
+        cns.append(np.where(degenerate, fn[:, None, :], cn))
         mats.append(ob.triangle_materials)
     if not fns:
         return Geometry(soup, np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros(0, np.int64))

@@ -254,3 +254,29 @@ def test_material_per_triangle():
     assert t0.any() and t1.any()
     np.testing.assert_array_equal(terms.ambient[t0], np.broadcast_to([0, 1, 0], (t0.sum(), 3)))
     np.testing.assert_array_equal(terms.ambient[t1], np.broadcast_to([1, 0, 0], (t1.sum(), 3)))
+
+
+@pytest.mark.parametrize("scale", [1e8, 1e40])
+def test_smooth_normals_survive_a_large_uniform_scale_of_matrix_world(scale):
+    # (M⁻¹)ᵀ of a uniform scale s shrinks every world normal by 1/s; a degenerate normal is one
+    # stored without a direction (object space), so at any s the per-pixel picture is the one at
+    # s = 1 (everything, camera and light included, scaled by s: perspective and the formula are
+    # scale-free). Found by the bad-input property tests: at s ≥ 1e7 every corner normal fell
+    # back to the face normal (0.32 off at 1e50).
+    from blender_phong.evaluate import evaluate
+
+    def scene_at(k):
+        C = translation(0.1 * k, 0.05 * k, 5 * k)
+        L = translation(k, 2 * k, 4 * k)
+        m = meshgen.uv_sphere(12, 6)
+        return Scene(camera=Camera(matrix_world=C, clip_start=0.1 * k, clip_end=8 * k,
+                                   resolution_x=40, resolution_y=30),
+                     lights=[Light(matrix_world=L)],
+                     materials=[Material(shading="phong", **MAT)],
+                     objects=[MeshObject("S", np.diag([k, k, k, 1.0]), m.positions,
+                                         m.triangles, m.corner_normals)])
+
+    far, near = evaluate(scene_at(scale)), evaluate(scene_at(1.0))
+    assert np.array_equal(far.coverage, near.coverage)
+    assert near.coverage.sum() > 300
+    assert np.allclose(far.image, near.image, atol=1e-9)
