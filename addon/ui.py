@@ -267,19 +267,18 @@ class PHONG_PT_viewport_result(_SidebarPanel, Panel):
             layout.label(text=settings.last_mode, icon=icon)
             if settings.summary:
                 _wrapped_label(layout, context, settings.summary)
-            layout.use_property_split = True
-            layout.use_property_decorate = False
-            col = layout.column()
-            col.enabled = False  # results are read, not edited
-            col.prop(settings, "max_error")
-            col.prop(settings, "within_share")
-            col.prop(settings, "render_time")
-            col.prop(settings, "report_path")
+            # Results are read, not edited: text, not greyed-out fields.
+            col = layout.column(align=True)
+            col.label(text=f"Max error {settings.max_error:.2g}")
+            col.label(text=f"Within tolerance {settings.within_share:.1%}")
+            col.label(text=f"Render {settings.render_time:.2f} s")
+            row = layout.row()
+            row.enabled = False
+            row.prop(settings, "report_path", text="", icon="FILE")
         if settings.comparison_path:
-            layout.use_property_split = True
-            col = layout.column()
-            col.enabled = False
-            col.prop(settings, "comparison_path")
+            row = layout.row()
+            row.enabled = False
+            row.prop(settings, "comparison_path", text="", icon="IMAGE")
 
 
 # Parents before children.

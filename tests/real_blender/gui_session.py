@@ -425,6 +425,8 @@ def viewport_checks(v3d):
             scene.view_settings.view_transform = old
             yield from settle()
     v3d.spaces.active.overlay.show_overlays = True
+    with bpy.context.temp_override(window=D.window, area=v3d, region=view):
+        bpy.ops.view3d.view_center_camera()  # the camera frame fits the view again (Home)
 
 
 def click_and_watch(v3d, key, name):
@@ -432,31 +434,34 @@ def click_and_watch(v3d, key, name):
     ui = D.region(v3d, "UI")
     rect = R["sidebar"]["controls"][key]["rect"]
     wm = bpy.context.window_manager
+    # What the sidebar last drew: the progress on screen now (-1: no operation running).
+    drawn = []
+    handle = bpy.types.SpaceView3D.draw_handler_add(
+        lambda: drawn.append(wm.phong_study.progress if wm.phong_study.task else -1.0),
+        (), "UI", "POST_PIXEL")
     yield from D.click(ui.x + (rect[0] + rect[1]) // 2, ui.y + (rect[2] + rect[3]) // 2)
     seen, shot = [], False
-    for _ in range(6000):
-        yield 0.02
-        task = wm.phong_study.task
-        if task:
-            step = f"{task}: {wm.phong_study.step} ({wm.phong_study.progress:.2f})"
-            if not seen or seen[-1] != step:
-                seen.append(step)
-            if not shot and wm.phong_study.progress >= 0.25:
-                D.shot(f"06-{name}-progress.png")
-                R.setdefault("labels_while_running", []).extend(drawn_labels(v3d))
-                shot = True
-        elif seen:
-            break
+    try:
+        for _ in range(6000):
+            yield 0.02
+            task = wm.phong_study.task
+            if task:
+                step = f"{task}: {wm.phong_study.step} ({wm.phong_study.progress:.2f})"
+                if not seen or seen[-1] != step:
+                    seen.append(step)
+                if not shot and drawn and drawn[-1] >= 0.25:  # on screen, half-way or more
+                    D.shot(f"06-{name}-progress.png")
+                    R.setdefault("labels_while_running", []).extend(drawn_labels(v3d))
+                    shot = True
+            elif seen:
+                break
+    finally:
+        bpy.types.SpaceView3D.draw_handler_remove(handle, "UI")
     R[f"{name}_steps"] = seen
     yield 1.0
-    D.move(ui.x + ui.width // 2, ui.y + 40)
-    for _ in range(12):  # scroll the tab down, as a person does to read the result
-        D.xdo("click", 5)
-    yield 1.0
-    D.shot(f"07-{name}-done.png")
-    for _ in range(12):
-        D.xdo("click", 4)
+    D.move(ui.x + 20, ui.y + 20)  # out of the way, so no tooltip covers the result
     yield 0.5
+    D.shot(f"07-{name}-done.png")
 
 
 def tooltip_shot(v3d, ui):
