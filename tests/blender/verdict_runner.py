@@ -19,21 +19,16 @@ next to bpy).
 import json
 import os
 import sys
-import time
-import traceback
 
 import bpy
-import phong_study
-from phong_study import render, scene_import
 
-from blender_phong.scene import Scene
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+import phong_study  # noqa: E402
+from phong_study import headless, render, scene_import  # noqa: E402
+from render_jobs import run_job  # noqa: E402
 
-def _clear():
-    for collection in (bpy.data.objects, bpy.data.meshes, bpy.data.materials, bpy.data.lights,
-                       bpy.data.cameras, bpy.data.node_groups, bpy.data.texts):
-        for block in list(collection):
-            collection.remove(block)
+from blender_phong.scene import Scene  # noqa: E402
 
 
 def main(jobs_path):
@@ -43,21 +38,15 @@ def main(jobs_path):
     manifest = {"blender": bpy.app.version_string, "runs": []}
     for job in jobs:
         entry = dict(job)
-        t0 = time.perf_counter()
-        try:
-            _clear()
+
+        def work(job=job):
             scene_import.import_scene(Scene.load(job["scene"]), bpy.context.scene,
                                      job["backend"])
-            res = render.render_study(bpy.context.scene, job["dir"], job["engine"],
-                                      int(job.get("aa_samples", 1)))
-            entry["render_seconds"] = res["render_seconds"]
-        except Exception as exc:       # one broken job must not hide the others
-            entry["error"] = f"{type(exc).__name__}: {exc}"
-            entry["traceback"] = traceback.format_exc()
-        entry["seconds"] = time.perf_counter() - t0
+            return render.render_study(bpy.context.scene, job["dir"], job["engine"],
+                                       int(job.get("aa_samples", 1)))
+
+        run_job(entry, work, f"verdict job {os.path.basename(job['dir'])}")
         manifest["runs"].append(entry)
-        print(f"verdict job {os.path.basename(job['dir'])}: {entry.get('error', 'rendered')} "
-              f"({entry['seconds']:.1f} s)", flush=True)
     with open(os.path.join(os.path.dirname(jobs_path), "manifest.json"), "w",
               encoding="utf-8") as f:
         json.dump(manifest, f, indent=1)
@@ -65,6 +54,4 @@ def main(jobs_path):
 
 if __name__ == "__main__":
     main(sys.argv[-1])
-    sys.stdout.flush()
-    # bpy's atexit handlers can take seconds (and crash on some builds); the work is written
-    os._exit(0)
+    headless.finish(0)

@@ -22,8 +22,6 @@ next to bpy).
 import json
 import os
 import sys
-import time
-import traceback
 
 import bpy
 
@@ -31,16 +29,9 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import phong_study  # noqa: E402
 from phong_study import headless, render, scene_import  # noqa: E402
+from render_jobs import run_job  # noqa: E402
 
 from hard_cases import catalogue  # noqa: E402
-
-
-def _clear():
-    """Remove every data-block a case creates, so each variant starts from the same file."""
-    for collection in (bpy.data.objects, bpy.data.meshes, bpy.data.materials, bpy.data.lights,
-                       bpy.data.cameras, bpy.data.node_groups, bpy.data.texts):
-        for block in list(collection):
-            collection.remove(block)
 
 
 def build_case(case, mode, backend):
@@ -65,24 +56,19 @@ def main(argv):
                                   f"{mode.lower()}")
             entry = {"case": name, "engine": engine.lower(), "backend": backend,
                      "mode": mode, "dir": folder}
-            t0 = time.perf_counter()
-            try:
-                _clear()
+
+            def work(case=case, mode=mode, backend=backend, folder=folder, again=repeat):
                 build_case(case, mode, backend)
                 res = render.render_study(bpy.context.scene, folder, engine)
-                entry["render_seconds"] = res["render_seconds"]
-                if repeat:
-                    again = render.render_study(bpy.context.scene,
-                                                os.path.join(out_dir, "repeat"), engine)
-                    manifest["repeat"] = {"first": res["render"], "second": again["render"]}
-                    repeat = False
-            except Exception as exc:       # one broken variant must not hide the others
-                entry["error"] = f"{type(exc).__name__}: {exc}"
-                entry["traceback"] = traceback.format_exc()
-            entry["seconds"] = time.perf_counter() - t0
+                if again:
+                    second = render.render_study(bpy.context.scene,
+                                                 os.path.join(out_dir, "repeat"), engine)
+                    manifest["repeat"] = {"first": res["render"], "second": second["render"]}
+                return res
+
+            run_job(entry, work, f"hard case {name} {engine} {variant}")
+            repeat = False
             manifest["runs"].append(entry)
-            print(f"hard case {name} {engine} {variant}: "
-                  f"{entry.get('error', 'rendered')} ({entry['seconds']:.1f} s)", flush=True)
     with open(os.path.join(out_dir, f"manifest-{engine.lower()}.json"), "w",
               encoding="utf-8") as f:
         json.dump(manifest, f, indent=1)
