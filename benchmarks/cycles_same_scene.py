@@ -11,7 +11,7 @@ import time
 
 import bpy
 import phong_study
-from phong_study import render_settings, scene_import
+from phong_study import headless, render_settings, scene_import
 
 from blender_phong.scene import Scene
 
@@ -31,6 +31,4 @@ for _ in range(repeat + 1):                      # the first is the warm-up (ker
     times.append(time.perf_counter() - t)
 print(json.dumps({"build": build, "warmup": times[0], "renders": times[1:],
                   "blender": bpy.app.version_string}))
-sys.stdout.flush()
-phong_study.unregister()
-os._exit(0)
+headless.finish(0)

@@ -20,7 +20,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tools.real_blender import RealBlender, RealBlenderError  # noqa: E402
+from tools.real_blender import RealBlenderError, with_extension  # noqa: E402
 
 
 def _cpu():
@@ -40,26 +40,21 @@ def main(argv=None):
     p.add_argument("--json", type=Path, help="also write the results here")
     args = p.parse_args(argv)
     try:
-        rb = RealBlender()
+        with with_extension() as (rb, env):
+            out = rb.work / "live" / "live.json"
+            out.parent.mkdir()
+            session = rb.path(rb.work / "project" / "benchmarks" / "live_viewport_session.py")
+            load_before = os.getloadavg()
+            proc = rb.gui([rb.blender, "--python", session, "--", rb.path(out),
+                           *map(str, args.triangles)], env=env, size=args.size, timeout=3600)
+            load_after = os.getloadavg()
+            if not out.is_file():
+                print(proc.stdout[-3000:], proc.stderr[-3000:], file=sys.stderr)
+                return 1
+            result = json.loads(out.read_text())
     except RealBlenderError as exc:
         print(f"live_viewport: {exc}", file=sys.stderr)
         return 2
-    try:
-        rb.copy_project()
-        _, env, _ = rb.install_extension()
-        out = rb.work / "live" / "live.json"
-        out.parent.mkdir()
-        session = rb.path(rb.work / "project" / "benchmarks" / "live_viewport_session.py")
-        load_before = os.getloadavg()
-        proc = rb.gui([rb.blender, "--python", session, "--", rb.path(out),
-                       *map(str, args.triangles)], env=env, size=args.size, timeout=3600)
-        load_after = os.getloadavg()
-        if not out.is_file():
-            print(proc.stdout[-3000:], proc.stderr[-3000:], file=sys.stderr)
-            return 1
-        result = json.loads(out.read_text())
-    finally:
-        rb.cleanup()
     print(f"machine: nproc {os.cpu_count()}, CPU {_cpu()}; load average before "
           f"{load_before[0]:.2f}, after {load_after[0]:.2f}")
     print(f"Blender {result['blender']} ({rb.kind}), GL: {result['renderer']}, viewport "

@@ -22,7 +22,7 @@ import tempfile
 import time
 
 BUTTON = r"""
-import json, os, sys, time
+import json, sys, time
 import bpy
 import phong_study
 from phong_study import headless, preflight, study
@@ -42,8 +42,7 @@ for _ in range(repeat + 1):
 s = scene.phong_study
 print(json.dumps({"times": times, "result": list(result), "summary": s.summary,
                   "render_time": s.render_time}))
-sys.stdout.flush()
-os._exit(0)
+headless.finish(0)
 """
 
 

@@ -20,7 +20,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tools.real_blender import RealBlender, RealBlenderError  # noqa: E402
+from tools.real_blender import RealBlenderError, with_extension  # noqa: E402
 
 #: The session's screenshots that the docs show, and their names there.
 DOC_SHOTS = {
@@ -42,43 +42,43 @@ def main(argv=None):
     p.add_argument("--resolution", nargs=2, type=int, default=(400, 400), metavar=("W", "H"))
     args = p.parse_args(argv)
     try:
-        rb = RealBlender()
+        with with_extension() as (rb, env):
+            return _click(rb, env, args)
     except RealBlenderError as exc:
         print(f"comparison_image: {exc}", file=sys.stderr)
         return 2
-    try:
-        rb.copy_project()
-        _, env, _ = rb.install_extension()
-        demo = rb.work / "study"
-        w, h = map(str, args.resolution)
-        made = rb.run([rb.blender, "--background", "--python",
-                       rb.path(rb.work / "project" / "demo_scenes" / "triptych.py"), "--",
-                       "--out", rb.path(demo), "--resolution", w, h], env=env, timeout=900)
-        if made.returncode != 0:
-            sys.stderr.write(made.stderr[-3000:])
-            return 1
-        out = rb.work / "gui"
-        session = rb.path(rb.work / "project" / "tests" / "real_blender" / "gui_session.py")
-        rb.gui([rb.blender, rb.path(demo / "triptych.blend"), "--python", session, "--",
-                rb.path(out)], env=env, timeout=1800)
-        result = json.loads((out / "result.json").read_text())
-        if result["problems"]:
-            print("comparison_image: the GUI session stopped: " + result["problems"][0],
-                  file=sys.stderr)
-            return 1
-        comparison = rb.host(result["last_result"]["comparison"])
-        args.output.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy(comparison, args.output)
-        print(f"wrote {args.output} (clicked Render Comparison in Blender "
-              f"{result['blender']})")
-        if args.screenshots:
-            args.screenshots.mkdir(parents=True, exist_ok=True)
-            for shot, name in DOC_SHOTS.items():
-                if (out / shot).is_file():
-                    shutil.copy(out / shot, args.screenshots / name)
-                    print(f"wrote {args.screenshots / name}")
-    finally:
-        rb.cleanup()
+
+
+def _click(rb, env, args):
+    """Make the demo study, click Render Comparison in the GUI session, copy what it wrote."""
+    demo = rb.work / "study"
+    w, h = map(str, args.resolution)
+    made = rb.run([rb.blender, "--background", "--python",
+                   rb.path(rb.work / "project" / "demo_scenes" / "triptych.py"), "--",
+                   "--out", rb.path(demo), "--resolution", w, h], env=env, timeout=900)
+    if made.returncode != 0:
+        sys.stderr.write(made.stderr[-3000:])
+        return 1
+    out = rb.work / "gui"
+    session = rb.path(rb.work / "project" / "tests" / "real_blender" / "gui_session.py")
+    rb.gui([rb.blender, rb.path(demo / "triptych.blend"), "--python", session, "--",
+            rb.path(out)], env=env, timeout=1800)
+    result = json.loads((out / "result.json").read_text())
+    if result["problems"]:
+        print("comparison_image: the GUI session stopped: " + result["problems"][0],
+              file=sys.stderr)
+        return 1
+    comparison = rb.host(result["last_result"]["comparison"])
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copy(comparison, args.output)
+    print(f"wrote {args.output} (clicked Render Comparison in Blender "
+          f"{result['blender']})")
+    if args.screenshots:
+        args.screenshots.mkdir(parents=True, exist_ok=True)
+        for shot, name in DOC_SHOTS.items():
+            if (out / shot).is_file():
+                shutil.copy(out / shot, args.screenshots / name)
+                print(f"wrote {args.screenshots / name}")
     return 0
 
 

@@ -18,6 +18,7 @@ evaluator child) when it ends, and a network namespace keeps each call's X serve
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import shlex
 import shutil
@@ -196,6 +197,24 @@ class RealBlender:
         """Remove ``work`` (nothing is mounted on the host side, so this is a plain delete)."""
         shutil.rmtree(self.work, ignore_errors=True)
 
+    def __enter__(self) -> RealBlender:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.cleanup()
+
+
+@contextlib.contextmanager
+def with_extension(root: Path | None = None):
+    """A real Blender with this checkout copied into its work folder and the extension installed
+    from its zip, as a user installs it. Yields (the RealBlender, the environment that selects
+    the user folder holding the extension); the work folder goes afterwards. Raises
+    RealBlenderError when there is no real Blender to run or the extension does not build."""
+    with RealBlender(root) as rb:
+        rb.copy_project()
+        _, env, _ = rb.install_extension()
+        yield rb, env
+
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m tools.real_blender",
@@ -205,14 +224,11 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     command = [a for a in args.argv if a != "--"] or ["blender", "--version"]
     try:
-        rb = RealBlender(args.root)
+        with RealBlender(args.root) as rb:
+            return rb.run(command, capture=False).returncode
     except RealBlenderError as exc:
         print(f"real_blender: {exc}", file=sys.stderr)
         return 2
-    try:
-        return rb.run(command, capture=False).returncode
-    finally:
-        rb.cleanup()
 
 
 if __name__ == "__main__":
