@@ -19,7 +19,6 @@ import os
 import shutil
 import signal
 import sys
-import tempfile
 
 import bpy
 
@@ -170,33 +169,16 @@ def run(argv):
     return 0
 
 
-#: Prefix of the folder inside OUT_DIR a render is written to before its files move into place
-#: (``blender-phong render`` removes one a killed child left).
-PARTIAL_PREFIX = ".phong_study-partial-"
-
-
 def render_into(scene, out_dir, engine, samples):
-    """``render.render_study`` into ``out_dir`` through a partial folder: the files appear in
-    ``out_dir`` only once all of them are written. On any failure (an interruption included)
-    the partial folder goes, and ``out_dir`` too if this made it and it is empty. Returns the
-    render's result dict with the final paths."""
+    """``render.render_study`` into ``out_dir`` through ``render.Staging``: the files appear in
+    ``out_dir`` only once all of them are written; on any failure (an interruption included)
+    ``out_dir`` is left as it was. Returns the render's result dict with the final paths."""
     from . import render
 
-    made = not os.path.isdir(out_dir)
-    os.makedirs(out_dir, exist_ok=True)
-    partial = tempfile.mkdtemp(prefix=PARTIAL_PREFIX, dir=out_dir)
-    try:
-        result = render.render_study(scene, partial, engine, samples)
-        for name in sorted(os.listdir(partial)):
-            os.replace(os.path.join(partial, name), os.path.join(out_dir, name))
-        os.rmdir(partial)
-    except BaseException:
-        shutil.rmtree(partial, ignore_errors=True)
-        if made and not os.listdir(out_dir):
-            os.rmdir(out_dir)
-        raise
-    return {**result, **{key: os.path.join(out_dir, os.path.basename(result[key]))
-                         for key in ("render", "scene", "info")}}
+    with render.Staging(out_dir) as stage:
+        result = render.render_study(scene, stage.partial, engine, samples)
+        stage.commit()
+    return {**result, **{key: stage.final(result[key]) for key in ("render", "scene", "info")}}
 
 
 def _interrupted(signum, frame):

@@ -35,12 +35,11 @@ def _modes_label(materials):
     return "mixed (" + ", ".join(variants.label(variants.MODES, m) for m in modes) + ")"
 
 
-def _prepare_render(op, context, subdir, verify=False):
+def _prepare_render(op, context, verify=False):
     """The render operators' preflight (``verify``: the render is then verified). Returns
-    (out_dir, render_study, materials) or None after reporting the refusal; warnings are
-    reported and do not stop the render."""
-    import os
-
+    (output folder, render_study, materials) or None after reporting the refusal; warnings are
+    reported and do not stop the render. Nothing is written yet: the output folder is checked,
+    not made."""
     from . import preflight
     from .render import render_study
     scene = context.scene
@@ -53,13 +52,12 @@ def _prepare_render(op, context, subdir, verify=False):
         op.report({"ERROR"}, str(exc))
         return None
     _report_all(op, [("WARNING", w) for w in warnings])
-    out_dir = os.path.join(base, subdir)
-    os.makedirs(out_dir, exist_ok=True)
-    return out_dir, render_study, preflight.study_materials(objects)
+    return base, render_study, preflight.study_materials(objects)
 
 
 def _timed_render(render_study, scene, out_dir):
-    """Run one study render; returns (seconds, path of render.exr)."""
+    """Run one study render into ``out_dir`` (a folder in the staging folder); returns
+    (seconds, path of render.exr)."""
     import os
     import time
     settings = scene.phong_study
@@ -152,8 +150,12 @@ class _SteppedOperator:
     a progress bar in the Phong tab, the step in the status bar, the progress cursor. Esc
     cancels between steps; the generator's ``finally`` puts the user's state back either way.
 
-    The render operators name their output folder (``subdir``) and write ``_steps_of(context,
-    out_dir, render_study, materials)``; the shared checks run first (``_prepare_render``).
+    The render operators name their folder inside the output folder (``subdir``) and write
+    ``_steps_of(context, stage, out_dir, render_study, materials)``; the shared checks run first
+    (``_prepare_render``). Everything is written into ``stage`` (``render.Staging`` of the
+    output folder; ``out_dir`` is the subdir inside it) and appears in the user's folder only
+    when ``_steps_of`` commits it after its last file: a failed or cancelled render leaves the
+    folder exactly as it was.
     """
 
     subdir = RENDER_SUBDIR
@@ -161,10 +163,20 @@ class _SteppedOperator:
     verifies = False
 
     def _start(self, context):
-        prepared = _prepare_render(self, context, self.subdir, verify=self.verifies)
+        prepared = _prepare_render(self, context, verify=self.verifies)
         if prepared is None:
             return None
-        return self._steps_of(context, *prepared)
+        return self._staged_steps(context, *prepared)
+
+    def _staged_steps(self, context, base, render_study, materials):
+        import os
+
+        from .render import Staging
+        with Staging(base) as stage:  # not committed by _steps_of: removed, whatever ended it
+            out_dir = stage.path(self.subdir)
+            os.makedirs(out_dir)
+            return (yield from self._steps_of(context, stage, out_dir, render_study,
+                                              materials))
 
     def execute(self, context):
         steps = self._start(context)
@@ -261,14 +273,16 @@ class PHONG_OT_render_study(_SteppedOperator, Operator):
     bl_options = {"REGISTER", "UNDO"}
     subdir = RENDER_SUBDIR
 
-    def _steps_of(self, context, out_dir, render_study, materials):
+    def _steps_of(self, context, stage, out_dir, render_study, materials):
         scene = context.scene
         yield 0, 1, f"Rendering {_modes_label(materials)}"
         try:
             seconds, path = _timed_render(render_study, scene, out_dir)
+            stage.commit()
         except Exception as exc:
             self.report({"ERROR"}, f"The study render of scene '{scene.name}' failed: {exc}")
             return {"CANCELLED"}
+        path = stage.final(path)
         scene.phong_study.render_time = seconds
         self.report({"INFO"}, f"Rendered {_modes_label(materials)} in {seconds:.2f} s: {path}")
         return {"FINISHED"}
@@ -283,7 +297,7 @@ class PHONG_OT_render_comparison(_SteppedOperator, Operator):
     bl_options = {"REGISTER", "UNDO"}
     subdir = COMPARISON_SUBDIR
 
-    def _steps_of(self, context, out_dir, render_study, materials):
+    def _steps_of(self, context, stage, out_dir, render_study, materials):
         import os
 
         from . import comparison
@@ -298,14 +312,14 @@ class PHONG_OT_render_comparison(_SteppedOperator, Operator):
                 for material in materials:
                     if material.phong_study.shading_mode != mode:
                         material.phong_study.shading_mode = mode
-                sub = os.path.join(out_dir, mode.lower())
-                os.makedirs(sub, exist_ok=True)
-                seconds, path = _timed_render(render_study, scene, sub)
+                seconds, path = _timed_render(render_study, scene,
+                                              os.path.join(out_dir, mode.lower()))
                 tiles.append((comparison.load_linear_rgb(path),
                               f"{variants.label(variants.MODES, mode)} · {seconds:.2f} s"))
             yield len(modes), total, "Composing the comparison image"
-            target = os.path.join(os.path.dirname(out_dir), COMPARISON_IMAGE)
+            target = stage.path(COMPARISON_IMAGE)
             comparison.write_comparison(tiles, target)
+            stage.commit()
         except Exception as exc:
             self.report({"ERROR"}, f"The comparison of scene '{scene.name}' failed: {exc}")
             return {"CANCELLED"}
@@ -314,6 +328,7 @@ class PHONG_OT_render_comparison(_SteppedOperator, Operator):
             for material in materials:
                 if material.phong_study.shading_mode != saved[material.name]:
                     material.phong_study.shading_mode = saved[material.name]
+        target = stage.final(target)
         scene.phong_study.comparison_path = target
         self.report({"INFO"}, "Comparison: " + "; ".join(label for _, label in tiles) +
                     f": {target}")
@@ -340,7 +355,7 @@ class PHONG_OT_verify(_SteppedOperator, Operator):
             return None
         return super()._start(context)
 
-    def _steps_of(self, context, out_dir, render_study, materials):
+    def _steps_of(self, context, stage, out_dir, render_study, materials):
         from . import verify
         scene = context.scene
         settings = scene.phong_study
@@ -352,8 +367,13 @@ class PHONG_OT_verify(_SteppedOperator, Operator):
             return {"CANCELLED"}
         yield 1, 2, "Evaluating the formula and comparing"
         try:
-            result = verify.run_verify(out_dir, properties.effective_tolerance(settings))
-        except verify.VerifyError as exc:
+            # The render is complete: it moves into place (an Esc before this point leaves the
+            # folder as it was), and the evaluator checks it there, as `blender-phong verify`
+            # checks a finished `blender-phong render`, so its report names the final files.
+            stage.commit()
+            result = verify.run_verify(stage.final(out_dir),
+                                       properties.effective_tolerance(settings))
+        except (verify.VerifyError, OSError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         settings.has_result = True

@@ -9,8 +9,10 @@ never changes it, so a refused call leaves the file as it was; ``Preflight.check
 ``{'CANCELLED'}`` and the headless entry into one stderr line and exit status 2.
 """
 
+import errno
 import math
 import os
+import tempfile
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 
@@ -92,9 +94,11 @@ def linked_library(id_block):
 
 
 def output_folder(scene):
-    """The study's output folder as an absolute path, created and checked writable.
+    """The study's output folder as an absolute path, checked writable but not made: a render
+    makes it (``render.Staging``), and a refused or failed one leaves the disk as it was.
 
-    Raises StudyError when it is relative to an unsaved file or cannot be written.
+    Raises StudyError when it is relative to an unsaved file or cannot be written (checked in
+    the nearest folder above it that exists, when it does not exist yet).
     """
     raw = scene.phong_study.output_dir
     if not raw:
@@ -103,13 +107,16 @@ def output_folder(scene):
     if raw.startswith("//") and not bpy.data.filepath:
         raise StudyError(f"The output folder {quoted(raw)} is relative to the .blend file, which "
                          "is not saved yet: save the file or choose an absolute folder")
-    path = os.path.normpath(bpy.path.abspath(raw))
+    path = os.path.abspath(bpy.path.abspath(raw))
+    existing = path
+    while not os.path.lexists(existing):
+        existing = os.path.dirname(existing)
     try:
-        os.makedirs(path, exist_ok=True)
-        probe = os.path.join(path, ".phong_study_write_test")
-        with open(probe, "w") as fh:
-            fh.write("ok")
-        os.remove(probe)
+        if not os.path.isdir(existing):
+            raise NotADirectoryError(errno.ENOTDIR, os.strerror(errno.ENOTDIR), existing)
+        # an unnamed file where the system supports it, removed on close either way
+        with tempfile.TemporaryFile(dir=existing):
+            pass
     except OSError as exc:
         raise StudyError(f"The output folder {quoted(str(path))} is not writable "
                          f"({exc.strerror}): choose "

@@ -4,15 +4,25 @@ and the settings report in ``render.json``.
 
 Progress is the caller's to show (the operators show theirs step by step): Blender's progress
 API is not nested, so this module does not begin its own.
+
+:class:`Staging` is how every entry (the operators, the headless render) writes into a user's
+folder: into a partial folder first, moved into place only once everything is written, so a
+refused, failed or cancelled render leaves the folder exactly as it was.
 """
 
 import json
 import os
+import shutil
+import tempfile
 import time
 
 import bpy
 
 from . import export, render_settings
+
+#: Prefix of the folder inside an output folder that a render is written to before its files
+#: move into place (``blender-phong render`` removes one that a killed child left).
+PARTIAL_PREFIX = ".phong_study-partial-"
 
 RENDER_NAME = "render.exr"
 SCENE_NAME = "scene.json"
@@ -84,3 +94,75 @@ def _jsonable(value):
         return [float(x) for x in value]
     except TypeError:
         return str(value)
+
+
+class Staging:
+    """Write into ``out_dir`` all or nothing: ``with Staging(out_dir) as stage:`` makes
+    ``out_dir`` (and the folders above it that are missing) and a partial folder inside it,
+    ``stage.partial``, to write into. ``stage.commit()`` moves what the partial folder holds into
+    ``out_dir`` (subfolders merged, files of the same name replaced: an earlier result stays
+    until the new one is complete). Leaving the block without a commit, by an error, a reported
+    failure or an interruption (Ctrl-C, Esc's ``GeneratorExit`` in a stepped operator), removes
+    the partial folder and every folder this made, so ``out_dir`` is as it was.
+
+    out_dir : an absolute path (``bpy.path.abspath`` first for a ``//`` path).
+    """
+
+    def __init__(self, out_dir):
+        self.out_dir = os.path.abspath(out_dir)
+        self.partial = None
+        self._pending = False  # the partial folder exists and is not committed
+        self._made = []  # the folders this made, the deepest first
+
+    def __enter__(self):
+        folder = self.out_dir
+        while not os.path.isdir(folder):
+            self._made.append(folder)
+            folder = os.path.dirname(folder)
+        try:
+            os.makedirs(self.out_dir, exist_ok=True)
+            self.partial = tempfile.mkdtemp(prefix=PARTIAL_PREFIX, dir=self.out_dir)
+            self._pending = True
+        except BaseException:
+            self._discard()
+            raise
+        return self
+
+    def path(self, *parts):
+        """A path inside the partial folder."""
+        return os.path.join(self.partial, *parts)
+
+    def final(self, path):
+        """Where ``path`` (inside the partial folder) is once committed."""
+        return os.path.join(self.out_dir, os.path.relpath(path, self.partial))
+
+    def commit(self):
+        _merge(self.partial, self.out_dir)
+        os.rmdir(self.partial)
+        self._pending = False
+
+    def __exit__(self, *exc):
+        if self._pending:
+            self._discard()
+        return False
+
+    def _discard(self):
+        if self._pending:
+            shutil.rmtree(self.partial, ignore_errors=True)
+            self._pending = False
+        for folder in self._made:
+            try:
+                os.rmdir(folder)  # only when empty: never a file of the user's
+            except OSError:
+                break
+
+
+def _merge(source, target):
+    """Move the contents of folder ``source`` into folder ``target``, recursively."""
+    for name in sorted(os.listdir(source)):
+        src, dst = os.path.join(source, name), os.path.join(target, name)
+        if os.path.isdir(src) and os.path.isdir(dst) and not os.path.islink(dst):
+            _merge(src, dst)
+            os.rmdir(src)
+        else:
+            os.replace(src, dst)  # refused (OSError) where a folder of the user's has its name
