@@ -6,8 +6,9 @@ case's own. Prints one line per case and a summary; figures are recorded in docs
     python benchmarks/bench_evaluator.py --cycles   # the full table (about 10 minutes on 2 cores)
     python benchmarks/bench_evaluator.py --quick    # the headline case only
 
-Cases: 1920×1080 with ~20k and ~100k triangles, 4 lights, each shading mode (with ``--cycles``
-also Cycles' study render of the same scene, per mode, in the same run: the ratio); then growth
+Cases: 1920×1080 with ~20k and ~100k triangles, 4 lights, each shading mode, on both paths of
+the evaluator (numba's kernels when installed, and numpy alone; with ``--cycles`` also Cycles'
+study render of the same scene, per mode, in the same run: the ratio); then growth
 with pixels (320×240 … 3840×2160, 100k triangles) and with triangles (1k … 1M at 1920×1080, and
 1M at 3840×2160), per-pixel Phong with 4 lights, each with its peak memory.
 """
@@ -51,8 +52,11 @@ def sphere_scene(triangles, width, height, lights, mode):
 
 def run_case(case):
     """In the child: build, evaluate (best of ``repeat``), report JSON on stdout."""
-    from blender_phong import evaluate
+    os.environ["PHONG_STUDY_ACCEL"] = case.get("accel", "auto")
+    from blender_phong import accel, evaluate
 
+    # load (or first compile) the kernels outside the timing: a process pays that once
+    evaluate.evaluate(sphere_scene(200, 32, 24, 1, case["mode"]))
     sc = sphere_scene(case["triangles"], case["width"], case["height"], case["lights"],
                       case["mode"])
     best, ev = math.inf, None
@@ -64,7 +68,7 @@ def run_case(case):
             best, ev = took, run            # report the stage timings of the best run
     out = dict(case, seconds=best, triangles_actual=int(len(sc.objects[0].triangles)),
                covered=int(ev.coverage.sum()), raster=ev.timings["raster"],
-               shading=ev.timings["shading"],
+               shading=ev.timings["shading"], path=accel.status(),
                peak_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
     print(json.dumps(out))
 
@@ -119,7 +123,8 @@ def cycles_time(case, repeat=3):
 def line(r):
     px = r["width"] * r["height"]
     return (f"{r['width']:>5}x{r['height']:<5} {r['triangles_actual']:>7} tris "
-            f"{r['lights']} light(s) {r['mode']:<8} {r['seconds']:7.3f} s  "
+            f"{r['lights']} light(s) {r['mode']:<8} {r['path'].split(' (')[0]:<12} "
+            f"{r['seconds']:7.3f} s  "
             f"(raster {r['raster']:.3f}, shading {r['shading']:.3f})  "
             f"{px / r['seconds'] / 1e6:6.2f} Mpixel/s  peak {r['peak_mb']:7.0f} MB")
 
@@ -136,6 +141,8 @@ def main(argv=None):
         return 0
 
     print(machine(), f"threads {threads()}, load {load()}")
+    print("paths: numba (blender_phong.accel, the optional `fast` extra) and numpy; growth "
+          "tables on the first")
     headline = dict(width=1920, height=1080, triangles=100_000, lights=4, mode="phong")
     cases = [headline]
     if not args.quick:
@@ -144,26 +151,33 @@ def main(argv=None):
     print("-- 1920x1080, 4 lights, each mode" + (", against Cycles on the same scene"
                                                  if args.cycles else ""))
     ratios = []
+    paths = ["numba", "numpy"] if have_numba() else ["numpy"]
     for c in cases:
-        r = spawn(dict(c, repeat=3 if args.cycles else 2))
-        text = line(r)
+        runs = [spawn(dict(c, accel=path, repeat=3 if args.cycles else 2)) for path in paths]
+        cycles = None
         if args.cycles:
             cy, cycles = cycles_time(c)
-            ratios.append((c, r["seconds"] / cycles))
-            text += f"  Cycles {cycles:.3f} s ({cy['blender']}): ratio {r['seconds'] / cycles:.2f}"
-        print(text, flush=True)
+        for path, r in zip(paths, runs):
+            text = line(r)
+            if cycles is not None:
+                ratios.append((c, path, r["seconds"] / cycles))
+                text += (f"  Cycles {cycles:.3f} s ({cy['blender']}): "
+                         f"ratio {r['seconds'] / cycles:.2f}")
+            print(text, flush=True)
     if not args.quick:
         print("-- growth with pixels (100k triangles, phong, 4 lights)")
-        pix = [spawn(dict(headline, width=w, height=h, repeat=1)) for w, h in
+        fast = paths[0]
+        pix = [spawn(dict(headline, width=w, height=h, accel=fast, repeat=1)) for w, h in
                ((320, 240), (640, 480), (1280, 720), (1920, 1080), (3840, 2160))]
         for r in pix:
             print(line(r), flush=True)
         print("-- growth with triangles (1920x1080, phong, 4 lights; last: 3840x2160)")
-        tri = [spawn(dict(headline, triangles=t, repeat=1))
+        tri = [spawn(dict(headline, triangles=t, accel=fast, repeat=1))
                for t in (1_000, 10_000, 100_000, 1_000_000)]
         for r in tri:
             print(line(r), flush=True)
-        big = spawn(dict(headline, width=3840, height=2160, triangles=1_000_000, repeat=1))
+        big = spawn(dict(headline, width=3840, height=2160, triangles=1_000_000, accel=fast,
+                         repeat=1))
         print(line(big), flush=True)
         for name, rs, key in (("pixels", pix, lambda r: r["width"] * r["height"]),
                               ("triangles", tri, lambda r: r["triangles_actual"])):
@@ -177,11 +191,20 @@ def main(argv=None):
         print(f"memory goals: 1920x1080 100k peak {hd['peak_mb']:.0f} MB "
               f"({'<' if hd['peak_mb'] < 1024 else '>='} 1 GB); 3840x2160 1M peak "
               f"{big['peak_mb']:.0f} MB ({'<' if big['peak_mb'] < 2048 else '>='} 2 GB)")
-    if ratios:
-        worst = max(q for c, q in ratios if c["triangles"] == 100_000)
-        print(f"speed goal (evaluator / Cycles <= 0.5 at 1920x1080, 100k, 4 lights, every mode): "
-              f"{'meets' if worst <= 0.5 else 'misses'} (worst ratio {worst:.2f}); load {load()}")
+    for path in paths:
+        rs = [q for c, p, q in ratios if p == path and c["triangles"] == 100_000]
+        if rs:
+            worst = max(rs)
+            print(f"speed goal, {path} path (evaluator / Cycles <= 0.5 at 1920x1080, 100k, "
+                  f"4 lights, every mode): {'meets' if worst <= 0.5 else 'misses'} (worst "
+                  f"ratio {worst:.2f}); load {load()}")
     return 0
+
+
+def have_numba():
+    import importlib.util
+
+    return importlib.util.find_spec("numba") is not None
 
 
 def load():

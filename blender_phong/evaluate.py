@@ -24,7 +24,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import lighting, raster, shading, transform
+from . import accel, lighting, raster, shading, transform
 
 #: Bytes of memory one image pixel costs: the outputs (image and three terms, float64; ids;
 #: masks) are ~120 B/pixel, everything else is bounded by a strip (raster.STRIP_PIXELS) per
@@ -297,19 +297,20 @@ def _shade_strip(scene, geom, lights, rast, base, terms, total, ties):
     """Shade one strip's raster (its pixels start at flat index ``base``) into the pass's
     arrays; returns (candidate parts, counts)."""
     tri_img = rast.triangle.reshape(-1)
-    covered = np.flatnonzero(tri_img >= 0)
+    covered = rast.hit_pixel
     tri = tri_img[covered]
-    got = shading.shade_hits(scene, geom, tri, rast.barycentric.reshape(-1, 3)[covered],
-                             rast.position.reshape(-1, 3)[covered], lights)
+    got = shading.shade_hits(scene, geom, tri, rast.hit_barycentric, rast.hit_position, lights)
     n = len(tri_img)
     at = covered + base
-    for name in ("ambient", "diffuse", "specular"):
-        getattr(terms, name)[base:base + n][covered] = getattr(got.terms, name)
-    block = total[base:base + n]
-    block[:] = scene.render.background
-    colour = np.add(got.terms.ambient, got.terms.diffuse)
-    colour += got.terms.specular
-    block[covered] = colour
+    total[base:base + n] = scene.render.background
+    if accel.enabled():
+        accel.scatter(at, got.terms, terms, total)
+    else:
+        for name in ("ambient", "diffuse", "specular"):
+            getattr(terms, name)[base:base + n][covered] = getattr(got.terms, name)
+        colour = np.add(got.terms.ambient, got.terms.diffuse)
+        colour += got.terms.specular
+        total[base:base + n][covered] = colour
     ties[at] = got.ties
     parts = [_rows(at[got.variant_of], got.variants, tri[got.variant_of], TIE)]
     extra = rast.extra
@@ -387,6 +388,8 @@ def evaluate(scene, progress=None):
     weights, so it lies inside; docs/verdict.md says what this can and cannot catch.
     """
     check_memory(scene)
+    w, h = transform.image_size(scene.camera)
+    accel.prepare(w * h * scene.render.aa_samples, sum(len(ob.triangles) for ob in scene.objects))
     t_start = time.perf_counter()
     timings = {"prepare": 0.0, "raster": 0.0, "shading": 0.0}
     geom = shading.prepare(scene)

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import accel
 from .tolerances import LIGHT_AT_POINT, ZERO_LENGTH
 
 POINT, SUN, SPOT = 0, 1, 2
@@ -71,6 +72,16 @@ class LightArrays:
     def __len__(self):
         return len(self.kind)
 
+    @property
+    def is_sun(self):
+        """(k,) bool, the SUN lights (for the compiled kernels, which know no kind codes)."""
+        return self.kind == SUN
+
+    @property
+    def is_spot(self):
+        """(k,) bool, the SPOT lights."""
+        return self.kind == SPOT
+
 
 def pack_lights(lights):
     """Pack :class:`blender_phong.scene.Light` objects into :class:`LightArrays`."""
@@ -112,11 +123,17 @@ def dot(a, b):
 _SQ_LO, _SQ_HI = 1e-290, 1e290
 
 
-def _plain(sq):
-    """True when every squared length in ``sq`` is 0 or within the range needing no scaling."""
+def _plain(sq, v):
+    """True when every squared length in ``sq`` (of the vectors ``v``, (..., 3)) is within the
+    range needing no scaling, or 0 for a vector that is exactly zero. A square of 0 can also
+    be the underflow of a tiny vector (|v| < 1e-162): that one needs the pre-scaling, or it
+    would lose its direction."""
     if not sq.size:
         return True
-    return bool(sq.max() < _SQ_HI) and bool(np.min(sq, initial=1.0, where=sq > 0) > _SQ_LO)
+    if not (bool(sq.max() < _SQ_HI) and bool(np.min(sq, initial=1.0, where=sq > 0) > _SQ_LO)):
+        return False
+    zero = sq == 0
+    return not zero.any() or not bool(np.any(v[zero]))
 
 
 def normalize(v):
@@ -128,7 +145,7 @@ def normalize(v):
     v = np.asarray(v, dtype=np.float64)
     with np.errstate(over="ignore", under="ignore"):     # out of range: the scaled path
         sq = dot(v, v)
-    if _plain(sq):
+    if _plain(sq, v):
         inv = np.zeros(sq.shape)
         np.divide(1.0, np.sqrt(sq), out=inv, where=sq > 0)
         return v * inv[..., None]
@@ -145,7 +162,7 @@ def length(v):
     v = np.asarray(v, dtype=np.float64)
     with np.errstate(over="ignore", under="ignore"):
         sq = dot(v, v)
-    if _plain(sq):
+    if _plain(sq, v):
         return np.sqrt(sq)
     scale = _max_abs(v)
     w = v / np.where(scale > 0, scale, 1.0)[..., None]
@@ -207,6 +224,12 @@ def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights, flip=Non
     def rows(x, sl):
         return x if x.ndim < (2 if x.shape[-1:] == (3,) else 1) else x[sl]
 
+    if unit and flip is None and p.ndim == 0 and blinn.ndim == 0 and n.ndim == 2 \
+            and e.ndim == 2 and k_a.ndim == k_d.ndim == k_s.ndim == 1 and accel.enabled():
+        # the compiled loop, one point at a time (the same operations, no temporaries)
+        accel.shade_unit(flat, n, e, k_a, k_d, k_s, float(p), bool(blinn), lights,
+                         ambient, diffuse, specular)
+        count = 0
     # Work in chunks that stay in cache: the arithmetic is memory-bound on large arrays.
     for start in range(0, count, _CHUNK):
         sl = slice(start, start + _CHUNK)
@@ -248,7 +271,7 @@ def _shade_chunk(points, n, e, k_a, k_d, k_s, p, blinn, lights, ambient, diffuse
             to_light = lights.position[i] - points
             with np.errstate(over="ignore", under="ignore"):
                 sq = dot(to_light, to_light)
-            if _plain(sq):
+            if _plain(sq, to_light):
                 dist = np.sqrt(sq)
                 inv = np.zeros(k)
                 np.divide(1.0, dist, out=inv, where=sq > 0)

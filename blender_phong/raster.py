@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import transform
+from . import accel, transform
 from .tolerances import EDGE_PIXELS, FLOAT32_EDGE_ULPS, FLOAT32_POSITION_ULPS, RASTER_EPS
 
 #: Grid cells (pixel × triangle candidates) tested per batch: ~ 100 bytes of temporaries each,
@@ -132,25 +132,42 @@ class Raster:
 
     triangle : (H, W) int64, global triangle id (index into the :class:`Soup`), −1 for none
     object : (H, W) int64, object index, −1 for none
-    barycentric : (H, W, 3) float64, 3D barycentrics of the ray's hit (0 where none)
     depth : (H, W) float64, camera-space depth of the hit (inf where none)
-    position : (H, W, 3) float64, world-space hit position (0 where none)
     edge : (H, W) bool, the sample has other candidates besides its nearest hit (``extra``):
         it lies within the edge band of a triangle that is not hidden there
     extra : :class:`Extra`, those other candidates
+    hit_pixel : (k,) int64, the covered samples (flat indices, ascending)
+    hit_barycentric, hit_position : (k, 3) float64, their 3D barycentrics and world-space hit
+        positions (the shading reads these; ``barycentric`` and ``position`` are the images)
     """
 
     triangle: np.ndarray
     object: np.ndarray
-    barycentric: np.ndarray
     depth: np.ndarray
-    position: np.ndarray
     edge: np.ndarray
+    hit_pixel: np.ndarray
+    hit_barycentric: np.ndarray
+    hit_position: np.ndarray
     extra: Extra = field(default_factory=_no_extra)
 
     @property
     def coverage(self):
         return self.triangle >= 0
+
+    def _image(self, values):
+        out = np.zeros((self.triangle.size, 3))
+        out[self.hit_pixel] = values
+        return out.reshape(self.triangle.shape + (3,))
+
+    @property
+    def barycentric(self):
+        """(H, W, 3) float64, 3D barycentrics of the ray's hit (0 where none)."""
+        return self._image(self.hit_barycentric)
+
+    @property
+    def position(self):
+        """(H, W, 3) float64, world-space hit position (0 where none)."""
+        return self._image(self.hit_position)
 
 
 def pixel_rays(camera):
@@ -512,6 +529,15 @@ def _weights(coef, grad):
     return out
 
 
+def _hits(weights, world, tri, pix, width, height, ox, oy):
+    """(barycentric (k, 3), world position (k, 3)) of the rays through samples ``pix`` on
+    triangles ``tri``: :func:`_barycentric` then :func:`_mix`."""
+    if accel.enabled():
+        return accel.hits(weights, world, tri, pix, width, height, ox, oy)
+    b = _barycentric(weights, tri, pix, width, height, ox, oy)
+    return b, _mix(b, world[tri])
+
+
 def _barycentric(weights, tri, pix, width, height, ox, oy):
     """3D barycentrics (k, 3) of the ray through sample ``pix`` (flat image index) on the plane
     of triangle ``tri`` (k,), from :func:`_weights` (one gather per sample)."""
@@ -655,6 +681,18 @@ def rasterize_rows(view, r0, r1, progress=None):
     order = np.argsort(inverse, kind="stable")
     bounds = np.searchsorted(inverse[order], np.arange(len(groups) + 1))
     total_cells = int(np.sum(gw * gh))
+    if accel.enabled():
+        # the same triangles in the same order, one compiled sweep (accel.raster_strip)
+        got = accel.raster_strip(v.coef, ids[order], i0[order], j0[order], bw[order],
+                                 bh[order], width, height, r0, v.ox, v.oy, v.key_lo, v.key_hi,
+                                 v.uncertainty, v.widest, v.persp, v.open_edges, v.depth_tie,
+                                 state.zkey, state.winner)
+        for name, value in zip(("near_pix", "near_tri", "near_key", "near_hit", "near_open",
+                                "tie_pix", "tie_tri", "tie_depth"), got):
+            getattr(state, name).append(value)
+        if progress is not None:
+            progress(total_cells, total_cells)
+        return _finish(state, v, r0, r1)
     done = 0
     for g in range(len(groups)):
         sel = order[bounds[g]:bounds[g + 1]]
@@ -747,28 +785,22 @@ def _finish(state, view, r0, r1):
         pos = np.zeros((len(cand_px), 3))
         tri_c = cand_tri >= 0
         if tri_c.any():
-            b = _barycentric(view.weights, cand_tri[tri_c], cand_px[tri_c] + r0 * width,
-                             width, height, view.ox, view.oy)
-            bary[tri_c] = b
-            pos[tri_c] = _mix(b, tris.world[cand_tri[tri_c]])
+            bary[tri_c], pos[tri_c] = _hits(view.weights, tris.world, cand_tri[tri_c],
+                                            cand_px[tri_c] + r0 * width, width, height,
+                                            view.ox, view.oy)
         extra = Extra(cand_px + r0 * width, cand_tri, bary, pos, cand_kind)
         edge[cand_px] = True
 
     covered = np.flatnonzero(winner >= 0)
     tri = winner[covered]
-    bary = np.zeros((npix, 3))
-    position = np.zeros((npix, 3))
     depth_img = np.full(npix, np.inf)
-    if len(covered):
-        b = _barycentric(view.weights, tri, covered + r0 * width, width, height, view.ox,
-                         view.oy)
-        bary[covered] = b
-        position[covered] = _mix(b, tris.world[tri])
-        depth_img[covered] = _key_to_depth(zkey[covered], persp)
+    bary, position = _hits(view.weights, tris.world, tri, covered + r0 * width, width, height,
+                           view.ox, view.oy)
+    depth_img[covered] = _key_to_depth(zkey[covered], persp)
     obj = np.full(npix, -1, dtype=np.int64)
     obj[covered] = tris.object[tri]
     shape = (r1 - r0, width)
     return Raster(triangle=winner.reshape(shape), object=obj.reshape(shape),
-                  barycentric=bary.reshape(shape + (3,)), depth=depth_img.reshape(shape),
-                  position=position.reshape(shape + (3,)), edge=edge.reshape(shape),
+                  depth=depth_img.reshape(shape), edge=edge.reshape(shape),
+                  hit_pixel=covered, hit_barycentric=bary, hit_position=position,
                   extra=extra)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import lighting, raster, transform
+from . import accel, lighting, raster, transform
 from .lighting import Terms, dot, normalize
 from .tolerances import DEGENERATE_NORMAL_SQ, FLOAT32_POSITION_ULPS
 
@@ -108,9 +108,9 @@ def shade_pixels(scene, geom, rast, lights=None):
     """
     h, w = rast.triangle.shape
     tri_img = rast.triangle.reshape(-1)
-    covered = np.flatnonzero(tri_img >= 0)
-    got = shade_hits(scene, geom, tri_img[covered], rast.barycentric.reshape(-1, 3)[covered],
-                     rast.position.reshape(-1, 3)[covered], lights, variants=False)
+    covered = rast.hit_pixel
+    got = shade_hits(scene, geom, tri_img[covered], rast.hit_barycentric, rast.hit_position,
+                     lights, variants=False)
     out = _empty_terms(h * w)
     for name in ("ambient", "diffuse", "specular"):
         getattr(out, name)[covered] = getattr(got.terms, name)
@@ -138,13 +138,21 @@ def shade_hits(scene, geom, tri, bary, points, lights=None, variants=True):
         sel = np.flatnonzero(mat_of == mi)
         if not len(sel):
             continue
-        t = tri[sel]
+        whole = len(sel) == k              # one material for every hit: no gathers
+        t = tri if whole else tri[sel]
+        b = bary if whole else bary[sel]
         if material.shading == "phong":
-            p = points[sel]
-            n, e = phong_normals(scene.camera, geom, t, bary[sel], p)
-            terms = lighting.shade_material(p, n, e, material, lights, unit=True)
-            if float(np.max(material.specular)) > 0:
-                tied = terminator_ties(scene.camera, p, n, lights)
+            p = points if whole else points[sel]
+            want_ties = float(np.max(material.specular)) > 0
+            if accel.enabled():
+                *got, n, e, tied = accel.phong_pixels(scene.camera, geom, t, b, p, material,
+                                                      lights, want_ties)
+                terms = Terms(*got)
+            else:
+                n, e = phong_normals(scene.camera, geom, t, b, p)
+                terms = lighting.shade_material(p, n, e, material, lights, unit=True)
+                tied = terminator_ties(scene.camera, p, n, lights) if want_ties else None
+            if want_ties:
                 at = np.flatnonzero(tied.any(axis=1))
                 ties[sel[at]] = True
                 if variants and len(at):
@@ -167,15 +175,21 @@ def shade_hits(scene, geom, tri, bary, points, lights=None, variants=True):
                 counts["triangles"] += len(used)
             else:
                 per_corner = _gouraud(scene.camera, geom, used, material, lights)
-                b = bary[sel]
                 c = lookup[t]
-                terms = Terms(*(b[:, 0, None] * x[c, 0] + b[:, 1, None] * x[c, 1]
-                                + b[:, 2, None] * x[c, 2] for x in
-                                (per_corner.ambient, per_corner.diffuse, per_corner.specular)))
+                if accel.enabled():
+                    terms = Terms(*accel.gouraud_mix(c, b, per_corner))
+                else:
+                    terms = Terms(*(b[:, 0, None] * x[c, 0] + b[:, 1, None] * x[c, 1]
+                                    + b[:, 2, None] * x[c, 2] for x in
+                                    (per_corner.ambient, per_corner.diffuse,
+                                     per_corner.specular)))
                 counts["corners"] += 3 * len(used)
-        out.ambient[sel] = terms.ambient
-        out.diffuse[sel] = terms.diffuse
-        out.specular[sel] = terms.specular
+        if whole:
+            out = terms
+        else:
+            out.ambient[sel] = terms.ambient
+            out.diffuse[sel] = terms.diffuse
+            out.specular[sel] = terms.specular
     if variant_of:
         vof = np.concatenate(variant_of)
         vterms = Terms(*(np.concatenate([getattr(v, name) for v in variant_terms])

@@ -179,6 +179,24 @@ def test_normalize_and_length_are_safe_at_extremes():
     np.testing.assert_allclose(length(v), [math.sqrt(2) * 1e200, 1e-200, 0.0, 5.0], rtol=1e-15)
 
 
+def test_a_tiny_vector_keeps_its_direction_whatever_its_neighbours():
+    """Rule 5 for a vector whose square underflows to 0 (|v| < 1e-162): alone, or beside
+    ordinary vectors, it is pre-scaled, not taken for zero (found by tests/test_accel.py: the
+    answer depended on whether another vector in the same array needed scaling)."""
+    tiny = np.array([2.4e-168, 0.0, 0.0])
+    for v in (tiny[None], np.array([tiny, [0.0, 3.0, 4.0]]),
+              np.array([tiny, [0.0, 5e-146, 0.0]])):
+        np.testing.assert_allclose(normalize(v)[0], [1.0, 0.0, 0.0], rtol=1e-15)
+        np.testing.assert_allclose(length(v)[0], 2.4e-168, rtol=1e-15)
+    np.testing.assert_array_equal(normalize(np.array([[0.0, 0.0, 0.0], [1.0, 0, 0]]))[0], 0.0)
+    # the Blinn half vector of L = −e + a tiny sideways part keeps that part's direction
+    n = normalize(np.array([[1.0, 0.0, -1.0]]))
+    e = np.array([[2.4e-168, 0.0, 1.0]])
+    t = shade([[0.0, 0.0, 0.0]], n, e, 0.0, 0.0, 1.0, 0.5, True, [sun((0.0, 0.0, -1.0))],
+              unit=True)
+    assert t.specular[0, 0] == pytest.approx(math.sqrt(math.sqrt(0.5)), rel=1e-12)
+
+
 def test_shapes_broadcast_over_leading_dimensions():
     pts = np.zeros((4, 5, 3))
     t = shade(pts, [0, 0, 1], [0, 0, 1], KA, KD, KS, 2.0, False, [point_light([0, 0, 1])])

@@ -1,0 +1,177 @@
+"""The compiled kernels (blender_phong.accel, numba) give the numpy path's evaluation.
+
+Issue 12: an accelerator may ship only if it gives "bit for bit the same or within 1e-12"
+results as numpy. Each scene below is evaluated twice in one process, once with
+``$PHONG_STUDY_ACCEL=numpy`` (the reference: the numpy code the rest of the suite checks against
+closed forms and a long-double ray caster) and once compiled, and every output is compared:
+the ids and candidate sets exactly, the colours and terms to 1e-12 (relative above 1).
+The scenes are the whole hard-case catalogue in every mode, the verdict's edge-heavy scenes, an
+orthographic camera, spot lights with attenuation, the Blinn model, several materials, and an
+anti-aliased render; then the formula alone at random and extreme inputs.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import verdict_scenes
+from hard_cases import catalogue
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from blender_phong import accel, lighting
+from blender_phong.evaluate import TERM_NAMES, evaluate
+from blender_phong.scene import Light
+
+pytest.importorskip("numba", reason="the optional accelerator (pip install numba) is absent")
+
+#: The issue's bound for an accelerator against the numpy path (relative above 1).
+AGREE = 1e-12
+
+
+def _both(monkeypatch, scene):
+    monkeypatch.setenv("PHONG_STUDY_ACCEL", "numpy")
+    assert not accel.enabled()
+    ref = evaluate(scene)
+    monkeypatch.setenv("PHONG_STUDY_ACCEL", "numba")
+    assert accel.enabled()
+    return ref, evaluate(scene)
+
+
+def _close(a, b, what):
+    a, b = np.asarray(a), np.asarray(b)
+    assert a.shape == b.shape, what
+    assert np.array_equal(np.isfinite(a), np.isfinite(b)), what
+    fin = np.isfinite(a)
+    err = np.abs(a[fin] - b[fin]) / np.maximum(1.0, np.abs(a[fin]))
+    assert err.size == 0 or err.max() <= AGREE, f"{what}: {err.max():.3g} > {AGREE}"
+
+
+def _order(c):
+    return np.lexsort((c.kind, c.triangle, c.pixel))
+
+
+def assert_same_evaluation(ref, got):
+    for name in TERM_NAMES:
+        _close(getattr(ref, name), getattr(got, name), name)
+    for name in ("coverage", "edge", "triangle", "object", "ambiguous"):
+        np.testing.assert_array_equal(getattr(ref, name), getattr(got, name), err_msg=name)
+    rc, gc = ref.candidates, got.candidates
+    assert len(rc) == len(gc), "candidate count"
+    ro, go = _order(rc), _order(gc)
+    for name in ("pixel", "triangle", "kind"):
+        np.testing.assert_array_equal(getattr(rc, name)[ro], getattr(gc, name)[go],
+                                      err_msg=f"candidates.{name}")
+    for name in TERM_NAMES:
+        _close(getattr(rc, name)[ro], getattr(gc, name)[go], f"candidates.{name}")
+        lo_r, hi_r = rc.bounds(name)
+        lo_g, hi_g = gc.bounds(name)
+        _close(lo_r[ro], lo_g[go], f"candidates.low {name}")
+        _close(hi_r[ro], hi_g[go], f"candidates.high {name}")
+    assert ref.evaluations == got.evaluations
+
+
+@pytest.mark.parametrize("mode", catalogue.MODES)
+@pytest.mark.parametrize("case", catalogue.CASES, ids=lambda c: c.name)
+def test_hard_cases_agree(case, mode, monkeypatch):
+    assert_same_evaluation(*_both(monkeypatch, case.scene(mode)))
+
+
+@pytest.mark.parametrize("mode", verdict_scenes.MODES)
+@pytest.mark.parametrize("name", verdict_scenes.NAMES)
+def test_edge_heavy_scenes_agree(name, mode, monkeypatch):
+    assert_same_evaluation(*_both(monkeypatch, verdict_scenes.scene(name, (64, 48), mode)))
+
+
+def _variety(mode, blinn=False, ortho=False, aa=1):
+    """Two objects with their own materials under a point light with attenuation, a sun and
+    two soft spot lights."""
+    sc = verdict_scenes.scene("overlap", (80, 60), mode)
+    lights = list(sc.lights)
+    lights.append(Light(name="Spot", type="SPOT",
+                        matrix_world=sc.camera.matrix_world.copy(), intensity=2.0,
+                        spot_size=0.6, spot_blend=0.4, attenuation=(0.5, 0.2, 0.05)))
+    lights.append(Light(name="Hard", type="SPOT", matrix_world=lights[0].matrix_world.copy(),
+                        intensity=1.5, spot_size=0.9, spot_blend=0.0))
+    lights[0] = replace(lights[0], attenuation=(1.0, 0.3, 0.1))
+    mats = [replace(m, exponent=[0.0, 7.5, 64.0][i % 3],
+                    specular_model="blinn" if blinn else "phong")
+            for i, m in enumerate(sc.materials)]
+    cam = replace(sc.camera, type="ORTHO", ortho_scale=4.0) if ortho else sc.camera
+    return replace(sc, camera=cam, lights=lights, materials=mats,
+                   render=replace(sc.render, aa_samples=aa))
+
+
+@pytest.mark.parametrize("mode", verdict_scenes.MODES)
+@pytest.mark.parametrize("variant", ["phong", "blinn", "ortho", "aa4"])
+def test_lights_models_cameras_agree(variant, mode, monkeypatch):
+    scene = _variety(mode, blinn=variant == "blinn", ortho=variant == "ortho",
+                     aa=4 if variant == "aa4" else 1)
+    assert_same_evaluation(*_both(monkeypatch, scene))
+
+
+_finite = st.floats(-1e6, 1e6, allow_nan=False)
+_huge = st.sampled_from([1e-160, 1e-150, 1e145, 1e149, -1e149, 3e-155])
+
+
+@settings(max_examples=150, deadline=None)
+@given(data=st.data())
+def test_formula_agrees_at_random_and_extreme_inputs(data):
+    k = data.draw(st.integers(1, 24))
+    vec = st.tuples(st.one_of(_finite, _huge), st.one_of(_finite, _huge),
+                    st.one_of(_finite, _huge))
+    points = np.array(data.draw(st.lists(vec, min_size=k, max_size=k)))
+    n = lighting.normalize(np.array(data.draw(st.lists(vec, min_size=k, max_size=k))))
+    e = lighting.normalize(np.array(data.draw(st.lists(vec, min_size=k, max_size=k))))
+    def light(i):
+        kind = data.draw(st.sampled_from(["POINT", "SUN", "SPOT"]))
+        falloff = None if kind == "SUN" else data.draw(
+            st.sampled_from([None, (1.0, 0.5, 0.25), (2.0, 0.0, 0.0)]))
+        M = data.draw(st.sampled_from([np.eye(4), np.diag([1.0, -1.0, -1.0, 1.0]),
+                                       [[0, 0, 1, 3], [0, 1, 0, -2], [-1, 0, 0, 5],
+                                        [0, 0, 0, 1]]]))
+        return Light(name=f"L{i}", type=kind, matrix_world=np.array(M, float),
+                     intensity=data.draw(st.floats(0.0, 10.0)), spot_size=1.0,
+                     spot_blend=data.draw(st.floats(0.0, 1.0)), attenuation=falloff)
+
+    lights = lighting.pack_lights([light(i) for i in range(data.draw(st.integers(1, 4)))])
+    p = data.draw(st.sampled_from([0.0, 0.5, 1.0, 32.0, 1000.0]))
+    blinn = data.draw(st.booleans())
+    k_a, k_d, k_s = (np.array(data.draw(st.tuples(*[st.floats(0.0, 1.0)] * 3)))
+                     for _ in range(3))
+    got = {}
+    for path in ("numpy", "numba"):
+        os.environ["PHONG_STUDY_ACCEL"] = path
+        try:
+            got[path] = lighting.shade(points, n, e, k_a, k_d, k_s, p, blinn, lights, unit=True)
+        finally:
+            os.environ.pop("PHONG_STUDY_ACCEL")
+    for name in ("ambient", "diffuse", "specular"):
+        _close(getattr(got["numpy"], name), getattr(got["numba"], name), name)
+
+
+def test_the_switch_and_the_report():
+    """$PHONG_STUDY_ACCEL=numpy selects the numpy path and says so; "auto" (the default)
+    loads numba only for a large evaluation; "numba" always (each in a fresh process: nothing
+    compiled or imported yet)."""
+    code = ("import sys; from blender_phong import accel; accel.prepare(*map(int, sys.argv[1:]));"
+            "print(accel.enabled(), accel.status(), 'numba' in sys.modules)")
+
+    def run(value, *work):
+        env = {k: v for k, v in os.environ.items() if k != "PHONG_STUDY_ACCEL"}
+        if value is not None:
+            env["PHONG_STUDY_ACCEL"] = value
+        return subprocess.run([sys.executable, "-c", code, *map(str, work)],
+                              capture_output=True, text=True, env=env, check=True).stdout.strip()
+
+    assert run(None, 320 * 240, 2000) == \
+        "False numpy (auto: numba is loaded only for large evaluations) False"
+    assert run(None, 1920 * 1080, 100_000).startswith("True numba ")
+    assert run("auto", 0, accel.AUTO_WORK // accel.TRIANGLE_WORK).startswith("True numba ")
+    assert run("numba", 1, 1).startswith("True numba ")
+    assert run("numpy", 1920 * 1080, 100_000) == "False numpy ($PHONG_STUDY_ACCEL=numpy) False"
