@@ -123,32 +123,49 @@ def dot(a, b):
 _SQ_LO, _SQ_HI = 1e-290, 1e290
 
 
-def _plain(sq, v):
-    """True when every squared length in ``sq`` (of the vectors ``v``, (..., 3)) is within the
-    range needing no scaling, or 0 for a vector that is exactly zero. A square of 0 can also
-    be the underflow of a tiny vector (|v| < 1e-162): that one needs the pre-scaling, or it
-    would lose its direction."""
+def _needs_scaling(sq, v):
+    """Which vectors ``v`` (..., 3) need the pre-scaled path, from their squared lengths
+    ``sq``: None when none do (the usual case, told by two reductions), else a (...) bool mask.
+
+    A vector needs it when its square overflowed (or is NaN), or underflowed: below _SQ_LO, or
+    0 for a vector that is not exactly zero (|v| < 1e-162 squares to 0 and would lose its
+    direction). Decided per vector, so a point's result never depends on its neighbours."""
     if not sq.size:
-        return True
-    if not (bool(sq.max() < _SQ_HI) and bool(np.min(sq, initial=1.0, where=sq > 0) > _SQ_LO)):
-        return False
-    zero = sq == 0
-    return not zero.any() or not bool(np.any(v[zero]))
+        return None
+    if bool(sq.max() < _SQ_HI) and bool(np.min(sq, initial=1.0, where=sq > 0) > _SQ_LO):
+        zero = sq == 0
+        if not zero.any() or not bool(np.any(v[zero])):
+            return None
+    with np.errstate(invalid="ignore"):
+        plain = (sq < _SQ_HI) & ((sq > _SQ_LO) | ((sq == 0) & ~np.any(v != 0, axis=-1)))
+    return ~plain
+
+
+def _fast_unit(v, sq):
+    """v / |v| from the square (0 for a zero vector); exact where the square is in range."""
+    inv = np.zeros(sq.shape)
+    with np.errstate(over="ignore", under="ignore"):
+        np.divide(1.0, np.sqrt(sq), out=inv, where=sq > 0)
+        return v * inv[..., None]
 
 
 def normalize(v):
     """Unit vectors along ``v`` (..., 3); a zero (or sub-``ZERO_LENGTH``) vector stays zero.
 
     Pre-scaling by the largest component keeps the squares from overflowing for huge vectors and
-    from underflowing for tiny ones; when no vector needs it (the usual case) it is skipped.
+    from underflowing for tiny ones; only the vectors that need it take that path.
     """
     v = np.asarray(v, dtype=np.float64)
     with np.errstate(over="ignore", under="ignore"):     # out of range: the scaled path
         sq = dot(v, v)
-    if _plain(sq, v):
-        inv = np.zeros(sq.shape)
-        np.divide(1.0, np.sqrt(sq), out=inv, where=sq > 0)
-        return v * inv[..., None]
+    out = _fast_unit(v, sq)
+    need = _needs_scaling(sq, v)
+    if need is not None:
+        out[need] = _scaled_unit(v[need])
+    return out
+
+
+def _scaled_unit(v):
     scale = _max_abs(v)
     safe = scale > ZERO_LENGTH
     w = v / np.where(safe, scale, 1.0)[..., None]
@@ -162,11 +179,14 @@ def length(v):
     v = np.asarray(v, dtype=np.float64)
     with np.errstate(over="ignore", under="ignore"):
         sq = dot(v, v)
-    if _plain(sq, v):
-        return np.sqrt(sq)
-    scale = _max_abs(v)
-    w = v / np.where(scale > 0, scale, 1.0)[..., None]
-    return np.sqrt(dot(w, w)) * scale
+    out = np.sqrt(sq)
+    need = _needs_scaling(sq, v)
+    if need is not None:
+        w = v[need]
+        scale = _max_abs(w)
+        w = w / np.where(scale > 0, scale, 1.0)[..., None]
+        out[need] = np.sqrt(dot(w, w)) * scale
+    return out
 
 
 def _smoothstep(x):
@@ -263,22 +283,23 @@ def _shade_chunk(points, n, e, k_a, k_d, k_s, p, blinn, lights, ambient, diffuse
         kind = lights.kind[i]
         if kind == SUN:
             L = lights.direction[i]
-            ndl = n @ L
-            l_e = e @ L if any_phong else None
+            ndl = dot(n, L)                          # not n @ L: BLAS may fuse, and
+            l_e = dot(e, L) if any_phong else None   # the compiled kernels do not
             at_point = None
             weight = None                            # 1: no attenuation
         else:
             to_light = lights.position[i] - points
             with np.errstate(over="ignore", under="ignore"):
                 sq = dot(to_light, to_light)
-            if _plain(sq, to_light):
-                dist = np.sqrt(sq)
-                inv = np.zeros(k)
-                np.divide(1.0, dist, out=inv, where=sq > 0)
+            dist = np.sqrt(sq)
+            inv = np.zeros(k)
+            np.divide(1.0, dist, out=inv, where=sq > 0)
+            with np.errstate(over="ignore", under="ignore"):
                 L = to_light * inv[:, None]
-            else:                                    # rule 5: pre-scaled, safe at extremes
-                dist = length(to_light)
-                L = normalize(to_light)
+            need = _needs_scaling(sq, to_light)
+            if need is not None:                     # rule 5: pre-scaled, safe at extremes
+                dist[need] = length(to_light[need])
+                L[need] = normalize(to_light[need])
             at_point = dist < LIGHT_AT_POINT
             ndl = np.where(at_point, 0.0, dot(n, L))
             l_e = dot(L, e) if any_phong else None
@@ -289,12 +310,13 @@ def _shade_chunk(points, n, e, k_a, k_d, k_s, p, blinn, lights, ambient, diffuse
                 weight = 1.0 / (kc + kl * dist + kq * dist * dist)
             if kind == SPOT:
                 # cosine between the spot's axis (it shines along −direction) and light → point
-                cos_t = L @ lights.direction[i]
+                cos_t = dot(L, lights.direction[i])
                 edge = cos_t - lights.spot_cos[i]
                 smooth = lights.spot_smooth[i]
                 cone = np.where(edge > 0, 1.0, 0.0)
                 if smooth > 0:
-                    cone = cone * _smoothstep(edge / smooth)
+                    with np.errstate(over="ignore"):      # a tiny blend: a hard edge
+                        cone = cone * _smoothstep(edge / smooth)
                 weight = cone if weight is None else weight * cone
         c = lights.radiance[i]
         if weight is None:                           # c_l the same at every point: (3,)

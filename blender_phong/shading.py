@@ -278,7 +278,7 @@ def terminator_ties(camera, points, n, lights):
     n_dot_p = dot(n, points)
     for i in point_like:
         pos = lights.position[i]
-        height = n @ pos - n_dot_p                  # light's distance from the tangent plane
+        height = dot(n, pos) - n_dot_p              # light's distance from the tangent plane
         scale = np.maximum(extent, max(float(np.abs(pos).max()), cam))
         tie[:, i] = np.abs(height) <= eps * scale
     return tie
