@@ -324,3 +324,40 @@ def shade_unit(points, n, e, k_a, k_d, k_s, exponent, blinn, sun, spot, position
         specular[i, 0] += s0
         specular[i, 1] += s1
         specular[i, 2] += s2
+
+
+@jit
+def bounds(cam, persp, ux, u0, uy, v0, near, far, xmin, xmax, ymin, ymax, valid):
+    """raster._bounds per triangle: the screen box of each triangle (m, 3, 3 camera-space
+    corners) clipped to near ≤ depth ≤ far, into xmin … ymax (m,), and whether anything is
+    left (valid (m,)). The same points, the same projections; min and max are exact."""
+    for m in range(len(cam)):
+        lo_x, hi_x, lo_y, hi_y = np.inf, -np.inf, np.inf, -np.inf
+        found = False
+        for k in range(9):
+            if k < 3:
+                px, py, pz = cam[m, k, 0], cam[m, k, 1], cam[m, k, 2]
+                if not (-pz >= near and -pz <= far):
+                    continue
+            else:
+                plane = near if k < 6 else far
+                i = (k - 3) % 3
+                j = (i + 1) % 3
+                da, db = -cam[m, i, 2], -cam[m, j, 2]
+                if not (da - plane) * (db - plane) < 0:
+                    continue
+                t = (plane - da) / (db - da)
+                px = cam[m, i, 0] + t * (cam[m, j, 0] - cam[m, i, 0])
+                py = cam[m, i, 1] + t * (cam[m, j, 1] - cam[m, i, 1])
+                pz = cam[m, i, 2] + t * (cam[m, j, 2] - cam[m, i, 2])
+            if persp:
+                d = max(-pz, near * 0.5)
+                x = (px / d - u0) / ux
+                y = (py / d - v0) / uy
+            else:
+                x = (px - u0) / ux
+                y = (py - v0) / uy
+            lo_x, hi_x = min(lo_x, x), max(hi_x, x)
+            lo_y, hi_y = min(lo_y, y), max(hi_y, y)
+            found = True
+        xmin[m], xmax[m], ymin[m], ymax[m], valid[m] = lo_x, hi_x, lo_y, hi_y, found

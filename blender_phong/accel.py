@@ -154,3 +154,13 @@ def shade_unit(points, n, e, k_a, k_d, k_s, exponent, blinn, lights, ambient, di
                        lights.position, lights.direction, lights.radiance,
                        lights.attenuation, lights.spot_cos, lights.spot_smooth, ambient,
                        diffuse, specular)
+
+
+def bounds(cam, persp, ux, u0, uy, v0, near, far):
+    """raster._bounds: (xmin, xmax, ymin, ymax, valid), each (m,)."""
+    m = len(cam)
+    out = [np.zeros(m) for _ in range(4)]
+    valid = np.zeros(m, dtype=bool)
+    _load().bounds(np.ascontiguousarray(cam, np.float64), bool(persp), float(ux), float(u0),
+                   float(uy), float(v0), float(near), float(far), *out, valid)
+    return (*out, valid)

@@ -256,6 +256,8 @@ def _bounds(camera, cam):
     """
     persp, ux, u0, uy, v0 = pixel_rays(camera)
     near, far = camera.clip_start, camera.clip_end
+    if accel.enabled():
+        return accel.bounds(cam, persp, ux, u0, uy, v0, near, far)
     depth = -cam[:, :, 2]                                    # (m, 3)
     pts, valid = [cam], [(depth >= near) & (depth <= far)]
     for plane in (near, far):
