@@ -134,6 +134,8 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="only 1920x1080, 100k, phong, 4 lights")
     ap.add_argument("--cycles", action="store_true",
                     help="also time Cycles (study settings, bpy) on the same scenes, per mode")
+    ap.add_argument("--plot", metavar="PNG",
+                    help="also draw the run's figures (needs matplotlib, the plots extra)")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
@@ -150,7 +152,7 @@ def main(argv=None):
                  for t in (20_000, 100_000) for m in ("flat", "gouraud", "phong")]
     print("-- 1920x1080, 4 lights, each mode" + (", against Cycles on the same scene"
                                                  if args.cycles else ""))
-    ratios = []
+    ratios, headline_runs, pix, tri_growth = [], [], [], []
     paths = ["numba", "numpy"] if have_numba() else ["numpy"]
     for c in cases:
         runs = [spawn(dict(c, accel=path, repeat=3 if args.cycles else 2)) for path in paths]
@@ -158,6 +160,7 @@ def main(argv=None):
         if args.cycles:
             cy, cycles = cycles_time(c)
         for path, r in zip(paths, runs):
+            headline_runs.append(dict(r, accel=path, cycles=cycles))
             text = line(r)
             if cycles is not None:
                 ratios.append((c, path, r["seconds"] / cycles))
@@ -167,18 +170,19 @@ def main(argv=None):
     if not args.quick:
         print("-- growth with pixels (100k triangles, phong, 4 lights)")
         fast = paths[0]
-        pix = [spawn(dict(headline, width=w, height=h, accel=fast, repeat=1)) for w, h in
+        pix = [spawn(dict(headline, width=w, height=h, accel=fast, repeat=2)) for w, h in
                ((320, 240), (640, 480), (1280, 720), (1920, 1080), (3840, 2160))]
         for r in pix:
             print(line(r), flush=True)
         print("-- growth with triangles (1920x1080, phong, 4 lights; last: 3840x2160)")
-        tri = [spawn(dict(headline, triangles=t, accel=fast, repeat=1))
+        tri = [spawn(dict(headline, triangles=t, accel=fast, repeat=2))
                for t in (1_000, 10_000, 100_000, 1_000_000)]
         for r in tri:
             print(line(r), flush=True)
         big = spawn(dict(headline, width=3840, height=2160, triangles=1_000_000, accel=fast,
-                         repeat=1))
+                         repeat=2))
         print(line(big), flush=True)
+        tri_growth = tri + [big]
         for name, rs, key in (("pixels", pix, lambda r: r["width"] * r["height"]),
                               ("triangles", tri, lambda r: r["triangles_actual"])):
             x = np.array([key(r) for r in rs], dtype=float)
@@ -191,6 +195,9 @@ def main(argv=None):
         print(f"memory goals: 1920x1080 100k peak {hd['peak_mb']:.0f} MB "
               f"({'<' if hd['peak_mb'] < 1024 else '>='} 1 GB); 3840x2160 1M peak "
               f"{big['peak_mb']:.0f} MB ({'<' if big['peak_mb'] < 2048 else '>='} 2 GB)")
+    if args.plot:
+        plot(args.plot, headline_runs, pix, tri_growth, f"{machine()}, load {load()}")
+        print(f"figure: {args.plot}")
     for path in paths:
         rs = [q for c, p, q in ratios if p == path and c["triangles"] == 100_000]
         if rs:
@@ -199,6 +206,52 @@ def main(argv=None):
                   f"4 lights, every mode): {'meets' if worst <= 0.5 else 'misses'} (worst "
                   f"ratio {worst:.2f}); load {load()}")
     return 0
+
+
+def plot(path, runs, pix, tri, caption):
+    """Left: seconds per mode at 1920x1080 (each triangle count), both evaluator paths beside
+    Cycles, with the goal (half of Cycles) marked; then growth with pixels and triangles."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b, c) = plt.subplots(1, 3, figsize=(16, 4.6))
+    groups = sorted({(r["triangles"], r["mode"]) for r in runs}, key=lambda g: (g[0], g[1]))
+    paths = sorted({r["accel"] for r in runs}, reverse=True)
+    width = 0.8 / (len(paths) + 1)
+    for k, (t, mode) in enumerate(groups):
+        here = {r["accel"]: r for r in runs if (r["triangles"], r["mode"]) == (t, mode)}
+        for j, p in enumerate(paths):
+            a.bar(k + j * width, here[p]["seconds"], width, color=("C0", "C1")[j],
+                  label=f"evaluator, {p}" if k == 0 else None)
+        cyc = next(iter(here.values()))["cycles"]
+        if cyc:
+            a.bar(k + len(paths) * width, cyc, width, color="0.6",
+                  label="Cycles (study settings)" if k == 0 else None)
+            a.plot([k - width / 2, k + (len(paths) + 0.5) * width], [cyc / 2] * 2, "k--",
+                   lw=1, label="goal: half of Cycles" if k == 0 else None)
+    a.set_xticks([k + width * len(paths) / 2 for k in range(len(groups))])
+    a.set_xticklabels([f"{m}\n{t // 1000}k" for t, m in groups])
+    a.set_ylabel("seconds (1920x1080, 4 lights)")
+    a.set_title("Evaluator against Cycles, same scene, same run")
+    a.legend(fontsize=8)
+    for ax, rs, key, what in ((b, pix, lambda r: r["width"] * r["height"], "pixels"),
+                              (c, tri, lambda r: r["triangles_actual"], "triangles")):
+        if not rs:
+            continue
+        x = [key(r) for r in rs]
+        ax.loglog(x, [r["seconds"] for r in rs], "o-")
+        for xi, r in zip(x, rs):
+            ax.annotate(f"{r['width']}x{r['height']}, {r['peak_mb']:.0f} MB", (xi, r["seconds"]),
+                        fontsize=7, textcoords="offset points", xytext=(4, -11))
+        ax.set_xlabel(what)
+        ax.set_ylabel("seconds (labels: size, peak memory)")
+    b.set_title("Growth with pixels (100k triangles, Phong)")
+    c.set_title("Growth with triangles (1920x1080; last 3840x2160)")
+    fig.suptitle(caption, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
 
 
 def have_numba():
