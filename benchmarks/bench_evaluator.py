@@ -59,16 +59,18 @@ def run_case(case):
     evaluate.evaluate(sphere_scene(200, 32, 24, 1, case["mode"]))
     sc = sphere_scene(case["triangles"], case["width"], case["height"], case["lights"],
                       case["mode"])
-    best, ev = math.inf, None
+    best, stats = math.inf, None
     for _ in range(case.get("repeat", 2)):
         t0 = time.perf_counter()
         run = evaluate.evaluate(sc)
         took = time.perf_counter() - t0
-        if took < best:
-            best, ev = took, run            # report the stage timings of the best run
+        if took < best:             # keep the best run's figures, not the run: peak memory is
+            best = took             # one evaluation's, as a user's process holds one
+            stats = dict(covered=int(run.coverage.sum()), raster=run.timings["raster"],
+                         shading=run.timings["shading"])
+        del run
     out = dict(case, seconds=best, triangles_actual=int(len(sc.objects[0].triangles)),
-               covered=int(ev.coverage.sum()), raster=ev.timings["raster"],
-               shading=ev.timings["shading"], path=accel.status(),
+               path=accel.status(), **stats,
                peak_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
     print(json.dumps(out))
 
@@ -100,9 +102,10 @@ def machine():
             f"numpy {np.__version__}")
 
 
-def cycles_time(case, repeat=3):
+def cycles_time(case, repeat=5):
     """Cycles' study-render time of the case's scene: the scene file built by the add-on in a
-    bpy child, one warm-up, then the median of ``repeat`` renders. Returns (info, seconds)."""
+    bpy child, one warm-up, then the best of ``repeat`` renders (the evaluator's figure is its
+    best of as many: the same statistic on both sides). Returns (info, seconds)."""
     import tempfile
 
     from blender_phong import blender_runner
@@ -117,7 +120,7 @@ def cycles_time(case, repeat=3):
     if proc.returncode != 0:
         raise RuntimeError(f"Cycles run failed: {proc.stderr[-2000:]}")
     cy = json.loads(proc.stdout.strip().splitlines()[-1])
-    return cy, float(np.median(cy["renders"]))
+    return cy, float(np.min(cy["renders"]))
 
 
 def line(r):
@@ -155,7 +158,7 @@ def main(argv=None):
     ratios, headline_runs, pix, tri_growth = [], [], [], []
     paths = ["numba", "numpy"] if have_numba() else ["numpy"]
     for c in cases:
-        runs = [spawn(dict(c, accel=path, repeat=3 if args.cycles else 2)) for path in paths]
+        runs = [spawn(dict(c, accel=path, repeat=5 if args.cycles else 2)) for path in paths]
         cycles = None
         if args.cycles:
             cy, cycles = cycles_time(c)

@@ -253,8 +253,9 @@ def _sample_pass(scene, geom, lights, offset, progress=None, workers=None):
     depth ties), strip by strip: memory stays bounded by a strip, and strips run in parallel
     on ``workers`` threads (default :func:`threads`)."""
     w, h = transform.image_size(scene.camera)
+    workers = threads() if workers is None else workers
     t0 = time.perf_counter()
-    v = raster.view(scene.camera, geom.soup, offset)
+    v = raster.view(scene.camera, geom.soup, offset, workers)
     t_view = time.perf_counter() - t0
     terms = lighting.Terms(*(np.zeros((h * w, 3)) for _ in range(3)))
     total = np.zeros((h * w, 3))
@@ -277,7 +278,6 @@ def _sample_pass(scene, geom, lights, offset, progress=None, workers=None):
                 progress(done[0], len(rows))
         return parts, counts, t1 - t0, time.perf_counter() - t1
 
-    workers = threads() if workers is None else workers
     if workers > 1 and len(rows) > 1:
         with ThreadPoolExecutor(max_workers=min(workers, len(rows))) as pool:
             results = list(pool.map(lambda r: strip(*r), rows))

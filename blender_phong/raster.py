@@ -587,18 +587,22 @@ class View:
     key_hi: float
 
 
-def view(camera, tris, offset=(0.5, 0.5)):
-    """The :class:`View` of ``tris`` by ``camera`` for samples at ``offset`` in each pixel."""
-    width, height = transform.image_size(camera)
-    ox, oy = float(offset[0]), float(offset[1])
-    persp = camera.type == "PERSP"
-    m = len(tris)
-    C_inv = transform.camera_inverse(camera.matrix_world)
-    cam = transform.transform_points(C_inv, tris.world.reshape(-1, 3)).reshape(m, 3, 3)
+#: Below this many triangles the per-triangle set-up of a view runs on one thread.
+_PARALLEL_SETUP = 20_000
 
+
+def _triangles_setup(camera, world, ox, oy):
+    """The per-triangle part of :func:`view` for world corners (k, 3, 3): a tuple of (k, ...)
+    arrays (coef, grad, ok, i0, i1, j0, j1, live, uncertainty, widest). Each triangle's rows
+    depend on that triangle alone, so chunks of triangles may run on threads."""
+    width, height = transform.image_size(camera)
+    persp = camera.type == "PERSP"
+    k = len(world)
+    C_inv = transform.camera_inverse(camera.matrix_world)
+    cam = transform.transform_points(C_inv, world.reshape(-1, 3)).reshape(k, 3, 3)
     coef, grad, ok = _setup(camera, cam)
     xmin, xmax, ymin, ymax, inside_slab = _bounds(camera, cam)
-    uncertainty = edge_uncertainty(camera, tris.world)
+    uncertainty = edge_uncertainty(camera, world)
     # box padding: the widest band a triangle can have, at its nearest (clipped) depth; capped,
     # since a wider band only matters along the edge, which lies inside the box anyway
     nearest = np.maximum(-cam[:, :, 2].max(axis=1), camera.clip_start)
@@ -612,6 +616,32 @@ def view(camera, tris, offset=(0.5, 0.5)):
     i0, j0 = np.maximum(i0, 0), np.maximum(j0, 0)
     i1, j1 = np.minimum(i1, width - 1), np.minimum(j1, height - 1)
     live = ok & inside_slab & (i1 >= i0) & (j1 >= j0)
+    return coef, grad, ok, i0, i1, j0, j1, live, uncertainty, widest
+
+
+def view(camera, tris, offset=(0.5, 0.5), workers=1):
+    """The :class:`View` of ``tris`` by ``camera`` for samples at ``offset`` in each pixel.
+
+    workers : threads for the per-triangle set-up (numpy releases the GIL in its loops); the
+        result is the same for any number
+    """
+    width, height = transform.image_size(camera)
+    ox, oy = float(offset[0]), float(offset[1])
+    persp = camera.type == "PERSP"
+    m = len(tris)
+    parts = max(1, min(int(workers), m // _PARALLEL_SETUP))
+    if parts > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        cuts = np.linspace(0, m, parts + 1).astype(np.int64)
+        with ThreadPoolExecutor(max_workers=parts) as pool:
+            chunks = list(pool.map(lambda c: _triangles_setup(camera, tris.world[c[0]:c[1]],
+                                                              ox, oy),
+                                   zip(cuts[:-1], cuts[1:])))
+        got = [np.concatenate(arrays) for arrays in zip(*chunks)]
+    else:
+        got = _triangles_setup(camera, tris.world, ox, oy)
+    coef, grad, ok, i0, i1, j0, j1, live, uncertainty, widest = got
     ids = np.flatnonzero(live)
     if persp:      # key = −1/depth grows with depth, so the slab is a key interval
         key_lo, key_hi = -1.0 / camera.clip_start, -1.0 / camera.clip_end

@@ -183,14 +183,17 @@ def test_a_point_light_in_the_surface_plane_makes_every_pixel_a_terminator_tie()
 
 
 def test_strips_and_threads_do_not_change_the_evaluation(monkeypatch):
-    """The image is evaluated in strips of rows on worker threads: any strip height and any
-    number of threads give the same evaluation, bit for bit (candidates included)."""
+    """The image is evaluated in strips of rows on worker threads, after a per-triangle set-up
+    in chunks on those threads: any strip height and any number of threads give the same
+    evaluation, bit for bit (candidates included)."""
     from blender_phong import raster
 
     sc = demo.build("ellipsoid", resolution=(96, 72))
     monkeypatch.setenv("PHONG_STUDY_THREADS", "1")
     whole = evaluate.evaluate(sc)
     monkeypatch.setattr(raster, "STRIP_PIXELS", 96 * 5)          # 15 strips of 5 rows
+    monkeypatch.setattr(raster, "_PARALLEL_SETUP", 50)          # the set-up in chunks too
+    assert sum(len(ob.triangles) for ob in sc.objects) > 150
     for workers in ("1", "2", "3"):
         monkeypatch.setenv("PHONG_STUDY_THREADS", workers)
         ev = evaluate.evaluate(sc)
