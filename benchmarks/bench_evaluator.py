@@ -243,8 +243,15 @@ def plot(path, runs, pix, tri, caption):
                               (c, tri, lambda r: r["triangles_actual"], "triangles")):
         if not rs:
             continue
-        x = [key(r) for r in rs]
-        ax.loglog(x, [r["seconds"] for r in rs], "o-")
+        x = np.array([key(r) for r in rs], dtype=float)
+        y = np.array([r["seconds"] for r in rs])
+        slope, icpt = np.polyfit(x, y, 1)
+        ax.plot(x, y, "o", label="measured")
+        ax.plot([0, x.max()], [icpt, icpt + slope * x.max()], "k--", lw=1,
+                label=f"fit: {icpt:.2f} s + {slope * 1e6:.2f} s per million {what}")
+        ax.legend(fontsize=8, loc="upper left")
+        ax.set_xlim(left=0)
+        ax.set_ylim(bottom=0)
         for xi, r in zip(x, rs):
             ax.annotate(f"{r['width']}x{r['height']}, {r['peak_mb']:.0f} MB", (xi, r["seconds"]),
                         fontsize=7, textcoords="offset points", xytext=(4, -11))
