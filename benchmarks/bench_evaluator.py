@@ -155,7 +155,7 @@ def main(argv=None):
                  for t in (20_000, 100_000) for m in ("flat", "gouraud", "phong")]
     print("-- 1920x1080, 4 lights, each mode" + (", against Cycles on the same scene"
                                                  if args.cycles else ""))
-    ratios, headline_runs, pix, tri_growth = [], [], [], []
+    ratios, headline_runs, pix, tri = [], [], [], []
     paths = ["numba", "numpy"] if have_numba() else ["numpy"]
     for c in cases:
         runs = [spawn(dict(c, accel=path, repeat=5 if args.cycles else 2)) for path in paths]
@@ -185,7 +185,6 @@ def main(argv=None):
         big = spawn(dict(headline, width=3840, height=2160, triangles=1_000_000, accel=fast,
                          repeat=2))
         print(line(big), flush=True)
-        tri_growth = tri + [big]
         for name, rs, key in (("pixels", pix, lambda r: r["width"] * r["height"]),
                               ("triangles", tri, lambda r: r["triangles_actual"])):
             x = np.array([key(r) for r in rs], dtype=float)
@@ -199,7 +198,7 @@ def main(argv=None):
               f"({'<' if hd['peak_mb'] < 1024 else '>='} 1 GB); 3840x2160 1M peak "
               f"{big['peak_mb']:.0f} MB ({'<' if big['peak_mb'] < 2048 else '>='} 2 GB)")
     if args.plot:
-        plot(args.plot, headline_runs, pix, tri_growth, f"{machine()}, load {load()}")
+        plot(args.plot, headline_runs, pix, tri, f"{machine()}, load {load()}")
         print(f"figure: {args.plot}")
     for path in paths:
         rs = [q for c, p, q in ratios if p == path and c["triangles"] == 100_000]
@@ -258,7 +257,7 @@ def plot(path, runs, pix, tri, caption):
         ax.set_xlabel(what)
         ax.set_ylabel("seconds (labels: size, peak memory)")
     b.set_title("Growth with pixels (100k triangles, Phong)")
-    c.set_title("Growth with triangles (1920x1080; last 3840x2160)")
+    c.set_title("Growth with triangles (1920x1080, Phong)")
     fig.suptitle(caption, fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
