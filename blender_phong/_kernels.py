@@ -361,3 +361,14 @@ def bounds(cam, persp, ux, u0, uy, v0, near, far, xmin, xmax, ymin, ymax, valid)
             lo_y, hi_y = min(lo_y, y), max(hi_y, y)
             found = True
         xmin[m], xmax[m], ymin[m], ymax[m], valid[m] = lo_x, hi_x, lo_y, hi_y, found
+
+
+@jit
+def take_rows(lookup, tri, amb, dif, spe, out_a, out_d, out_s):
+    """shading.shade_hits' flat gather: x[lookup[tri[i]]] for the three terms."""
+    for i in range(len(tri)):
+        r = lookup[tri[i]]
+        for a in range(3):
+            out_a[i, a] = amb[r, a]
+            out_d[i, a] = dif[r, a]
+            out_s[i, a] = spe[r, a]

@@ -164,3 +164,13 @@ def bounds(cam, persp, ux, u0, uy, v0, near, far):
     _load().bounds(np.ascontiguousarray(cam, np.float64), bool(persp), float(ux), float(u0),
                    float(uy), float(v0), float(near), float(far), *out, valid)
     return (*out, valid)
+
+
+def take_rows(lookup, tri, per_tri):
+    """Flat shading's gather: the terms (Terms of (u, 3)) of row lookup[tri[i]] for each hit i;
+    returns (ambient, diffuse, specular), each (k, 3)."""
+    k = len(tri)
+    out = [np.zeros((k, 3)) for _ in range(3)]
+    _load().take_rows(np.ascontiguousarray(lookup, np.int64), np.ascontiguousarray(tri, np.int64),
+                      per_tri.ambient, per_tri.diffuse, per_tri.specular, *out)
+    return tuple(out)

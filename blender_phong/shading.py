@@ -170,8 +170,11 @@ def shade_hits(scene, geom, tri, bary, points, lights=None, variants=True):
             lookup[used] = np.arange(len(used))
             if material.shading == "flat":
                 per_tri = _flat(scene.camera, geom, used, material, lights)
-                terms = Terms(*(x[lookup[t]] for x in (per_tri.ambient, per_tri.diffuse,
-                                                       per_tri.specular)))
+                if accel.enabled():
+                    terms = Terms(*accel.take_rows(lookup, t, per_tri))
+                else:
+                    terms = Terms(*(x[lookup[t]] for x in (per_tri.ambient, per_tri.diffuse,
+                                                           per_tri.specular)))
                 counts["triangles"] += len(used)
             else:
                 per_corner = _gouraud(scene.camera, geom, used, material, lights)
