@@ -10,9 +10,29 @@ import math
 import numba
 import numpy as np
 
-from .tolerances import DEGENERATE_NORMAL_SQ, EDGE_PIXELS, LIGHT_AT_POINT, RASTER_EPS, ZERO_LENGTH
+from .tolerances import (
+    DEGENERATE_NORMAL_SQ,
+    EDGE_PIXELS,
+    LIGHT_AT_POINT,
+    PLAIN_SQUARE_HI,
+    PLAIN_SQUARE_LO,
+    RASTER_EPS,
+    ZERO_LENGTH,
+)
 
 jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+
+@numba.njit(inline="always")
+def _depth(key, persp):
+    """raster._key_to_depth of one finite key."""
+    return -1.0 / key if persp else key
+
+
+@numba.njit(inline="always")
+def _tie(key, zk, persp, depth_tie):
+    """A hit at ``key`` ties in depth with the nearest robust hit ``zk`` (raster._finish)."""
+    return _depth(key, persp) <= _depth(zk, persp) + depth_tie
 
 
 @jit
@@ -50,11 +70,8 @@ def _sweep(stage, coef, ids, i0, j0, bw, bh, width, height, row0, ox, oy, key_lo
                 if not (key >= key_lo and key <= key_hi):
                     continue
                 pix = base + ix
-                if stage == 2:
-                    d = -1.0 / key if persp else key
-                    zk = zkey[pix]
-                    if not d <= (-1.0 / zk if persp else zk) + depth_tie:
-                        continue
+                if stage == 2 and not _tie(key, zkey[pix], persp, depth_tie):
+                    continue
                 d0 = c[0] * x + e0
                 d1 = c[3] * x + e1
                 d2 = c[6] * x + e2
@@ -68,14 +85,11 @@ def _sweep(stage, coef, ids, i0, j0, bw, bh, width, height, row0, ox, oy, key_lo
                             zkey[pix] = key
                             winner[pix] = t
                     elif stage == 1:
-                        zk = zkey[pix]
-                        if (-1.0 / key if persp else key) <= \
-                                (-1.0 / zk if persp else zk) + depth_tie:
-                            count += 1
+                        count += _tie(key, zkey[pix], persp, depth_tie)
                     else:
                         t_pix[count] = pix
                         t_tri[count] = t
-                        t_depth[count] = -1.0 / key if persp else key
+                        t_depth[count] = _depth(key, persp)
                         count += 1
                 elif dmin >= -band:
                     if stage == 0:
@@ -137,13 +151,13 @@ def hits(weights, world, tri, pix, width, height, ox, oy):
     return b, p
 
 
-_SQ_LO, _SQ_HI = 1e-290, 1e290          # lighting._SQ_LO, _SQ_HI
-
-
 @numba.njit(inline="always")
 def _plain(sq, x, y, z):
-    """lighting._plain for one vector: its square neither overflowed nor underflowed."""
-    return sq < _SQ_HI and (sq > _SQ_LO or (x == 0.0 and y == 0.0 and z == 0.0))
+    """Not lighting._needs_scaling, for one vector: its square neither overflowed nor
+    underflowed (0 only for the zero vector)."""
+    if not sq < PLAIN_SQUARE_HI:
+        return False
+    return sq > PLAIN_SQUARE_LO or (x == 0.0 and y == 0.0 and z == 0.0)
 
 
 @numba.njit(inline="always")

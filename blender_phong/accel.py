@@ -66,22 +66,20 @@ def status():
 
 
 def _load():
+    """The kernels module (compiled on first call of each kernel), or None without numba."""
     global _kernels, _reason
     if _kernels is None:
         try:
-            _kernels = _compile()
+            from . import _kernels as kernels
         except ImportError as exc:        # numba not installed: the numpy path
             _kernels, _reason = False, f"numba not installed: {exc.name or exc}"
+        else:
+            _kernels = kernels
     return _kernels or None
 
 
-def _compile():
-    from . import _kernels
-    return _kernels
-
-
 def raster_strip(*args):
-    """See the kernel in :func:`_compile` (called by ``raster.rasterize_rows``)."""
+    """_kernels.raster_strip (called by ``raster.rasterize_rows``)."""
     return _load().raster_strip(*args)
 
 
@@ -93,19 +91,14 @@ def hits(weights, world, tri, pix, width, height, ox, oy):
                         float(ox), float(oy))
 
 
-
-
 def phong_pixels(camera, geom, tri, bary, points, material, lights, ties):
-    """shading.phong_normals, lighting.shade_material (unit, no flips) and, when ``ties``,
-    shading.terminator_ties for one material's per-pixel hits: returns (ambient, diffuse,
-    specular, n, e), each (k, 3), and tied (k, lights) bool."""
-    from .tolerances import FLOAT32_POSITION_ULPS
-
+    """shading.phong_normals, lighting.shade_material (unit, no flips) and, when ``ties`` is
+    shading.tie_scale(camera), shading.terminator_ties for one material's per-pixel hits:
+    returns (ambient, diffuse, specular, n, e), each (k, 3), and tied (k, lights) bool."""
     k = len(tri)
     out = [np.zeros((k, 3)) for _ in range(5)]
     tied = np.zeros((k, len(lights)), dtype=bool)
-    cam = max(float(np.abs(camera.matrix_world[:3, 3]).max()), 1.0)
-    eps = FLOAT32_POSITION_ULPS * float(np.finfo(np.float32).eps)
+    cam, eps = ties if ties is not None else (1.0, 0.0)
     persp = camera.type != "ORTHO"
     eye_at = np.asarray(camera.position, np.float64) if persp else np.zeros(3)
     axis = np.zeros(3) if persp else np.asarray(camera.view_axis, np.float64)
@@ -119,8 +112,8 @@ def phong_pixels(camera, geom, tri, bary, points, material, lights, ties):
         eye_at, axis, rgb(material.ambient), rgb(material.diffuse), rgb(material.specular),
         float(material.exponent), material.specular_model == "blinn",
         lights.is_sun, lights.is_spot, lights.position, lights.direction,
-        lights.radiance, lights.attenuation, lights.spot_cos, lights.spot_smooth, bool(ties),
-        cam, eps, *out, tied)
+        lights.radiance, lights.attenuation, lights.spot_cos, lights.spot_smooth,
+        ties is not None, float(cam), float(eps), *out, tied)
     return (*out, tied)
 
 

@@ -398,8 +398,6 @@ def evaluate(scene, progress=None):
     if scene.render.aa_samples > 1:
         return _supersampled(scene, geom, lights, timings, t_start, progress)
 
-    w, h = transform.image_size(scene.camera)
-
     def strip_progress(done, total):
         if progress is not None and total:
             progress(int(100 * done / total), 100)

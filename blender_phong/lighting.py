@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import accel
-from .tolerances import LIGHT_AT_POINT, ZERO_LENGTH
+from .tolerances import LIGHT_AT_POINT, PLAIN_SQUARE_HI, PLAIN_SQUARE_LO, ZERO_LENGTH
 
 POINT, SUN, SPOT = 0, 1, 2
 
@@ -118,26 +118,25 @@ def dot(a, b):
     return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
 
 
-#: Squared lengths between these need no pre-scaling: their squares neither overflow nor
-#: underflow (rule 5), so the fast path of normalize and length is exact there.
-_SQ_LO, _SQ_HI = 1e-290, 1e290
 
 
 def _needs_scaling(sq, v):
     """Which vectors ``v`` (..., 3) need the pre-scaled path, from their squared lengths
     ``sq``: None when none do (the usual case, told by two reductions), else a (...) bool mask.
 
-    A vector needs it when its square overflowed (or is NaN), or underflowed: below _SQ_LO, or
-    0 for a vector that is not exactly zero (|v| < 1e-162 squares to 0 and would lose its
-    direction). Decided per vector, so a point's result never depends on its neighbours."""
+    A vector needs it when its square overflowed (or is NaN), or underflowed: below
+    PLAIN_SQUARE_LO, or 0 for a vector that is not exactly zero (|v| < 1e-162 squares to 0 and
+    would lose its direction). Decided per vector, so a point's result never depends on its
+    neighbours."""
     if not sq.size:
         return None
-    if bool(sq.max() < _SQ_HI) and bool(np.min(sq, initial=1.0, where=sq > 0) > _SQ_LO):
+    lo, hi = PLAIN_SQUARE_LO, PLAIN_SQUARE_HI
+    if bool(sq.max() < hi) and bool(np.min(sq, initial=1.0, where=sq > 0) > lo):
         zero = sq == 0
         if not zero.any() or not bool(np.any(v[zero])):
             return None
     with np.errstate(invalid="ignore"):
-        plain = (sq < _SQ_HI) & ((sq > _SQ_LO) | ((sq == 0) & ~np.any(v != 0, axis=-1)))
+        plain = (sq < hi) & ((sq > lo) | ((sq == 0) & ~np.any(v != 0, axis=-1)))
     return ~plain
 
 
@@ -292,10 +291,7 @@ def _shade_chunk(points, n, e, k_a, k_d, k_s, p, blinn, lights, ambient, diffuse
             with np.errstate(over="ignore", under="ignore"):
                 sq = dot(to_light, to_light)
             dist = np.sqrt(sq)
-            inv = np.zeros(k)
-            np.divide(1.0, dist, out=inv, where=sq > 0)
-            with np.errstate(over="ignore", under="ignore"):
-                L = to_light * inv[:, None]
+            L = _fast_unit(to_light, sq)
             need = _needs_scaling(sq, to_light)
             if need is not None:                     # rule 5: pre-scaled, safe at extremes
                 dist[need] = length(to_light[need])

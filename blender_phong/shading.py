@@ -145,8 +145,9 @@ def shade_hits(scene, geom, tri, bary, points, lights=None, variants=True):
             p = points if whole else points[sel]
             want_ties = float(np.max(material.specular)) > 0
             if accel.enabled():
-                *got, n, e, tied = accel.phong_pixels(scene.camera, geom, t, b, p, material,
-                                                      lights, want_ties)
+                *got, n, e, tied = accel.phong_pixels(
+                    scene.camera, geom, t, b, p, material, lights,
+                    tie_scale(scene.camera) if want_ties else None)
                 terms = Terms(*got)
             else:
                 n, e = phong_normals(scene.camera, geom, t, b, p)
@@ -260,6 +261,13 @@ def phong_normals(camera, geom, tris, bary, points):
     return n, e
 
 
+def tie_scale(camera):
+    """(cam, eps) of :func:`terminator_ties`: the camera's largest coordinate (at least 1)
+    and the float32 relative noise of a hit position (FLOAT32_POSITION_ULPS ulps)."""
+    cam = max(float(np.abs(camera.matrix_world[:3, 3]).max()), 1.0)
+    return cam, FLOAT32_POSITION_ULPS * float(np.finfo(np.float32).eps)
+
+
 def terminator_ties(camera, points, n, lights):
     """Per-pixel (phong-mode) samples where the lit test n·L > 0 is a tie at float32 precision.
 
@@ -272,8 +280,7 @@ def terminator_ties(camera, points, n, lights):
     returns : (k, lights) bool, which lights are tied at which point
     """
     tie = np.zeros((len(points), len(lights)), dtype=bool)
-    cam = max(float(np.abs(camera.matrix_world[:3, 3]).max()), 1.0)
-    eps = FLOAT32_POSITION_ULPS * np.finfo(np.float32).eps
+    cam, eps = tie_scale(camera)
     point_like = np.flatnonzero(lights.kind != lighting.SUN)
     if not len(point_like):
         return tie

@@ -8,6 +8,10 @@ rather than writing literals.
 #: unit-scale scenes, far above denormals, so 1/len never overflows.
 ZERO_LENGTH = 1e-300
 
+#: Squared lengths strictly between these need no pre-scaling before a square root: they
+#: neither overflowed nor underflowed (lighting.normalize, rule 5), so 1/√ of them is exact.
+PLAIN_SQUARE_LO, PLAIN_SQUARE_HI = 1e-290, 1e290
+
 #: Square length under which an interpolated/corner normal counts as degenerate and falls back
 #: to the face normal. Corner normals are stored as float32 in Blender, so anything below
 #: (1e-7)² carries no direction.
