@@ -121,6 +121,15 @@ def select(*names):
         bpy.context.view_layer.objects.active = bpy.data.objects[names[0]]
 
 
+def study_sphere():
+    """The study on the standard scene's Sphere alone: the other meshes hidden from the
+    render, the Sphere selected, Apply Study."""
+    for name in ("Box", "Bare", "Twin1", "Twin2"):
+        bpy.data.objects[name].hide_render = True
+    select("Sphere")
+    return call(bpy.ops.phong.apply_study)
+
+
 def call(op, **kw):
     """Run an operator; returns (result set, error text or None)."""
     try:

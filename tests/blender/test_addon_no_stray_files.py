@@ -19,10 +19,7 @@ from phong_study import operators, render
 
 tmp = sys.argv[1]
 scene = standard_scene()
-for name in ("Box", "Bare", "Twin1", "Twin2"):
-    bpy.data.objects[name].hide_render = True
-select("Sphere")
-call(bpy.ops.phong.apply_study)
+study_sphere()
 st = scene.phong_study
 
 real_render = render.render_study

@@ -66,10 +66,7 @@ def test_verify_names_what_to_install_when_the_evaluator_python_lacks_modules(tm
         os.environ["PHONG_STUDY_EVAL_PYTHON"] = sys.argv[2]
         scene = standard_scene()
         scene.phong_study.output_dir = os.path.join(sys.argv[1], "out")
-        for name in ("Box", "Bare", "Twin1", "Twin2"):
-            bpy.data.objects[name].hide_render = True
-        select("Sphere")
-        call(bpy.ops.phong.apply_study)
+        study_sphere()
         emit({"verify": call(bpy.ops.phong.verify), "has": scene.phong_study.has_result})
     ''', tmp_path, args=[str(tmp_path), str(nosite)])
     res, error = result["verify"]

@@ -142,10 +142,7 @@ def test_restore_after_the_user_edited_or_deleted_the_study_material(tmp_path):
 RENDER_SIDE = r'''
 tmp = sys.argv[1]
 scene = standard_scene()
-for name in ("Box", "Bare", "Twin1", "Twin2"):
-    bpy.data.objects[name].hide_render = True
-select("Sphere")
-call(bpy.ops.phong.apply_study)
+study_sphere()
 scene.phong_study.output_dir = os.path.join(tmp, "out")
 mat = bpy.data.materials["Red · Phong Study"]
 s = mat.phong_study
@@ -237,10 +234,7 @@ def test_a_study_render_gives_back_the_users_render_settings(tmp_path):
                     "world": scene.world.name, "format": r.image_settings.file_format,
                     "filter": c.filter_width, "bounces": c.max_bounces}
 
-        for name in ("Box", "Bare", "Twin1", "Twin2"):
-            bpy.data.objects[name].hide_render = True
-        select("Sphere")
-        call(bpy.ops.phong.apply_study)
+        study_sphere()
         bpy.data.materials["Red · Phong Study"].phong_study.backend = "OSL"
         scene.cycles.device = "GPU"
         scene.phong_study.output_dir = tmp
@@ -274,10 +268,7 @@ def test_no_lights_render_warns_and_is_black(tmp_path):
         scene = standard_scene()
         for name in ("Lamp", "Sun"):
             bpy.data.objects.remove(bpy.data.objects[name])
-        for name in ("Box", "Bare", "Twin1", "Twin2"):
-            bpy.data.objects[name].hide_render = True
-        select("Sphere")
-        call(bpy.ops.phong.apply_study)
+        study_sphere()
         scene.phong_study.output_dir = sys.argv[1]
         emit({"res": call(bpy.ops.phong.render_study)})
     ''', tmp_path, args=[str(tmp_path)])
