@@ -15,6 +15,7 @@ behind (and an earlier study in OUT_DIR is kept until the new one is complete).
 """
 
 import argparse
+import contextlib
 import os
 import shutil
 import signal
@@ -24,6 +25,7 @@ import bpy
 
 from blender_phong import variants
 from blender_phong.arguments import CLIError, check_render_request
+from blender_phong.blender_runner import RESULT_ENV
 
 DEMOS = variants.RENDER_DEMOS
 
@@ -176,13 +178,58 @@ def render_into(scene, out_dir, engine, samples):
     from . import render
 
     with render.Staging(out_dir) as stage:
-        result = render.render_study(scene, stage.partial, engine, samples)
-        stage.commit()
+        _STAGES.append(stage)
+        try:
+            result = render.render_study(scene, stage.partial, engine, samples)
+            with _signals_held():  # a signal now waits until the study is in place
+                stage.commit()
+                _report("committed")
+        finally:
+            _STAGES.remove(stage)
     return {**result, **{key: stage.final(result[key]) for key in ("render", "scene", "info")}}
 
 
-def _interrupted(signum, frame):
-    raise KeyboardInterrupt
+#: The signals that stop a headless run (``blender_phong.children.STOP_SIGNALS``).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+#: The render folders being written (``render.Staging``), discarded when a signal stops the run.
+_STAGES = []
+
+
+def _stop_now(signum, frame):
+    """End at once on SIGINT, SIGTERM or SIGHUP, leaving the output folder as it was.
+
+    Raising KeyboardInterrupt is not enough: the handler runs wherever Python runs next, often
+    inside one of Blender's callbacks (Cycles' ``engine.render``), which prints the exception
+    and goes on rendering, so the study was written after all. Never inside a commit: that
+    holds the signals (:func:`_signals_held`) until the study is complete.
+    """
+    for stage in list(_STAGES):
+        stage.discard()
+    if not os.environ.get(RESULT_ENV):  # run by hand: the CLI, its parent, says it otherwise
+        name = signal.Signals(signum).name
+        print(f"{PROG}: error: stopped by {name}: the output folder is as it was",
+              file=sys.stderr)
+    _remove_session_folder()
+    os._exit(2)
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """Block :data:`STOP_SIGNALS` for the block: one that comes meanwhile arrives after it."""
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _report(line):
+    """One line for the CLI that started this run (``blender_runner.RESULT_ENV``)."""
+    path = os.environ.get(RESULT_ENV)
+    if path:
+        with open(path, "a", encoding="utf-8") as f:
+            f.write(line + "\n")
 
 
 def main(argv=None):
@@ -190,17 +237,35 @@ def main(argv=None):
 
     bad_input = (UsageError, CLIError, preflight.StudyError, export.ExportError, ValueError,
                  OSError, RuntimeError)
-    # SIGTERM (a killed parent, a timeout) takes the same clean way out as Ctrl-C.
-    signal.signal(signal.SIGTERM, _interrupted)
+    # Ctrl-C, a killed parent, a timeout, a closed terminal: end now, the folder as it was
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, _stop_now)
     try:
         code = run(sys.argv[1:] if argv is None else argv)
+    except BrokenPipeError:
+        _quiet_stdout()
+        print(f"{PROG}: error: {CLOSED_STDOUT}", file=sys.stderr)
+        code = 2
     except bad_input as exc:
         print(f"{PROG}: error: {bad_input_line(exc)}", file=sys.stderr)
         code = 2
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        code = 130
     return code
+
+
+#: The one line for a closed stdout (``blender-phong render ... | head -1``).
+CLOSED_STDOUT = "stdout was closed (a closed pipe) before all output was written"
+
+
+def _quiet_stdout():
+    """Point stdout at /dev/null: what Python still holds for a closed pipe goes nowhere
+    instead of failing again at exit."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+    finally:
+        os.close(devnull)
 
 
 def bad_input_line(exc):
@@ -219,14 +284,28 @@ def finish(code):
     bpy 4.5: a static destructor waiting on Blender's delayed-close thread). Every headless
     entry and script ends here, once everything it owes is written: stdout and stderr are
     flushed first, and Blender's session temp folder (``blender_*`` in the system's temp
-    folder), which its skipped exit handlers would have removed, is removed here.
+    folder), which its skipped exit handlers would have removed, is removed here. Last,
+    ``exit CODE`` goes to the CLI that started this process (``blender_runner.finished``: a
+    status without that line is a program that is not Blender, or one that died).
     """
-    sys.stdout.flush()
-    sys.stderr.flush()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: its one line is already on stderr
+            if stream is sys.stdout:
+                _quiet_stdout()
+    _remove_session_folder()
+    try:
+        _report(f"exit {code}")
+    except OSError:
+        pass
+    os._exit(code)
+
+
+def _remove_session_folder():
     session = bpy.app.tempdir
     if os.path.basename(os.path.normpath(session)).startswith("blender_"):
         shutil.rmtree(session, ignore_errors=True)
-    os._exit(code)
 
 
 if __name__ == "__main__":

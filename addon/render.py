@@ -146,6 +146,10 @@ class Staging:
             self._discard()
         return False
 
+    def discard(self):
+        """Leave ``out_dir`` as it was now, without a commit (a signal stopping the run)."""
+        self._discard()
+
     def _discard(self):
         if self._pending:
             shutil.rmtree(self.partial, ignore_errors=True)

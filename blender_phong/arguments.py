@@ -8,6 +8,7 @@ import argparse
 import errno
 import math
 import os
+import sys
 from pathlib import Path
 
 from . import limits, variants
@@ -23,6 +24,12 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message):
         raise CLIError(f"{message} (see `{self.prog} --help`)")
+
+    def _print_message(self, message, file=None):
+        # argparse swallows OSError here, so `--help` into a closed pipe would exit 0 with
+        # nothing printed; the entry point reports it instead (one line, exit 2)
+        if message:
+            (file or sys.stderr).write(message)
 
 
 def one_line(exc):
@@ -102,7 +109,7 @@ def out_folder(folder, what="output folder", create=True):
             return folder
         missing = [p for p in [folder.absolute(), *folder.absolute().parents] if not p.exists()]
         try:
-            folder.mkdir(parents=True)
+            folder.mkdir(parents=True, exist_ok=True)  # another run may make it meanwhile
         except OSError as exc:
             raise CLIError(f"{folder}: cannot create the {what} ({exc.strerror or exc})") \
                 from None

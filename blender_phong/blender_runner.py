@@ -13,6 +13,13 @@ it drives are always the same version.
 Blender's own log (Cycles' ``Fra:1 Mem:...`` lines, EGL warnings, "Saved: ...") is written to
 ``log=`` when one is given: the child keeps its own Python prints on the terminal and sends
 everything written to file descriptors 1 and 2 by C code to the log.
+
+How the child ended is not read from its exit status alone (``/bin/true`` as ``--blender``
+exits 0, a crash or a Python error in Blender 1, which is a FAIL verdict's code): every bpy
+entry ends with ``phong_study.headless.finish(code)``, which writes ``exit CODE`` into the file
+named by ``$PHONG_STUDY_RESULT`` (a headless render writes ``committed`` there too, once its
+study is in the output folder). :func:`finished` accepts an exit status only with that line.
+The child runs in a process group of its own, ended with the command (``children.run``).
 """
 
 from __future__ import annotations
@@ -21,7 +28,13 @@ import importlib.util
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
+
+from . import children
+
+#: The environment variable naming the file a child reports how it ended in (see above).
+RESULT_ENV = "PHONG_STUDY_RESULT"
 
 #: Prepended to every child: bpy-as-a-module does not put its bundled site-packages (oslquery,
 #: Blender's OpenImageIO) on sys.path, and OSL script nodes need them *before* ``import bpy``.
@@ -75,6 +88,10 @@ CHECKOUT_ADDON = Path(__file__).resolve().parent.parent / "addon" / "__init__.py
 
 class BlenderNotFound(RuntimeError):
     """No bpy in the interpreter that would run the Blender work, or no such Blender program."""
+
+
+class BlenderFailed(RuntimeError):
+    """The Blender child (or the program run as Blender) ended without finishing its work."""
 
 
 def bpy_python() -> str:
@@ -137,6 +154,32 @@ def run_script(path: str | os.PathLike, args: list[str], *, timeout: float | Non
     return _run(code, timeout=timeout, capture=capture, blender=blender, log=log)
 
 
+def finished(proc: subprocess.CompletedProcess, log=None) -> int:
+    """The exit status of a child that ended through ``finish(code)`` with that status; else
+    :class:`BlenderFailed` naming the program, how it ended and, if it wrote one, its log."""
+    if f"exit {proc.returncode}" in proc.reported:
+        return proc.returncode
+    program = proc.args[0]
+    if proc.returncode < 0:
+        how = f"was killed by {children.signal_name(-proc.returncode)}"
+    else:
+        how = f"ended with exit status {proc.returncode}"
+    where = ""
+    if log is not None and Path(log).is_file() and Path(log).stat().st_size:
+        where = f"; its log: {log}"
+    raise BlenderFailed(f"{program} {how} before it finished the study's work{where} (is it "
+                        f"a Blender program? check --blender and $PHONG_STUDY_BLENDER, or "
+                        f"$PHONG_STUDY_BPY_PYTHON)")
+
+
+def _reported(path) -> tuple[str, ...]:
+    try:
+        with open(path, encoding="utf-8", errors="replace") as f:
+            return tuple(line.strip() for line in f.read(4096).splitlines())
+    except OSError:
+        return ()
+
+
 def _run(code: str, *, timeout, capture, blender, log) -> subprocess.CompletedProcess:
     env = dict(os.environ)
     # The child must not pick up PyPI's OpenImageIO through a .pth or PYTHONPATH trick first.
@@ -153,4 +196,15 @@ def _run(code: str, *, timeout, capture, blender, log) -> subprocess.CompletedPr
                                 addon_init=str(init))
         argv = [program, "--background", "--factory-startup", "--python-exit-code", "1",
                 "--python-expr", prelude + code]
-    return subprocess.run(argv, env=env, timeout=timeout, capture_output=capture, text=True)
+    handle, result = tempfile.mkstemp(prefix="phong-study-result-")
+    os.close(handle)
+    env[RESULT_ENV] = result
+    try:
+        proc = children.run(argv, env=env, timeout=timeout, capture=capture)
+        proc.reported = _reported(result)
+        return proc
+    except children.Stopped as exc:
+        exc.reported = _reported(result)
+        raise
+    finally:
+        os.unlink(result)

@@ -1,11 +1,12 @@
 """``blender-phong``: evaluate scenes, compare renders, render and verify studies headless.
 
-Exit codes: 0 success / within tolerance, 1 outside tolerance (compare, verify), 2 bad input.
-Every bad input (docs/bad-input.md: a missing or malformed file, a value past its bound, an
-output over an input, no Blender, ...) is one line on stderr, ``blender-phong: error: <what>``,
-never a traceback, and every check runs before anything is written or rendered. Only the
-project's own error types, OSError and MemoryError are turned into that line: anything else is
-a bug and keeps its traceback.
+Exit codes: 0 success / within tolerance, 1 outside tolerance (compare, verify: a verdict, and
+only a verdict), 2 anything else. Every bad input (docs/bad-input.md: a missing or malformed
+file, a value past its bound, an output over an input, no Blender, ...) is one line on stderr,
+``blender-phong: error: <what>``, never a traceback, and every check runs before anything is
+written or rendered; so are a signal (SIGINT, SIGTERM, SIGHUP: ``children``), a closed stdout,
+a Blender child that is not Blender or dies. Anything else is a bug: one line saying so, exit
+2, and its traceback in a file the line names.
 
 OpenImageIO is imported inside the verbs that read or write images, so ``--help`` and
 ``render`` (which only starts a Blender child process) never load it.
@@ -20,15 +21,16 @@ import importlib.util
 import json
 import os
 import shutil
-import subprocess
+import signal
 import sys
 import tempfile
 import time
+import traceback
 from pathlib import Path
 
 import numpy as np
 
-from . import __version__, limits, variants
+from . import __version__, children, limits, variants
 from .arguments import (
     CLIError,
     Parser,
@@ -45,10 +47,10 @@ PROG = "blender-phong"
 
 def _handled_errors():
     """The error types that mean bad input: the project's own, OSError and MemoryError."""
-    from .blender_runner import BlenderNotFound
+    from .blender_runner import BlenderFailed, BlenderNotFound
     from .scene import SceneError
 
-    types = [CLIError, SceneError, BlenderNotFound, OSError, MemoryError]
+    types = [CLIError, SceneError, BlenderNotFound, BlenderFailed, OSError, MemoryError]
     for module, names in (("blender_phong.imageio", ("ImageError",)),
                           ("blender_phong.compare", ("CompareError",)),
                           ("blender_phong.evaluate", ("ResolutionTooLarge",))):
@@ -74,20 +76,69 @@ def main(argv=None):
         # numpy's floating-point warnings are the evaluator's own business (it computes 1/|n|
         # under a mask for zero normals, for one): a user gets the one line or the result,
         # and every accepted input gives a finite image (docs/bad-input.md, the property tests)
-        with np.errstate(all="ignore"):
-            return int(args.func(args) or 0)
+        with np.errstate(all="ignore"), children.stop_on_signals():
+            code = int(args.func(args) or 0)
+            sys.stdout.flush()  # a closed pipe shows here, not in Python's exit
+        return code
     except SystemExit as exc:  # --help and --version
+        try:
+            sys.stdout.flush()
+        except BrokenPipeError:
+            return _closed_stdout()
         return exc.code if isinstance(exc.code, int) else 0
-    except KeyboardInterrupt:
+    except (children.Stopped, KeyboardInterrupt) as exc:
         remove_made()
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
+        if not isinstance(exc, children.Stopped):  # Ctrl-C before the handlers were set
+            exc = children.Stopped(signal.SIGINT)
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        return _closed_stdout()
     except Exception as exc:
         if not isinstance(exc, _handled_errors()):
-            raise
+            return _internal_error(exc)
         remove_made()  # a refused or failed command leaves no empty folder behind
         print(f"{PROG}: error: {one_line(exc)}", file=sys.stderr)
         return 2
+
+
+def _closed_stdout():
+    """A closed stdout (``blender-phong verify DIR | head -1``): one line, exit 2."""
+    _quiet_stdout()
+    print(f"{PROG}: error: stdout was closed (a closed pipe) before all output was written; "
+          f"the rest of it is lost", file=sys.stderr)
+    return 2
+
+
+def _quiet_stdout():
+    """After a closed pipe: stdout goes to /dev/null, so what Python still holds for it does
+    not fail again at exit ("Exception ignored ... BrokenPipeError"). Only the process's real
+    stdout (a test's captured one is left alone)."""
+    if sys.stdout is not sys.__stdout__:
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+    finally:
+        os.close(devnull)
+
+
+def _internal_error(exc):
+    """A bug, not bad input: one line saying so (exit 2, never FAIL's 1) and the traceback in
+    a file for the report."""
+    remove_made()
+    try:
+        handle, path = tempfile.mkstemp(prefix=f"{PROG}-bug-", suffix=".txt")
+        with os.fdopen(handle, "w", encoding="utf-8") as f:
+            f.write("".join(traceback.format_exception(exc)))
+        where = f"its traceback is in {path}"
+    except OSError:
+        where = "its traceback could not be saved"
+    print(f"{PROG}: error: internal error (a bug in {PROG}, not in your input): "
+          f"{type(exc).__name__}: {one_line(exc)}; {where}: please report it", file=sys.stderr)
+    return 2
 
 
 # ---------------------------------------------------------------------------------------------
@@ -178,18 +229,16 @@ def _blender_log(args):
     return Path(path)
 
 
-def _keep_log(code, log, out_dir):
+def _keep_log(code, log, out_dir, failed=False):
     """Blender's log into ``out_dir/blender.log`` when there is a render to go with it (exit 0
-    or 1); after a crash (not 0, 1 or 2) it stays where it is and the one line says where;
-    after a refusal (2) or an interruption (``code`` None: the earlier study stays as it was)
-    it goes."""
+    or 1); after Blender failed (``failed``: the one line names the log) it stays where it is,
+    if it holds anything; after a refusal (2) or a signal (``code`` None: the earlier study
+    stays as it was) it goes."""
     if log is None or not log.exists():
         return
     if code in (0, 1) and Path(out_dir).is_dir():
         shutil.move(str(log), str(Path(out_dir) / "blender.log"))
-    elif code is not None and code not in (0, 1, 2):
-        print(f"{PROG}: Blender exited with status {code}; its log: {log}", file=sys.stderr)
-    else:
+    elif not (failed and log.stat().st_size):
         log.unlink()
 
 
@@ -382,7 +431,7 @@ def _render_info(path):
 
 
 def cmd_render(args):
-    from .blender_runner import run_module
+    from .blender_runner import BlenderFailed, finished, run_module
 
     check_render_request(args.blend, args.demo, args.backend, args.engine, args.resolution,
                          args.samples)
@@ -401,16 +450,29 @@ def cmd_render(args):
     if args.verbose:
         child += ["--verbose"]
     existed = out.is_dir()
-    code = None  # stays None when interrupted
+    code = None  # stays None when stopped
+    failed = False
     log = _blender_log(args)
     try:
         with _private_temp_folder():
-            code = run_module("phong_study.headless", child, blender=args.blender,
-                              log=log).returncode
+            try:
+                proc = run_module("phong_study.headless", child, blender=args.blender, log=log)
+            except children.Stopped as stop:
+                after = ("after the new study was complete in" if "committed" in stop.reported
+                         else "the Blender render was ended too, and this left as it was:")
+                raise children.Stopped(stop.signum, f"{after} {out}") from None
+        try:
+            code = finished(proc, log)
+            if code == 0 and "committed" not in proc.reported:
+                raise BlenderFailed(f"{proc.args[0]} ended with exit status 0 but wrote no "
+                                    f"study into {out}")
+        except BlenderFailed:
+            failed = True
+            raise
     finally:
         if code != 0:
             _remove_partial_render(out, existed)
-        _keep_log(code, log, out)
+        _keep_log(code, log, out, failed)
     return code
 
 
@@ -488,7 +550,7 @@ def run_demo_script(script, out_dir, resolution, args):
     """Run ``script`` in Blender (a bpy child process, or the --blender program), as ``blender
     --python script -- --out DIR`` would; its output streams through. Returns its exit code
     (0 all verified, 1 a verification failed, 2 bad input)."""
-    from .blender_runner import run_script
+    from .blender_runner import BlenderFailed, finished, run_script
 
     _check_blender(args)
     out_dir = out_folder(out_dir)
@@ -496,11 +558,21 @@ def run_demo_script(script, out_dir, resolution, args):
     if resolution is not None:
         child += ["--resolution", str(resolution[0]), str(resolution[1])]
     log = _blender_log(args)
-    code = None  # stays None when interrupted
+    code = None  # stays None when stopped
+    failed = False
     try:
-        code = run_script(script, child, blender=args.blender, log=log).returncode
+        try:
+            proc = run_script(script, child, blender=args.blender, log=log)
+        except children.Stopped as stop:
+            raise children.Stopped(stop.signum, f"the demo in Blender was ended too; the "
+                                   f"images it finished are in {out_dir}") from None
+        try:
+            code = finished(proc, log)
+        except BlenderFailed:
+            failed = True
+            raise
     finally:
-        _keep_log(code, log, out_dir)
+        _keep_log(code, log, out_dir, failed)
     return code
 
 
@@ -540,7 +612,8 @@ def cmd_bench(args):
         argv.append("--progress")
     elif args.progress is False and "--no-progress" not in argv:
         argv.append("--no-progress")
-    return subprocess.run([sys.executable, "-m", "phong_bench", *argv]).returncode
+    # its own process group, ended with this one (a signal: one line, exit 2)
+    return children.run([sys.executable, "-m", "phong_bench", *argv]).returncode
 
 
 if __name__ == "__main__":

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -647,13 +649,24 @@ def write_report(folder, render, evaluation, metrics, doc, *, images=None):
         imageio.write_exr(folder / "reference.exr", evaluation.image, evaluation_aovs(evaluation))
         written += [folder / "render.png", folder / "reference.png", folder / "reference.exr"]
     path = folder / "report.json"
-    tmp = path.with_name(".report.json.partial")
-    with open(tmp, "w", encoding="utf-8") as f:
-        json.dump({**doc, "files": [p.name for p in written] + ["report.json"]}, f, indent=1,
-                  allow_nan=False)
-    tmp.replace(path)
+    handle, tmp = tempfile.mkstemp(prefix=".report.json.partial-", dir=folder)
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8") as f:
+            json.dump({**doc, "files": [p.name for p in written] + ["report.json"]}, f,
+                      indent=1, allow_nan=False)
+        os.chmod(tmp, 0o644 & ~_umask())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     written.append(path)
     return written
+
+
+def _umask():
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def evaluation_aovs(evaluation):

@@ -11,6 +11,7 @@ says otherwise. Every failure to read or write a file raises :class:`ImageError`
 from __future__ import annotations
 
 import os
+import secrets
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -376,7 +377,9 @@ def _write(path, spec, data):
                          f"({exc.strerror or exc})") from None
     if not os.access(path.parent, os.W_OK):
         raise ImageError(f"{path}: the folder {path.parent} is not writable")
-    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
+    # a name of this write's own: two runs writing one folder at once never share it
+    tmp = path.with_name(f".{path.stem}.partial-{os.getpid()}-{secrets.token_hex(4)}"
+                         f"{path.suffix}")
     out = oiio.ImageOutput.create(str(tmp))
     if out is None:
         raise ImageError(f"{path}: cannot write this format ({_clean(_error(oiio))})")

@@ -650,6 +650,8 @@ def _load_npz(path, wanted):
             members = {info.filename: info for info in zf.infolist()}
             chosen = {name: members[name + ".npy"] for name in wanted
                       if name + ".npy" in members}
+            for info in chosen.values():
+                _readable_member(info, path)
             headers = {name: _npy_header(zf, info, path) for name, info in chosen.items()}
             need = sum(int(np.prod(shape, dtype=object)) * dtype.itemsize
                        for dtype, shape in headers.values())
@@ -663,6 +665,28 @@ def _load_npz(path, wanted):
         raise SceneError(f"{path}: not a valid NPZ ({exc})") from None
     except (OSError, zipfile.BadZipFile, EOFError, KeyError) as exc:
         raise SceneError(f"{path}: not a valid NPZ ({exc})") from None
+    except (NotImplementedError, RuntimeError) as exc:  # what else zipfile cannot read
+        if isinstance(exc, RecursionError):
+            raise
+        raise SceneError(f"{path}: not a readable NPZ ({exc})") from None
+
+
+#: The zip compression methods Python's zipfile reads (np.savez writes 0, savez_compressed 8).
+READABLE_ZIP_METHODS = {zipfile.ZIP_STORED: "stored", zipfile.ZIP_DEFLATED: "deflate",
+                        zipfile.ZIP_BZIP2: "bzip2", zipfile.ZIP_LZMA: "lzma"}
+
+
+def _readable_member(info, path):
+    """Refuse, by name, an NPZ member zipfile cannot read: encrypted, or compressed with a
+    method it does not know."""
+    if info.flag_bits & 0x1:
+        raise SceneError(f"{path}: member {info.filename!r} is encrypted, and the scene's "
+                         f"arrays are read without a password: re-export the scene (np.savez)")
+    if info.compress_type not in READABLE_ZIP_METHODS:
+        raise SceneError(f"{path}: member {info.filename!r} uses zip compression method "
+                         f"{info.compress_type}, which cannot be read (only "
+                         f"{', '.join(READABLE_ZIP_METHODS.values())}): re-export the scene "
+                         f"(np.savez)")
 
 
 def _npy_header(zf, info, path):

@@ -98,6 +98,7 @@ def assert_outcome(code, err, seconds, allowed=(0, 2)):
     if code == 2:
         lines = err.splitlines()
         assert len(lines) == 1 and lines[0].startswith("blender-phong: error: "), err
+        assert "internal error" not in err, err  # a bug (exit 2 too) is not bad input
 
 
 def assert_inputs_kept(root, before, outputs):

@@ -40,6 +40,7 @@ def assert_bad_input(result, *fragments):
     lines = err.splitlines()
     assert len(lines) == 1, err
     assert lines[0].startswith("blender-phong: error: "), err
+    assert "internal error" not in lines[0], err  # a bug is not bad input
     for fragment in fragments:
         assert fragment in lines[0], lines[0]
     return lines[0]
@@ -347,14 +348,21 @@ def test_demo_writes_its_image(capsys, tmp_path):
     assert (tmp_path / f"{name}.png").is_file()
 
 
-def test_programming_errors_keep_their_traceback(capsys, monkeypatch):
-    # Only bad input becomes the one-line message: a bug must not be disguised as one.
+def test_programming_errors_keep_their_traceback(capsys, monkeypatch, tmp_path):
+    # A bug is not disguised as bad input, nor given FAIL's exit 1: one line saying it is a
+    # bug, exit 2, and its traceback kept in a file (tests/test_process_cases.py: the same
+    # through the console script).
+    import tempfile
+
     def broken(args):
         raise KeyError("bug")
 
     monkeypatch.setattr(cli, "cmd_bench", broken)
-    with pytest.raises(KeyError):
-        cli.main(["bench"])
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    code, _out, err = run(capsys, "bench")
+    assert code == 2 and "internal error" in err and len(err.splitlines()) == 1, err
+    (saved,) = tmp_path.glob("blender-phong-bug-*.txt")
+    assert "KeyError: 'bug'" in saved.read_text()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -540,7 +548,7 @@ def test_a_failed_command_leaves_no_folder_it_made(capsys, study, tmp_path, monk
         KeyboardInterrupt))
     code, _, err = run(capsys, "compare", study / "render.exr", study / "scene.json",
                        "--report", tmp_path / "rep" / "x")
-    assert code == 130 and err.strip() == "blender-phong: interrupted"
+    assert code == 2 and err.strip() == "blender-phong: error: stopped by SIGINT (Ctrl-C)"
     assert not (tmp_path / "rep").exists()
 
 

@@ -1,0 +1,129 @@
+"""Child processes that end with their parent, and the signals that stop a command.
+
+A command's child (Blender, the bench) runs in a process group of its own, so that whatever
+stops the command (Ctrl-C, ``kill``, ``timeout``, a closed terminal) ends the child and
+everything it started too, instead of leaving it running as an orphan that writes into the
+output folder later: :func:`run` ends the group on any exception (:class:`Stopped` included),
+SIGTERM first, then SIGKILL after :data:`GRACE_SECONDS`.
+
+:func:`stop_on_signals` turns SIGINT, SIGTERM and SIGHUP into :class:`Stopped` in the main
+thread, so a command leaves by its own clean-up path and reports one line naming the signal
+(exit 2: the exit-code contract, docs/bad-input.md).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import threading
+
+#: The signals that stop a command: Ctrl-C, ``kill`` and ``timeout``, a closed terminal.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+#: Seconds a child group has after SIGTERM before SIGKILL: Blender's own handler ends it at
+#: its next Python step, which a long stretch of C code (a shader compilation) may delay.
+GRACE_SECONDS = 5.0
+
+
+class Stopped(Exception):
+    """The command was stopped by signal ``signum``; ``detail`` says what that left."""
+
+    def __init__(self, signum, detail=None):
+        self.signum = signum
+        self.detail = detail
+        #: what a child reported before it was ended (``blender_runner``), if anything
+        self.reported = ()
+        super().__init__(f"stopped by {signal_name(signum)}" + (f": {detail}" if detail else ""))
+
+
+def signal_name(signum) -> str:
+    """``SIGTERM``, ``SIGINT (Ctrl-C)``, ...: a signal as a user knows it."""
+    try:
+        name = signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"
+    return f"{name} (Ctrl-C)" if signum == signal.SIGINT else name
+
+
+def _raise_stopped(signum, frame):
+    raise Stopped(signum)
+
+
+@contextlib.contextmanager
+def stop_on_signals():
+    """Inside the block, :data:`STOP_SIGNALS` raise :class:`Stopped` (in the main thread only;
+    elsewhere, and for a signal a caller ignores, the block changes nothing). The previous
+    handlers come back afterwards."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    saved = {}
+    for signum in STOP_SIGNALS:
+        previous = signal.getsignal(signum)
+        if previous is signal.SIG_IGN:  # nohup, a background job: the caller wants it ignored
+            continue
+        saved[signum] = previous
+        signal.signal(signum, _raise_stopped)
+    try:
+        yield
+    finally:
+        for signum, previous in saved.items():
+            signal.signal(signum, previous if previous is not None else signal.SIG_DFL)
+
+
+def run(argv, *, env=None, timeout=None, capture=False) -> subprocess.CompletedProcess:
+    """``subprocess.run(argv)`` in a process group of its own, which is ended (SIGTERM, then
+    SIGKILL) if this process leaves early for any reason: :class:`Stopped`, KeyboardInterrupt,
+    ``timeout`` (``subprocess.TimeoutExpired``, as ``subprocess.run`` raises it)."""
+    pipe = subprocess.PIPE if capture else None
+    proc = subprocess.Popen(argv, env=env, stdout=pipe, stderr=pipe, text=capture or None,
+                            process_group=0)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except BaseException:
+        end_group(proc)
+        raise
+    finally:
+        _reap_group(proc)
+    return subprocess.CompletedProcess(argv, proc.returncode, out, err)
+
+
+def end_group(proc, grace=GRACE_SECONDS):
+    """End ``proc`` and its process group: SIGTERM, then SIGKILL after ``grace`` seconds."""
+    # a second Ctrl-C must not interrupt the ending itself
+    with _signals_held():
+        _signal_group(proc, signal.SIGTERM)
+        try:
+            proc.wait(timeout=grace)
+        except subprocess.TimeoutExpired:
+            _signal_group(proc, signal.SIGKILL)
+            proc.wait()
+        if proc.stdout is not None:
+            proc.stdout.close()
+        if proc.stderr is not None:
+            proc.stderr.close()
+
+
+def _reap_group(proc):
+    """Whatever of the child's group outlived it (processes Blender started) goes with it."""
+    if proc.returncode is not None:
+        _signal_group(proc, signal.SIGKILL)
+
+
+def _signal_group(proc, signum):
+    try:
+        os.killpg(proc.pid, signum)
+    except (ProcessLookupError, PermissionError):
+        pass  # the group is gone
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """Block :data:`STOP_SIGNALS` in this thread for the block; they arrive afterwards."""
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
