@@ -51,7 +51,7 @@ def render_study(scene, out_dir, engine="CYCLES", aa_samples=1, restore=False):
         report = render_settings.configure_study_render(scene, engine, aa_samples, undo=undo)
         # As plain values now: what the study created (its black world) is gone after restore.
         settings = [[name, _jsonable(value), why] for name, value, why in report]
-        scene.render.filepath = exr_path
+        scene.render.filepath = literal_path(exr_path)
         t0 = time.perf_counter()
         bpy.ops.render.render(write_still=True, scene=scene.name)
         render_seconds = time.perf_counter() - t0
@@ -83,6 +83,14 @@ def render_study(scene, out_dir, engine="CYCLES", aa_samples=1, restore=False):
     return {"render": exr_path, "scene": json_path, "info": info_path,
             "render_seconds": render_seconds, "export_seconds": export_seconds,
             "settings": info["settings"]}
+
+
+def literal_path(path):
+    """``path`` as Blender's render output path reads it literally. Blender (4.5 and 5.x)
+    expands path templates there, ``{blend_name}``: a folder named ``a{b}`` is refused ("Unknown
+    variable"), and ``a{{b}}`` is written to ``a{b}``; ``{{`` and ``}}`` stand for the braces.
+    (``#`` is a frame number only in the file's own name, which is ``render.exr``.)"""
+    return path.replace("{", "{{").replace("}", "}}")
 
 
 def _jsonable(value):
@@ -137,6 +145,7 @@ class Staging:
         return os.path.join(self.out_dir, os.path.relpath(path, self.partial))
 
     def commit(self):
+        _drop_stale_reports(self.partial, self.out_dir)
         _merge(self.partial, self.out_dir)
         os.rmdir(self.partial)
         self._pending = False
@@ -159,6 +168,29 @@ class Staging:
                 os.rmdir(folder)  # only when empty: never a file of the user's
             except OSError:
                 break
+
+
+def _drop_stale_reports(source, target):
+    """A new render supersedes the verify report beside the old one: for every folder of
+    ``source`` holding a render, the report files (``blender_phong.cli.REPORT_FILES``) in the
+    report folder beside it in ``target`` go (the folder too, once empty); a report made with
+    the new render, if any, moves in afterwards. Nothing else there is touched."""
+    from blender_phong.cli import REPORT_FILES, REPORT_FOLDER
+
+    for folder, _, files in os.walk(source):
+        if RENDER_NAME not in files:
+            continue
+        report = os.path.join(target, os.path.relpath(folder, source), REPORT_FOLDER)
+        if not os.path.isdir(report) or os.path.islink(report):
+            continue
+        for name in REPORT_FILES:
+            path = os.path.join(report, name)
+            if os.path.isfile(path) or os.path.islink(path):
+                os.remove(path)
+        try:
+            os.rmdir(report)
+        except OSError:
+            pass  # files of the user's own stay, and so does the folder
 
 
 def _merge(source, target):

@@ -339,6 +339,10 @@ def _compare_and_report(args, render, scene, evaluation, render_path, scene_path
 #: Every file ``compare.write_report`` may write into a report folder.
 REPORT_FILES = ("report.json", "diff.png", "render.png", "reference.png", "reference.exr")
 
+#: verify's report folder inside a study folder (a new render there removes its files:
+#: ``phong_study.render.Staging``).
+REPORT_FOLDER = "verify"
+
 #: Image formats ``evaluate -o`` writes, by suffix.
 OUTPUT_SUFFIXES = (".exr", ".png")
 
@@ -406,7 +410,7 @@ def cmd_verify(args):
     scene = _load_scene(scene_path)
     render = imageio.read_render(render_path)
     _check_size(render, scene, render_path, scene_path)
-    report = Path(args.report or out_dir / "verify")
+    report = Path(args.report or out_dir / REPORT_FOLDER)
     _outputs_apart("--report", [report / f for f in REPORT_FILES],
                    [render_path, out_dir / "render.json", *scene.files])
     report_dir = out_folder(report, "report folder")
@@ -458,9 +462,10 @@ def cmd_render(args):
             try:
                 proc = run_module("phong_study.headless", child, blender=args.blender, log=log)
             except children.Stopped as stop:
-                after = ("after the new study was complete in" if "committed" in stop.reported
-                         else "the Blender render was ended too, and this left as it was:")
-                raise children.Stopped(stop.signum, f"{after} {out}") from None
+                after = (f"after the new study was complete in {out}"
+                         if "committed" in stop.reported else
+                         f"the Blender render was ended too, and {out} is as it was")
+                raise children.Stopped(stop.signum, after) from None
         try:
             code = finished(proc, log)
             if code == 0 and "committed" not in proc.reported:
