@@ -78,8 +78,11 @@ def run(argv, *, env=None, timeout=None, capture=False) -> subprocess.CompletedP
     SIGKILL) if this process leaves early for any reason: :class:`Stopped`, KeyboardInterrupt,
     ``timeout`` (``subprocess.TimeoutExpired``, as ``subprocess.run`` raises it)."""
     pipe = subprocess.PIPE if capture else None
+    # with threads about, code between fork and exec may deadlock: the bench's workers go
+    # without (their threads wait for them anyway)
+    alone = threading.active_count() == 1
     proc = subprocess.Popen(argv, env=env, stdout=pipe, stderr=pipe, text=capture or None,
-                            process_group=0)
+                            process_group=0, preexec_fn=_die_with_parent if alone else None)
     try:
         out, err = proc.communicate(timeout=timeout)
     except BaseException:
@@ -88,6 +91,17 @@ def run(argv, *, env=None, timeout=None, capture=False) -> subprocess.CompletedP
     finally:
         _reap_group(proc)
     return subprocess.CompletedProcess(argv, proc.returncode, out, err)
+
+
+def _die_with_parent():
+    """In the child, before exec: SIGKILL when this process dies (Linux's PR_SET_PDEATHSIG),
+    so even a SIGKILL of the command, which it cannot pass on, leaves no orphan rendering."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass  # not Linux: the signals above still end the group
 
 
 def end_group(proc, grace=GRACE_SECONDS):

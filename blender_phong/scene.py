@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -665,11 +666,17 @@ def _load_npz(path, wanted):
         raise SceneError(f"{path}: not a valid NPZ ({exc})") from None
     except (OSError, zipfile.BadZipFile, EOFError, KeyError) as exc:
         raise SceneError(f"{path}: not a valid NPZ ({exc})") from None
-    except (NotImplementedError, RuntimeError) as exc:  # what else zipfile cannot read
-        if isinstance(exc, RecursionError):
+    except (NotImplementedError, RuntimeError, zlib.error, *_LZMA_ERROR) as exc:
+        if isinstance(exc, RecursionError):  # what else zipfile cannot read, but not a bug
             raise
         raise SceneError(f"{path}: not a readable NPZ ({exc})") from None
 
+
+try:  # a corrupt lzma member's error is not an OSError (bzip2's and zlib's are caught above)
+    from lzma import LZMAError
+    _LZMA_ERROR = (LZMAError,)
+except ImportError:  # a Python built without lzma: zipfile cannot read such members at all
+    _LZMA_ERROR = ()
 
 #: The zip compression methods Python's zipfile reads (np.savez writes 0, savez_compressed 8).
 READABLE_ZIP_METHODS = {zipfile.ZIP_STORED: "stored", zipfile.ZIP_DEFLATED: "deflate",

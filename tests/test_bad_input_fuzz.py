@@ -253,6 +253,21 @@ def declared_only(shape, descr="<f8"):
     return buf.getvalue()
 
 
+def zip_headers_patched(blob, patch):
+    """``blob`` (a zip) with ``patch`` = (flags or-ed in, compression method or None) in every
+    local and central header."""
+    flags, method = patch
+    data = bytearray(blob)
+    for signature, flag_at, method_at in ((b"PK\x03\x04", 6, 8), (b"PK\x01\x02", 8, 10)):
+        at = data.find(signature)
+        while at >= 0:
+            data[at + flag_at] |= flags
+            if method is not None:
+                data[at + method_at:at + method_at + 2] = method.to_bytes(2, "little")
+            at = data.find(signature, at + 4)
+    return bytes(data)
+
+
 @st.composite
 def mutated_npz(draw, arrays):
     members = {k + ".npy": npy_bytes(v) for k, v in arrays.items()}
@@ -301,6 +316,9 @@ def mutated_npz(draw, arrays):
         for name, data in members.items():
             zf.writestr(name, data)
     blob = buf.getvalue()
+    if draw(st.integers(0, 7)) == 0:  # the zip itself: a method zipfile lacks, encryption
+        blob = zip_headers_patched(blob, draw(st.sampled_from([(0x1, None), (0, 99),
+                                                               (0, 12), (0x41, 14)])))
     if draw(st.booleans()) and draw(st.booleans()):
         blob = blob[:draw(st.integers(0, len(blob)))]      # a truncated file
     return blob

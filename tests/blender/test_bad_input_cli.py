@@ -436,10 +436,10 @@ def test_an_interrupted_render_leaves_nothing_behind(blends, tmp_path):
     while not list(out.glob(".phong_study-partial-*")):
         assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
         time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C in a terminal: parent and child
+    os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C in a terminal
     _, err = proc.communicate(timeout=300)
-    assert proc.returncode == 130, err
-    assert err.strip().splitlines()[-1] == "blender-phong: interrupted", err
+    assert proc.returncode == 2, err  # a signal is not FAIL's 1 (tests/blender/test_render_process.py)
+    assert err.strip().splitlines()[-1].startswith("blender-phong: error: stopped by SIGINT"), err
     assert not out.exists()  # it did not exist before: nothing of the render is left
     assert list(tmp.iterdir()) == []
 
@@ -462,5 +462,5 @@ def test_an_interrupted_render_keeps_the_earlier_study(blends, tmp_path):
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGINT)
     proc.communicate(timeout=300)
-    assert proc.returncode == 130
+    assert proc.returncode == 2
     assert {p.name: file_state(p) for p in out.iterdir()} == before

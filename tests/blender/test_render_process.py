@@ -166,3 +166,26 @@ def test_a_closed_stdout_is_one_line_and_leaves_the_folder_as_it_was(tmp_path):
         proc.stderr
     assert not out.exists()
     assert list(tmp.iterdir()) == []
+
+
+def test_a_killed_cli_takes_its_blender_child_with_it(tmp_path):
+    # SIGKILL cannot be caught or passed on: the child dies with its parent (PR_SET_PDEATHSIG),
+    # so no orphan writes a study afterwards; only the partial folder is left (nothing can
+    # remove it then)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([console_script(), "render", "--demo", "sphere", "-o", str(out),
+                             *SLOW], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    deadline = time.monotonic() + 300
+    while not list(out.glob(".phong_study-partial-*")):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.05)
+    children = descendants(proc.pid)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.communicate(timeout=60)
+    deadline = time.monotonic() + 10
+    while [pid for pid in children if alive(pid)] and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not [pid for pid in children if alive(pid)]
+    time.sleep(3)
+    assert not (out / "render.exr").exists()
