@@ -438,7 +438,7 @@ def test_an_interrupted_render_leaves_nothing_behind(blends, tmp_path):
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C in a terminal
     _, err = proc.communicate(timeout=300)
-    assert proc.returncode == 2, err  # a signal is not FAIL's 1 (tests/blender/test_render_process.py)
+    assert proc.returncode == 2, err  # a signal: exit 2, not 130
     assert err.strip().splitlines()[-1].startswith("blender-phong: error: stopped by SIGINT"), err
     assert not out.exists()  # it did not exist before: nothing of the render is left
     assert list(tmp.iterdir()) == []
