@@ -78,18 +78,23 @@ def run(argv, *, env=None, timeout=None, capture=False) -> subprocess.CompletedP
     SIGKILL) if this process leaves early for any reason: :class:`Stopped`, KeyboardInterrupt,
     ``timeout`` (``subprocess.TimeoutExpired``, as ``subprocess.run`` raises it)."""
     pipe = subprocess.PIPE if capture else None
-    # with threads about, code between fork and exec may deadlock: the bench's workers go
-    # without (their threads wait for them anyway)
+    # A child started from a worker thread (the bench's Blender workers) stays in its parent's
+    # group, so that ending the parent's group (the bench's, by blender-phong) ends it too; and
+    # with threads about, code between fork and exec may deadlock, so it goes without
+    # _die_with_parent (its thread waits for it anyway).
+    main = threading.current_thread() is threading.main_thread()
     alone = threading.active_count() == 1
     proc = subprocess.Popen(argv, env=env, stdout=pipe, stderr=pipe, text=capture or None,
-                            process_group=0, preexec_fn=_die_with_parent if alone else None)
+                            process_group=0 if main else None,
+                            preexec_fn=_die_with_parent if alone else None)
     try:
         out, err = proc.communicate(timeout=timeout)
     except BaseException:
-        end_group(proc)
+        end_group(proc, group=main)
         raise
     finally:
-        _reap_group(proc)
+        if main:
+            _reap_group(proc)
     return subprocess.CompletedProcess(argv, proc.returncode, out, err)
 
 
@@ -104,15 +109,17 @@ def _die_with_parent():
         pass  # not Linux: the signals above still end the group
 
 
-def end_group(proc, grace=GRACE_SECONDS):
-    """End ``proc`` and its process group: SIGTERM, then SIGKILL after ``grace`` seconds."""
+def end_group(proc, grace=GRACE_SECONDS, group=True):
+    """End ``proc`` and its process group (``group``; else ``proc`` alone): SIGTERM, then
+    SIGKILL after ``grace`` seconds."""
+    send = _signal_group if group else (lambda p, signum: p.send_signal(signum))
     # a second Ctrl-C must not interrupt the ending itself
     with _signals_held():
-        _signal_group(proc, signal.SIGTERM)
+        send(proc, signal.SIGTERM)
         try:
             proc.wait(timeout=grace)
         except subprocess.TimeoutExpired:
-            _signal_group(proc, signal.SIGKILL)
+            send(proc, signal.SIGKILL)
             proc.wait()
         if proc.stdout is not None:
             proc.stdout.close()
@@ -136,6 +143,9 @@ def _signal_group(proc, signum):
 @contextlib.contextmanager
 def _signals_held():
     """Block :data:`STOP_SIGNALS` in this thread for the block; they arrive afterwards."""
+    if threading.current_thread() is not threading.main_thread():
+        yield  # signals go to the main thread anyway
+        return
     old = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
     try:
         yield

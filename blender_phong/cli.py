@@ -147,7 +147,8 @@ def _internal_error(exc):
 
 def build_parser():
     p = Parser(prog=PROG, description="Phong Study: evaluate the lecture's Phong model and "
-                "check Blender renders against it. Exit 0 ok, 1 outside tolerance, 2 bad input.")
+                "check Blender renders against it. Exit 0 ok, 1 outside tolerance, 2 anything else "
+                "(bad input, a signal, a closed pipe, no Blender).")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     bar = p.add_mutually_exclusive_group()
     bar.add_argument("--progress", dest="progress", action="store_true", default=None,
@@ -618,7 +619,15 @@ def cmd_bench(args):
     elif args.progress is False and "--no-progress" not in argv:
         argv.append("--no-progress")
     # its own process group, ended with this one (a signal: one line, exit 2)
-    return children.run([sys.executable, "-m", "phong_bench", *argv]).returncode
+    code = children.run([sys.executable, "-m", "phong_bench", *argv]).returncode
+    if code not in (0, 2):  # the bench has no verdict: 1 would read as a FAIL
+        raise CLIError(f"the bench (python -m phong_bench) ended with "
+                       f"{_status(code)} before it finished")
+    return code
+
+
+def _status(code):
+    return (f"signal {children.signal_name(-code)}" if code < 0 else f"exit status {code}")
 
 
 if __name__ == "__main__":
