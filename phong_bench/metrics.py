@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from blender_phong import rays
+from blender_phong.cost import lighting_evaluations
 
 from .plan import MODES
 from .scenes import SPHERE_CENTRE, SPHERE_RADIUS
@@ -75,13 +76,9 @@ def bleeding(image, mask):
 
 
 def mode_evaluations(mode, triangles, pixels, backend="nodes"):
-    """Lighting evaluations a cell costs. The lecture's counts (and the node backend's, whose
-    modifier lights every triangle or corner once): flat one per triangle, Gouraud one per
-    corner, Phong one per pixel. The OSL backend runs the formula in the pixel's shader, so
-    it pays per pixel: once for flat, three times (one per corner) for Gouraud."""
-    if backend == "osl":
-        return {"flat": pixels, "gouraud": 3 * pixels, "phong": pixels}[mode]
-    return {"flat": triangles, "gouraud": 3 * triangles, "phong": pixels}[mode]
+    """Lighting evaluations a cell costs: :func:`blender_phong.cost.lighting_evaluations`, the one
+    home of the cost model (the comparison sheets label their tiles with it too)."""
+    return lighting_evaluations(mode, triangles, pixels, backend)
 
 
 def pixel_material(scene, ev):
