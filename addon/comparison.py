@@ -47,13 +47,14 @@ def label_height(tile_height):
     return max(20, tile_height // 10)
 
 
-def compose(tiles):
-    """Lay ``tiles`` (top-down (H, W, 3) linear arrays) out left to right.
+def compose(tiles, lines=1):
+    """Lay ``tiles`` (top-down (H, W, 3) linear arrays) out left to right, with room for
+    ``lines`` lines of label above each.
 
     Returns (sheet, origins, band): the top-down (H, W, 3) display-referred sheet, each tile's
     top-left (x, y) and the label band height. Tiles of different sizes are top-aligned.
     """
-    band = label_height(max(t.shape[0] for t in tiles))
+    band = lines * label_height(max(t.shape[0] for t in tiles))
     height = GAP + band + max(t.shape[0] for t in tiles) + GAP
     width = GAP + sum(t.shape[1] + GAP for t in tiles)
     sheet = np.full((height, width, 3), BACKGROUND, dtype=np.float32)
@@ -120,16 +121,22 @@ def draw_texts(path, texts, colour=(0.95, 0.95, 0.95, 1.0)):
 
 
 def write_comparison(tiles, path):
-    """Write ``tiles`` — (linear (H, W, 3) array, label) pairs — as one labelled PNG."""
+    """Write ``tiles`` — (linear (H, W, 3) array, label) pairs, a label one string or a tuple
+    of lines — as one labelled PNG."""
     images = [t for t, _ in tiles]
-    labels = [label for _, label in tiles]
-    sheet, origins, band = compose(images)
+    labels = [(label,) if isinstance(label, str) else tuple(label) for _, label in tiles]
+    lines = max(len(label) for label in labels)
+    sheet, origins, band = compose(images, lines)
     os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
     save_png(sheet, path)
-    size = max(10, int(band * 0.6))
-    # Each label sits in the band above its tile, its baseline half the spare height above it.
-    baseline_gap = (band - size) // 2
-    draw_texts(path, [(label, x + 2, y - baseline_gap - size, image.shape[1] - 4, size)
-                      for label, (x, y), image in zip(labels, origins, images)],
+    row = band // lines
+    size = max(10, int(row * 0.6))
+    # Each line sits in its row of the band above its tile, its baseline half the spare
+    # height above the row's bottom.
+    baseline_gap = (row - size) // 2
+    draw_texts(path, [(text, x + 2, y - band + k * row + (row - baseline_gap - size),
+                       image.shape[1] - 4, size)
+                      for label, (x, y), image in zip(labels, origins, images)
+                      for k, text in enumerate(label)],
                colour=(1.0, 1.0, 1.0, 1.0))
     return path

@@ -55,17 +55,34 @@ def _prepare_render(op, context, verify=False):
     return base, render_study, preflight.study_materials(objects)
 
 
-def _timed_render(render_study, scene, out_dir):
+def _timed_render(render_study, scene, out_dir, warm=0):
     """Run one study render into ``out_dir`` (a folder in the staging folder); returns
-    (seconds, path of render.exr)."""
+    (seconds, path of render.exr), or with ``warm`` renders more (see ``render.render_study``)
+    (seconds of those, path)."""
     import os
     import time
     settings = scene.phong_study
     t0 = time.perf_counter()
     # restore=True: the user's own render settings come back after the study render.
-    result = render_study(scene, out_dir, settings.engine, settings.aa_samples, restore=True)
+    result = render_study(scene, out_dir, settings.engine, settings.aa_samples, restore=True,
+                          warm=warm)
     seconds = time.perf_counter() - t0
-    return seconds, os.fspath(result["render"])
+    return (result["warm_seconds"] if warm else seconds), os.fspath(result["render"])
+
+
+def _triangles(scene, objects):
+    """Triangles the study objects draw (their evaluated meshes)."""
+    import bpy
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    total = 0
+    for ob in objects:
+        mesh = ob.evaluated_get(depsgraph).to_mesh()
+        try:
+            mesh.calc_loop_triangles()
+            total += len(mesh.loop_triangles)
+        finally:
+            ob.evaluated_get(depsgraph).to_mesh_clear()
+    return total
 
 
 class PHONG_OT_apply_study(Operator):
@@ -290,7 +307,8 @@ class PHONG_OT_render_study(_SteppedOperator, Operator):
 
 class PHONG_OT_render_comparison(_SteppedOperator, Operator):
     """Render the study in flat, Gouraud and Phong shading and put the three side by side
-    in one image, each labelled with its mode and its render time"""
+    in one image, each labelled with its mode, its lighting evaluations and its render time
+    (the median of 3 warm renders)"""
 
     bl_idname = "phong.render_comparison"
     bl_label = "Render Comparison"
@@ -300,8 +318,13 @@ class PHONG_OT_render_comparison(_SteppedOperator, Operator):
     def _steps_of(self, context, stage, out_dir, render_study, materials):
         import os
 
-        from . import comparison
+        from blender_phong import cost
+
+        from . import comparison, preflight
         scene = context.scene
+        triangles = _triangles(scene, preflight.study_objects(scene))
+        backend = "osl" if materials and all(m.phong_study.backend == "OSL"
+                                             for m in materials) else "nodes"
         modes = [ident for ident, _, _ in properties.SHADING_MODES]
         saved = {m.name: m.phong_study.shading_mode for m in materials}
         total = len(modes) + 1
@@ -313,9 +336,12 @@ class PHONG_OT_render_comparison(_SteppedOperator, Operator):
                     if material.phong_study.shading_mode != mode:
                         material.phong_study.shading_mode = mode
                 seconds, path = _timed_render(render_study, scene,
-                                              os.path.join(out_dir, mode.lower()))
-                tiles.append((comparison.load_linear_rgb(path),
-                              f"{variants.label(variants.MODES, mode)} · {seconds:.2f} s"))
+                                              os.path.join(out_dir, mode.lower()),
+                                              warm=cost.WARM_RENDERS)
+                rgb = comparison.load_linear_rgb(path)
+                tiles.append((rgb, cost.mode_label(
+                    variants.label(variants.MODES, mode), mode, triangles,
+                    cost.covered_pixels(rgb), seconds, backend)))
             yield len(modes), total, "Composing the comparison image"
             target = stage.path(COMPARISON_IMAGE)
             comparison.write_comparison(tiles, target)
@@ -330,8 +356,8 @@ class PHONG_OT_render_comparison(_SteppedOperator, Operator):
                     material.phong_study.shading_mode = saved[material.name]
         target = stage.final(target)
         scene.phong_study.comparison_path = target
-        self.report({"INFO"}, "Comparison: " + "; ".join(label for _, label in tiles) +
-                    f": {target}")
+        self.report({"INFO"}, "Comparison: " + "; ".join(", ".join(label) for _, label in tiles)
+                    + f": {target}")
         return {"FINISHED"}
 
 

@@ -29,14 +29,18 @@ SCENE_NAME = "scene.json"
 INFO_NAME = "render.json"
 
 
-def render_study(scene, out_dir, engine="CYCLES", aa_samples=1, restore=False):
+def render_study(scene, out_dir, engine="CYCLES", aa_samples=1, restore=False, warm=0):
     """Render ``scene`` as a study into ``out_dir``.
 
     engine : 'CYCLES' | 'EEVEE'; aa_samples : int ≥ 1.
     restore : put the scene's render settings back afterwards (the UI operators want this; a
               headless run on a throw-away copy does not need it).
-    Returns a dict: paths ('render', 'scene', 'info'), 'render_seconds', 'export_seconds',
-    'settings' (list of [setting, value, why]).
+    warm : render this many more times, unwritten, after the first, and time each: the first
+           render of a changed material compiles shaders and evaluates the modifier, so only
+           the warm ones say what a mode costs (``blender_phong.cost``).
+    Returns a dict: paths ('render', 'scene', 'info'), 'render_seconds' (the first render),
+    'warm_seconds' (list, one per warm render), 'export_seconds', 'settings' (list of
+    [setting, value, why]).
     """
     if scene != bpy.context.scene:
         # The export evaluates the context's depsgraph; another scene would be described wrongly.
@@ -55,6 +59,11 @@ def render_study(scene, out_dir, engine="CYCLES", aa_samples=1, restore=False):
         t0 = time.perf_counter()
         bpy.ops.render.render(write_still=True, scene=scene.name)
         render_seconds = time.perf_counter() - t0
+        warm_seconds = []
+        for _ in range(int(warm)):
+            t0 = time.perf_counter()
+            bpy.ops.render.render(write_still=False, scene=scene.name)
+            warm_seconds.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
         depsgraph = bpy.context.evaluated_depsgraph_get()
         export.export_scene(depsgraph, scene, json_path, engine.lower(), aa_samples)
@@ -72,6 +81,7 @@ def render_study(scene, out_dir, engine="CYCLES", aa_samples=1, restore=False):
         "resolution": [scene.render.resolution_x * scene.render.resolution_percentage // 100,
                        scene.render.resolution_y * scene.render.resolution_percentage // 100],
         "render_seconds": render_seconds,
+        "warm_seconds": warm_seconds,
         "export_seconds": export_seconds,
         "render": RENDER_NAME,
         "scene": SCENE_NAME,
@@ -81,8 +91,8 @@ def render_study(scene, out_dir, engine="CYCLES", aa_samples=1, restore=False):
     with open(info_path, "w", encoding="utf-8") as f:
         json.dump(info, f, indent=1)
     return {"render": exr_path, "scene": json_path, "info": info_path,
-            "render_seconds": render_seconds, "export_seconds": export_seconds,
-            "settings": info["settings"]}
+            "render_seconds": render_seconds, "warm_seconds": warm_seconds,
+            "export_seconds": export_seconds, "settings": info["settings"]}
 
 
 def _jsonable(value):

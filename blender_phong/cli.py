@@ -147,6 +147,10 @@ def build_parser():
     d.add_argument("name", metavar="NAME")
     d.add_argument("-o", "--output", required=True, metavar="DIR")
     d.add_argument("--resolution", nargs=2, type=positive_int, metavar=("W", "H"))
+    d.add_argument("--slides", action="store_true", help="classroom demos: renders twice the "
+                   "size, labels readable from the back of a room")
+    d.add_argument("--no-labels", action="store_true", help="classroom demos: no text on the "
+                   "sheet")
     _blender_options(d)
     d.set_defaults(func=cmd_demo)
 
@@ -276,8 +280,8 @@ def _compare_and_report(args, render, scene, evaluation, render_path, scene_path
         print(json.dumps(doc, allow_nan=False))
     else:
         print(metrics.summary())
-        for name, m in metrics.aovs.items():
-            print(f"  AOV {name}: {m.summary()}")
+        for line in metrics.aov_lines():
+            print(f"  {line}")
         if report_dir is not None:
             print(f"report: {Path(report_dir) / 'report.json'}")
     return 0 if metrics.passed() else 1
@@ -495,6 +499,7 @@ def run_demo_script(script, out_dir, resolution, args):
     child = ["--", "--out", str(out_dir.resolve())]
     if resolution is not None:
         child += ["--resolution", str(resolution[0]), str(resolution[1])]
+    child += ["--slides"] * args.slides + ["--no-labels"] * args.no_labels
     log = _blender_log(args)
     code = None  # stays None when interrupted
     try:

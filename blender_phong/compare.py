@@ -148,6 +148,9 @@ class Metrics:
     first_nonfinite_triangle: tuple | None = None
     tie_pixels: int = 0           # object pixels at a float32 terminator tie
     aovs: dict = field(default_factory=dict)  # AOV name → Metrics
+    #: AOVs the render has but left black where the formula's term is not: not written (Cycles
+    #: runs no shader AOV from OSL), so not judged
+    unwritten_aovs: list = field(default_factory=list)
     _object_errors: np.ndarray = field(default=None, repr=False, compare=False)
     _background_errors: np.ndarray = field(default=None, repr=False, compare=False)
     _second: tuple = field(default=None, repr=False, compare=False)
@@ -237,6 +240,16 @@ class Metrics:
                            f"scene has no object)")
         return "FAIL: " + "; ".join(reasons)
 
+    def aov_lines(self):
+        """The verdict's AOV lines (diagnostics: they never decide PASS or FAIL), one per judged
+        AOV and one for those the render did not write."""
+        lines = [f"AOV {name}: {m.summary()}" for name, m in self.aovs.items()]
+        if self.unwritten_aovs:
+            names = "/".join(self.unwritten_aovs)
+            lines.append(f"AOV {names}: black in the render where the formula's term is not, "
+                         "so not written (Cycles writes no shader AOVs from OSL): not judged")
+        return lines
+
     def to_dict(self):
         """JSON-ready dict (inf PSNR as null: JSON has no infinity)."""
         d = {
@@ -260,6 +273,8 @@ class Metrics:
         }
         if self.aovs:
             d["aovs"] = {k: v.to_dict() for k, v in self.aovs.items()}
+        if self.unwritten_aovs:
+            d["aovs_not_written"] = list(self.unwritten_aovs)
         return d
 
 
@@ -425,7 +440,11 @@ def compare(render, evaluation, tol, aovs=None):
     cand, j = _with_float32_ranges(evaluation, render, reference, tol)
     metrics = _metrics(render, reference, coverage, tol, evaluation, "image", cand, j)
     for name, (arr, ref) in images.items():
-        if name != "image":
+        if name == "image":
+            continue
+        if not np.any(arr) and np.any(np.abs(ref[coverage]) > tol):
+            metrics.unwritten_aovs.append(name)
+        else:
             metrics.aovs[name] = _metrics(arr, ref, coverage, tol, evaluation, name, cand)
     return metrics
 

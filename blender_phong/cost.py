@@ -56,12 +56,12 @@ def median_seconds(seconds):
 
 
 def mode_label(title, mode, triangles, pixels, seconds, backend="nodes"):
-    """The label of one mode's tile, two lines: what it costs, and how long it took saying what
-    was timed, e.g. ``("Gouraud · per vertex: 216 lighting evaluations",
-    "render 0.12 s, median of 3 warm")``.
+    """The label of one mode's tile, three short lines (they fit a 160-px tile): the mode, what
+    it costs, and how long it took saying what was timed, e.g. ``("Gouraud · per vertex",
+    "216 lighting evaluations", "0.12 s: median of 3 warm renders")``.
 
     title : the mode's name as shown; seconds : the warm renders' times.
     """
     n = lighting_evaluations(mode, triangles, pixels, backend)
-    return (f"{title}: {n:,} lighting evaluations",
-            f"render {median_seconds(seconds):.2f} s, median of {len(seconds)} warm")
+    return (title, f"{n:,} lighting evaluations",
+            f"{median_seconds(seconds):.2f} s: median of {len(seconds)} warm renders")

@@ -34,6 +34,10 @@ GAP = 8
 BACKGROUND = 0.12
 #: Exit codes: every verification passed / one failed / bad command line.
 OK, NOT_VERIFIED, BAD_INPUT = 0, 1, 2
+#: How sheets are labelled (set by :func:`parse_args` from ``--slides`` / ``--no-labels``).
+STYLE = {"labels": True, "slides": False}
+#: ``--slides``: each render this many times the demo's default size, labels for a projector.
+SLIDE_SCALE = 2
 
 
 # --- command line -------------------------------------------------------------------------------
@@ -54,12 +58,21 @@ def parse_args(name, description, resolution=(480, 360), extra=()):
     argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
     p = _Parser(prog=f"demo {name}", description=description)
     p.add_argument("-o", "--out", required=True, metavar="DIR", help="output folder")
-    p.add_argument("--resolution", nargs=2, type=int, default=list(resolution),
+    p.add_argument("--resolution", nargs=2, type=int, default=None,
                    metavar=("W", "H"), help=f"size of each render (default {resolution[0]} "
-                   f"{resolution[1]})")
+                   f"{resolution[1]}; with --slides {SLIDE_SCALE}x that)")
+    p.add_argument("--slides", action="store_true",
+                   help=f"slide-ready: renders {SLIDE_SCALE}x the default size and labels "
+                   "large enough to read from the back of a room")
+    p.add_argument("--no-labels", dest="labels", action="store_false",
+                   help="no text on the sheet (no title, no tile labels): for your own slides")
     for flags, kwargs in extra:
         p.add_argument(*flags, **kwargs)
     args = p.parse_args(argv)
+    if args.resolution is None:
+        scale = SLIDE_SCALE if args.slides else 1
+        args.resolution = [scale * resolution[0], scale * resolution[1]]
+    STYLE.update(labels=args.labels, slides=args.slides)
     if min(args.resolution) < 16:
         p.error(f"--resolution: expected two whole numbers >= 16, got {args.resolution}")
     args.out = os.path.abspath(args.out)
@@ -257,11 +270,13 @@ def _settings(**values):
 
 # --- renders, verification ----------------------------------------------------------------------
 
-def study_render(scene, out_dir, label, log):
+def study_render(scene, out_dir, label, log, warm=0):
     """One study render (Cycles, one sample at each pixel centre) into ``out_dir``, verified
-    against the evaluator (:func:`verify`, recorded in ``log``).
+    against the evaluator (:func:`verify`, recorded in ``log``); with ``warm`` renders more,
+    timed (``render.render_study``: the first render of a mode compiles, so only these say what
+    it costs).
 
-    Returns the add-on's result dict (paths, 'render_seconds', ...).
+    Returns the add-on's result dict (paths, 'render_seconds', 'warm_seconds', ...).
     """
     preflight = addon("preflight")
     checked = preflight.preflight(scene, preflight.study_objects(scene), "CYCLES")
@@ -269,9 +284,27 @@ def study_render(scene, out_dir, label, log):
         print(f"warning: {warning}", file=sys.stderr)
     os.makedirs(out_dir, exist_ok=True)
     with quiet(os.path.join(out_dir, "blender.log")):
-        result = addon("render").render_study(scene, out_dir, "CYCLES", 1)
+        result = addon("render").render_study(scene, out_dir, "CYCLES", 1, warm=warm)
     verify(out_dir, label, log)
     return result
+
+
+def triangles(objects):
+    """Triangles the mesh objects draw (their own meshes: the demos add no modifiers)."""
+    total = 0
+    for ob in objects:
+        ob.data.calc_loop_triangles()
+        total += len(ob.data.loop_triangles)
+    return total
+
+
+def cost_lines(title, mode, result, rgb, n_triangles):
+    """A mode tile's label: its lighting evaluations and its warm render time
+    (``blender_phong.cost.mode_label``, the labels of Render Comparison too)."""
+    from blender_phong import cost
+
+    return list(cost.mode_label(title, mode, n_triangles, cost.covered_pixels(rgb),
+                                result["warm_seconds"]))
 
 
 @contextlib.contextmanager
@@ -342,7 +375,11 @@ def srgb_encode(linear):
 
 
 def font_size(tile_width):
-    """Label font size (px) for a tile: legible at 96 px, not shouting at 480."""
+    """Label font size (px) for a tile: legible at 96 px, not shouting at 480; with ``--slides``
+    a twentieth of the tile's width (at least 24 px), so a 640-px tile shown on a third of a
+    projected slide still has letters a back row can read."""
+    if STYLE["slides"]:
+        return int(max(24, tile_width // 20))
     return int(min(18, max(9, tile_width // 16)))
 
 
@@ -352,15 +389,20 @@ def write_sheet(path, rows, title=None, log=None):
     rows : list of rows, each a list of (image, lines): image a top-down (H, W, 3) linear
         array (all tiles the same size), lines the label text above the tile (1-3 strings).
     title : optional line across the top of the sheet.
+    With ``--no-labels`` (``STYLE["labels"]`` false) neither is drawn and no band is kept.
     log : optional list; receives {'path', 'width', 'height', 'rows', 'columns', 'tile'}.
     """
     tile_h, tile_w = rows[0][0][0].shape[:2]
     if any(img.shape[:2] != (tile_h, tile_w) for row in rows for img, _ in row):
         raise ValueError("write_sheet: every tile must have the same size")
+    if not STYLE["labels"]:
+        title = None
+        rows = [[(img, []) for img, _ in row] for row in rows]
     size = font_size(tile_w)
     line = size + 4
     title_band = (line + 4) if title else 0
-    band = max(len(lines) for row in rows for _, lines in row) * line + 2
+    band = max(len(lines) for row in rows for _, lines in row) * line
+    band += 2 if band else 0
     columns = max(len(row) for row in rows)
     width = GAP + columns * (tile_w + GAP)
     height = GAP + title_band + len(rows) * (band + tile_h + GAP)
@@ -378,7 +420,8 @@ def write_sheet(path, rows, title=None, log=None):
                 texts.append((text, x, y + i * line, tile_w, size))
         y += band + tile_h + GAP
     addon("comparison").save_png(sheet, path)
-    _draw_texts(path, texts, height)
+    if texts:
+        _draw_texts(path, texts, height)
     if log is not None:
         log.append({"path": os.path.basename(path), "width": width, "height": height,
                     "rows": len(rows), "columns": columns, "tile": [tile_w, tile_h]})

@@ -53,7 +53,7 @@ def main():
         floor = DIFFUSE[1] + AMBIENT[1]
         areas.append(int((layers["Combined"][..., 1] > floor + 0.5 * K_S).sum()))
         tiles.append((layers["Combined"][..., :3],
-                      [f"p = {p:g}", f"{result['render_seconds'] * 1000:.0f} ms"]))
+                      [f"p = {p:g}", f"{areas[-1]} px above k_s/2"]))
     shrinking = all(a >= b for a, b in zip(areas, areas[1:])) and areas[0] > areas[-1]
     demo.check("the highlight shrinks as p grows", shrinking, checks,
                pixels_above_half_k_s=areas)

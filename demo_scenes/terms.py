@@ -1,5 +1,8 @@
-"""Demo: the three terms of the Phong model as separate images — ambient k_a, diffuse
-k_d max(n·L, 0), specular k_s max(R·e, 0)^p — and their sum, all from the AOVs of one render.
+"""Demo: the three terms of the Phong model as separate images — ambient Σ c_l k_a, diffuse
+Σ c_l k_d max(n·L, 0), specular Σ c_l k_s max(R·e, 0)^p — and their sum, all from the AOVs of
+one render. Two lights: a white Key point light (front right: the round highlight) and a warm
+Rim sun from behind (the crescent on the right edge); the ambient term is one light's c_l k_a
+plus the other's, so it is uniform.
 
 The node backend writes each term to its own AOV beside the emission, so one render gives all
 four images; the demo checks that ambient + diffuse + specular equals the combined image and
@@ -43,14 +46,15 @@ def main():
     gap = float(np.max(np.abs(total - combined)))
     demo.check("ambient + diffuse + specular = combined", gap <= 1e-5, checks,
                max_abs_difference=gap)
-    tiles = [(layers["ambient"], ["ambient  k_a"]),
-             (layers["diffuse"], ["diffuse  k_d max(n·L,0)"]),
-             (layers["specular"], ["specular  k_s max(R·e,0)^p"]),
-             (combined, [f"sum  ({result['render_seconds'] * 1000:.0f} ms render)"])]
+    tiles = [(layers["ambient"], ["ambient  Σ c_l k_a", "(Key + Rim: uniform)"]),
+             (layers["diffuse"], ["diffuse  Σ c_l k_d max(n·L,0)", "(mostly the Key)"]),
+             (layers["specular"], ["specular  Σ c_l k_s max(R·e,0)^p",
+                                   "Key: highlight, Rim: crescent"]),
+             (combined, ["sum = the render", "(combined pass)"])]
     images = []
     demo.write_sheet(os.path.join(args.out, f"{NAME}.png"), [tiles],
-                     title="One render, four passes: ambient + diffuse + specular = sum",
-                     log=images)
+                     title="One render, four passes; lights: white Key point (front right), "
+                     "warm Rim sun (behind)", log=images)
     return demo.write_record(args.out, NAME, images, checks)
 
 

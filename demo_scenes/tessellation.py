@@ -1,5 +1,6 @@
 """Demo: the tessellation sweep — one sphere at six tessellation levels in each shading mode,
-each tile labelled with its error against the exact sphere and its render time.
+each tile labelled with its error against the exact sphere, its lighting evaluations (the
+lecture's cost model) and its render time (median of 3 warm renders).
 
 The ground truth is the analytic sphere (``blender_phong.rays.shade_sphere``, as the bench's):
 each pixel's ray hits the sphere exactly and is lit with the exact normal, by the evaluator's
@@ -19,7 +20,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _common as demo  # noqa: E402
 import numpy as np  # noqa: E402
 
-from blender_phong import variants  # noqa: E402
+from blender_phong import cost, variants  # noqa: E402
 
 NAME = "tessellation"
 LEVELS = ((6, 3), (8, 4), (12, 6), (16, 8), (24, 12), (40, 20))  # (segments, rings)
@@ -50,7 +51,8 @@ def main():
             for other in spheres:
                 other.hide_render = other is not ob
             out = os.path.join(args.out, f"{mode.lower()}_{segments}x{rings}")
-            result = demo.study_render(scene, out, f"{mode.lower()} {segments}×{rings}", checks)
+            result = demo.study_render(scene, out, f"{mode.lower()} {segments}×{rings}", checks,
+                                       warm=cost.WARM_RENDERS)
             if truth is None:
                 exported = Scene.load(result["scene"])
                 truth = rays.shade_sphere(exported.camera, exported.lights,
@@ -60,18 +62,23 @@ def main():
             diff = rgb[both] - truth[0][both]
             rmse, worst = float(np.sqrt(np.mean(diff ** 2))), float(np.abs(diff).max())
             triangles = 2 * segments * (rings - 1)
+            evaluations = cost.lighting_evaluations(mode, triangles, cost.covered_pixels(rgb))
+            warm = cost.median_seconds(result["warm_seconds"])
             table.append({"mode": mode.lower(), "triangles": triangles, "rmse": rmse,
-                          "max_abs": worst, "render_seconds": result["render_seconds"],
+                          "max_abs": worst, "render_seconds": warm,
+                          "lighting_evaluations": evaluations,
                           "outline_pixels_missed": int((truth[1] & ~demo.covered(rgb)).sum())})
             print(f"{mode.lower():8s} {triangles:5d} triangles: RMSE {rmse:.4f}, max "
-                  f"{worst:.3f}, render {result['render_seconds'] * 1000:.0f} ms")
+                  f"{worst:.3f}, {evaluations} lighting evaluations, render {warm * 1000:.0f} ms "
+                  f"(median of {cost.WARM_RENDERS} warm)")
             row.append((rgb, [f"{mode.title()} {triangles} tris",
-                                        f"RMSE {rmse:.4f}",
-                                        f"{result['render_seconds'] * 1000:.0f} ms"]))
+                              f"RMSE {rmse:.4f}",
+                              f"{evaluations:,} evals, {warm * 1000:.0f} ms"]))
         rows.append(row)
     images = []
     demo.write_sheet(os.path.join(args.out, f"{NAME}.png"), rows,
-                     title="Error against the exact sphere, and render time, per tessellation",
+                     title="Error against the exact sphere, lighting evaluations and warm "
+                     "render time (median of 3)",
                      log=images)
     return demo.write_record(args.out, NAME, images, checks, facts={"table": table})
 

@@ -97,10 +97,14 @@ def main():
 
     layers = demo.read_layers(result["render"])
     rgb = layers["Combined"][..., :3]
-    col, row = int(np.floor(window[0])), h - 1 - int(np.floor(window[1]))
+    # One convention in the picture and its labels: window coordinates, x to the right and y up
+    # from the image's bottom-left corner, as D gives them; pixel (x, y) spans [x, x+1) × [y, y+1).
+    # ``row`` is only where that pixel sits in the top-down array.
+    col, y_px = int(np.floor(window[0])), int(np.floor(window[1]))
+    row = h - 1 - y_px
     around = demo.covered(rgb)[max(row - 1, 0):row + 2, max(col - 1, 0):col + 2]
     demo.check("the marked pixel and its 8 neighbours show the box",
-               around.size == 9 and bool(np.all(around)), checks, pixel=[col, row],
+               around.size == 9 and bool(np.all(around)), checks, pixel=[col, y_px],
                covered=int(around.sum()))
 
     marked = demo.mark(rgb, col, row, radius=max(4, args.resolution[0] // 60))
@@ -115,15 +119,16 @@ def main():
     canvas[oy:oy + zh, ox:ox + zw] = zoom
     canvas = demo.mark(canvas, ox + half * scale + scale // 2, oy + half * scale + scale // 2,
                        radius=max(2, scale // 2 + 1))
-    tiles = [(marked, [f"p' = D P C⁻¹ M p = ({window[0]:.2f}, {window[1]:.2f}) px",
+    tiles = [(marked, [f"p' = D P C⁻¹ M p = ({window[0]:.2f}, {window[1]:.2f})",
                        f"vertex {index}; Blender agrees to {gap:.1e} px"]),
-             (canvas, [f"pixel column {col}, row {row} from the top, {scale}× zoom",
+             (canvas, [f"pixel (x, y) = ({col}, {y_px}), {scale}× zoom",
                        "the vertex sits on the marked pixel"])]
     images = []
     demo.write_sheet(os.path.join(args.out, f"{NAME}.png"), [tiles],
-                     title="The transform chain for one vertex", log=images)
+                     title="The transform chain for one vertex (window coordinates: pixels "
+                     "from the bottom-left)", log=images)
     facts = {"vertex": index, "object_point": p, "M": M, "C": C, "C_inv": C_inv, "P": P, "D": D,
-             "window": window[:3], "blender_px": blender_px}
+             "window": window[:3], "blender_px": blender_px, "pixel": [col, y_px]}
     return demo.write_record(args.out, NAME, images, checks, facts=facts)
 
 

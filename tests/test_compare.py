@@ -373,6 +373,28 @@ def test_nonfinite_render_pixels_fail_even_where_a_candidate_would_match(bad):
     json.dumps(compare.report(m), allow_nan=False)  # inf becomes null, never invalid JSON
 
 
+def test_black_aovs_are_named_not_written_and_not_judged():
+    """An OSL study in Cycles writes its AOV layers black (Cycles runs no shader AOV from OSL):
+    verify says so instead of printing a FAIL beside the PASS. A black AOV whose term is black
+    too (k_s = 0) is still judged, and one that is wrong but not black still fails."""
+    ev = disc()
+    black = np.zeros_like(ev.image)
+    m = compare.compare(ev.image, ev, 1e-4, aovs={"ambient": black, "diffuse": black,
+                                                  "specular": black})
+    assert m.passed() and m.aovs == {}
+    assert m.unwritten_aovs == ["ambient", "diffuse", "specular"]
+    (line,) = m.aov_lines()
+    assert line.startswith("AOV ambient/diffuse/specular: black in the render")
+    assert "not judged" in line and "FAIL" not in line
+    assert m.to_dict()["aovs_not_written"] == ["ambient", "diffuse", "specular"]
+    ev.specular = np.zeros_like(ev.image)
+    m = compare.compare(ev.image, ev, 1e-4, aovs={"specular": black,
+                                                  "diffuse": 0.5 * ev.diffuse})
+    assert m.unwritten_aovs == [] and m.aovs["specular"].passed()
+    assert not m.aovs["diffuse"].passed()
+    assert m.aov_lines()[1].startswith("AOV diffuse: FAIL")
+
+
 def test_size_mismatch_is_a_clear_error():
     ev = disc(20, 30)
     with pytest.raises(compare.CompareError, match=r"render is 31x20 .* scene renders 30x20"):

@@ -45,9 +45,9 @@ def test_the_labels_time_warm_renders_as_the_doc_measures():
 
 def test_mode_label_says_what_it_counts_and_what_was_timed():
     lines = cost.mode_label("Gouraud", "GOURAUD", 120, 30712, [0.2, 0.11, 0.1])
-    assert lines == ("Gouraud: 360 lighting evaluations", "render 0.11 s, median of 3 warm")
-    assert cost.mode_label("Phong", "phong", 120, 30712, [0.1])[0] == \
-        "Phong: 30,712 lighting evaluations"
+    assert lines == ("Gouraud", "360 lighting evaluations", "0.11 s: median of 3 warm renders")
+    assert cost.mode_label("Phong", "phong", 120, 30712, [0.1])[1] == \
+        "30,712 lighting evaluations"
     assert cost.lighting_evaluations("gouraud", 120, 30712, "osl") == 3 * 30712
     with pytest.raises(ValueError):
         cost.median_seconds([])
