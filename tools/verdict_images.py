@@ -5,9 +5,10 @@ renders judged by the verdict rule, and of wrong renders failing.
 
 Renders a few scenes of tests/verdict_scenes.py with the add-on in Cycles (bpy in a child
 process, tests/blender/verdict_runner.py), verifies each on the scene files the add-on exported,
-and writes for each NAME: NAME-render.png (the render, enlarged), NAME-diff.png (the heat-map
+and makes for each NAME: NAME-render.png (the render, enlarged), NAME-diff.png (the heat-map
 ``blender-phong verify`` writes) and NAME-candidates.png (the pixels with a second candidate,
-orange: those the old rule excused); prints each one's summary line. Then two wrong renders made
+orange: those the old rule excused), writing those docs/verdict.md shows (``SHOWN``); prints
+each one's summary line. Then two wrong renders made
 from the torus render (one pixel off by 2 × tolerance, and the whole render shifted by a pixel).
 """
 
@@ -37,6 +38,16 @@ PICTURES = [("grid-flat-64x48", "grid", (64, 48), "flat"),
 
 
 CANDIDATE_ORANGE = np.array([1.0, 0.45, 0.0])
+
+#: The pictures docs/verdict.md shows; the others are computed (their summaries printed) but not
+#: written, so docs/img/verdict holds only what a page uses.
+SHOWN = {"dense-gouraud-32x24-candidates", "dense-gouraud-32x24-diff", "grid-flat-64x48-diff",
+         "torus-one-pixel-off-diff", "torus-shifted-diff"}
+
+
+def _write_png(folder, name, image, **kwargs):
+    if name in SHOWN:
+        imageio.write_png(folder / f"{name}.png", image, **kwargs)
 
 
 def enlarge(rgb, k):
@@ -80,14 +91,13 @@ def main(argv):
             tol = compare.default_tolerance(scene.render.engine)
             m = compare.compare(rgb, ev, tol)
             k = max(1, min(8, 256 // size[1]))
-            imageio.write_png(out / f"{name}-render.png", enlarge(rgb, k))
-            imageio.write_png(out / f"{name}-diff.png", compare.heatmap(rgb, ev, tol),
-                              encode=False)
+            _write_png(out, f"{name}-render", enlarge(rgb, k))
+            _write_png(out, f"{name}-diff", compare.heatmap(rgb, ev, tol), encode=False)
             print(f"{name}: {m.summary()}")
             # where the old rule excused pixels: every pixel with a second candidate, orange
             has = ev.edge & ev.coverage
             shown = 0.35 * rgb + 0.65 * np.where(has[..., None], CANDIDATE_ORANGE, 0.0)
-            imageio.write_png(out / f"{name}-candidates.png", enlarge(shown, k))
+            _write_png(out, f"{name}-candidates", enlarge(shown, k))
             print(f"  {int(has.sum())} of {int(ev.coverage.sum())} object pixels "
                   f"({has.sum() / max(1, ev.coverage.sum()):.1%}) have a second candidate")
             if name.startswith("torus"):
@@ -99,8 +109,7 @@ def main(argv):
         shifted = np.roll(rgb, 1, axis=1)
         for name, wrong in (("torus-one-pixel-off", bad), ("torus-shifted", shifted)):
             m = compare.compare(wrong, ev, tol)
-            imageio.write_png(out / f"{name}-diff.png", compare.heatmap(wrong, ev, tol),
-                              encode=False)
+            _write_png(out, f"{name}-diff", compare.heatmap(wrong, ev, tol), encode=False)
             print(f"{name}: {m.summary()}")
     return 0
 

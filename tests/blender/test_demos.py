@@ -90,3 +90,21 @@ def test_bad_resolution_is_one_line_and_exit_2(tmp_path):
     lines = [s for s in proc.stderr.strip().splitlines() if s.strip()]
     assert len(lines) == 1 and "--resolution" in lines[0], proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_slides_and_no_labels(tmp_path):
+    """--slides renders at twice the demo's default size with larger labels; --no-labels
+    leaves every text band off the sheet (so the sheet is the tiles and their gaps)."""
+    cmd = [sys.executable, "-m", "blender_phong.cli", "demo", "terms"]
+    plain = subprocess.run(cmd + ["-o", str(tmp_path / "plain"), "--resolution", "48", "48",
+                                  "--no-labels"], capture_output=True, text=True, timeout=900)
+    assert plain.returncode == 0, plain.stderr[-2000:]
+    (image,) = json.loads((tmp_path / "plain" / "demo.json").read_text())["images"]
+    assert (image["width"], image["height"]) == (8 + 4 * (48 + 8), 8 + 48 + 8)
+    slides = subprocess.run(cmd + ["-o", str(tmp_path / "slides"), "--slides"],
+                            capture_output=True, text=True, timeout=900)
+    assert slides.returncode == 0, slides.stderr[-2000:]
+    (image,) = json.loads((tmp_path / "slides" / "demo.json").read_text())["images"]
+    assert image["tile"] == [480, 480]        # the terms demo's 240 × 240, twice
+    # two label lines of at least 24 px each above the tiles, and a title band
+    assert image["height"] - (8 + 480 + 8) >= 2 * 24 + 24

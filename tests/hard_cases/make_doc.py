@@ -56,12 +56,14 @@ def render(runs):
     for doc in runs:
         counts = doc["counts"]
         version = doc.get("blender_version") or "not run"
+        known = sorted({r["known"] for r in doc["blender"] if r.get("known")})
+        # the key names only the marks this run's table can hold
+        key = "✗: failed; known: a listed add-on defect, below" if known else "✗: failed"
         lines += ["", f"## Measured: Python {doc['python']}, Blender {version}", "",
                   f"Evaluator: {counts['evaluator_passed']}/{counts['evaluator_total']} case × "
                   f"mode passed. Blender: {counts['blender_passed']}/{counts['blender_total']} "
                   "case × variant × engine passed. Cells: max abs error over every object "
-                  "pixel, each to its best candidate (✗: failed; known: a listed add-on defect, "
-                  "below).", ""]
+                  f"pixel, each to its best candidate ({key}).", ""]
         ev = {(r["case"], r["mode"]): r for r in doc["evaluator"]}
         bl = {(r["case"], r["engine"], r["backend"], r["mode"]): r for r in doc["blender"]}
         head = ["case", "evaluator vs longdouble (max over modes)"] + \
@@ -80,7 +82,6 @@ def render(runs):
                       f"({det[0]['case']}, {det[0]['variant']}) were "
                       f"{'bitwise identical' if det[0]['identical'] else 'DIFFERENT'} in every "
                       f"layer ({', '.join(det[0]['layers'])})."]
-        known = sorted({r["known"] for r in doc["blender"] if r.get("known")})
         if known:
             lines += ["", "### Known failures (add-on defects, measured)", ""]
             lines += [f"- {k}" for k in known]
