@@ -1,6 +1,7 @@
 """The compiled kernels (blender_phong.accel, numba) give the numpy path's evaluation.
 
-Issue 12: an accelerator may ship only if it gives "bit for bit the same or within 1e-12"
+docs/performance.md ("Against the goals"): an accelerator may ship only if it gives "bit for bit
+the same or within 1e-12"
 results as numpy. Each scene below is evaluated twice in one process, once with
 ``$PHONG_STUDY_ACCEL=numpy`` (the reference: the numpy code the rest of the suite checks against
 closed forms and a long-double ray caster) and once compiled, and every output is compared:

@@ -1,4 +1,5 @@
-"""Bad input at random (issue 11): a valid scene.json, scene.npz, render EXR or argument list,
+"""Bad input at random (docs/bad-input.md, "Round two"): a valid scene.json, scene.npz, render EXR
+or argument list,
 mutated by hypothesis (numbers to extremes, types swapped, nesting, huge sizes, paths, bytes
 cut or flipped), through ``blender-phong``. For every example:
 

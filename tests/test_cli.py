@@ -441,7 +441,8 @@ def test_progress_bar_is_quiet_off_a_terminal_and_draws_when_forced():
 
 
 # ---------------------------------------------------------------------------------------------
-# bad input, round two (issue 11): refused up front, bounded, nothing overwritten, no stray files
+# bad input, round two (docs/bad-input.md, "Round two"): refused up front, bounded, nothing
+# overwritten, no stray files
 
 
 @pytest.mark.parametrize("extra, fragments", [

@@ -1,4 +1,5 @@
-"""Evaluator side of the hard cases (issue 4 §2): for every case of tests/hard_cases/catalogue.py
+"""Evaluator side of the hard cases (docs/hard-cases.md): for every case of
+tests/hard_cases/catalogue.py
 and every shading mode, the evaluation has no NaN or inf, every term lies within its bound
 Σ_l c_l k, the sampled pixels agree with an independent longdouble ray caster and formula
 (tests/hard_cases/reference.py) within tolerances.HIGH_PRECISION_AGREEMENT, and the case's own

@@ -189,7 +189,8 @@ def test_round_trip_of_random_scenes(tmp_path_factory, n, m, data, ka, kd, ks, p
     np.testing.assert_array_equal(back.objects[0].triangles, tris)
 
 
-# --- bad input, round two (issue 11) ------------------------------------------------------------
+# --- bad input, round two (docs/bad-input.md)
+# ------------------------------------------------------------
 
 
 def saved(tmp_path, edit=None):

@@ -1,4 +1,4 @@
-"""The verdict rule (issue 8, docs/verdict.md) on scenes whose answer is known by hand.
+"""The verdict rule (docs/verdict.md) on scenes whose answer is known by hand.
 
 Every pixel is judged: where a pixel centre lies in a triangle's edge band the render may show
 any triangle whose band holds it, or what lies behind an open edge; elsewhere only the nearest
@@ -492,13 +492,18 @@ def test_anti_aliased_flat_faces_are_judged_exactly_where_the_footprint_sees_one
 
 
 def test_failing_aovs_do_not_change_the_verdict_of_the_combined_image():
-    # OSL renders write black AOVs: they fail as diagnostics, and must not make the combined
-    # image's verdict ask for float32 ranges (nine evaluations per pixel) or change its numbers
+    # Wrong AOVs fail as diagnostics, and must not make the combined image's verdict ask for
+    # float32 ranges (nine evaluations per pixel) or change its numbers; OSL renders write black
+    # AOVs, which are named as not written and not judged
     ev = evaluate(torus_scene("phong"))
     render = ev.image.astype(np.float32).astype(np.float64)
     alone = compare.compare(render, ev, compare.CYCLES_MAX_ABS)
-    black = {name: np.zeros_like(render) for name in ("ambient", "diffuse", "specular")}
-    with_aovs = compare.compare(render, ev, compare.CYCLES_MAX_ABS, aovs=black)
+    wrong = {name: np.full_like(render, 0.5) for name in ("ambient", "diffuse", "specular")}
+    with_aovs = compare.compare(render, ev, compare.CYCLES_MAX_ABS, aovs=wrong)
     assert with_aovs.max_abs == alone.max_abs > 0
     assert with_aovs.summary() == alone.summary()
     assert not with_aovs.aovs["ambient"].passed()
+    black = {name: np.zeros_like(render) for name in ("ambient", "diffuse", "specular")}
+    with_black = compare.compare(render, ev, compare.CYCLES_MAX_ABS, aovs=black)
+    assert with_black.summary() == alone.summary() and with_black.aovs == {}
+    assert with_black.unwritten_aovs == ["ambient", "diffuse", "specular"]

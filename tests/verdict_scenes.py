@@ -1,11 +1,12 @@
-"""Scenes for the verdict tests (issue 8): the shapes that make edge pixels plentiful.
+"""Scenes for the verdict tests (docs/verdict.md): the shapes that make edge pixels plentiful.
 
 Each builder takes the image size (w, h) and returns a pure :class:`blender_phong.scene.Scene`;
 ``scene(name, size, mode)`` sets every material to ``mode``. The Blender side builds the same
 scene with ``phong_study.scene_import`` (tests/blender/verdict_runner.py). None of them is sized
 for its edges: at 32×24 most of their object pixels lie in some triangle's edge band.
 
-- ``torus``: a smooth, non-uniformly scaled low-poly torus (the case issue 8 was found with);
+- ``torus``: a smooth, non-uniformly scaled low-poly torus (the case the verdict rule was found
+with);
 - ``dense``: a 9k-triangle sphere and a 5k-triangle icosphere: many triangles smaller than a pixel;
 - ``slivers``: a disc fanned into 240 slivers (1.5° each) and a comb of needle-thin triangles;
 - ``overlap``: a torus in front of a sphere in front of a floor, overlapping on screen;

@@ -90,7 +90,7 @@ def nan_exponent():
     mat.phong_study["exponent"] = float("nan")  # as a script could, bypassing the update
 case("nan_exponent", R, setup=nan_exponent)
 mat.phong_study["exponent"] = 32.0
-# issue 11: refused before the render, by the same preflight as the CLI's
+# docs/bad-input.md, "Round two": refused before the render, by the same preflight as the CLI's
 def samples(): st.aa_samples = 3
 case("aa_samples_not_square", R, setup=samples)
 st.aa_samples = 1

@@ -1,4 +1,5 @@
-"""No stray files from the UI (issue 11): a Render Study, Render Comparison or Verify that fails
+"""No stray files from the UI (docs/bad-input.md, "Round two"): a Render Study, Render Comparison
+or Verify that fails
 or is cancelled leaves the user's output folder exactly as it was: no new folder when there was
 none, an earlier result byte for byte when there was one.
 

@@ -133,7 +133,7 @@ with bpy.data.libraries.load(lib_path, link=True) as (src, dst):
     dst.objects = ["LibCube"]
 s.collection.objects.link(dst.objects[0])
 save("linked")
-# Issue 11: refused before the render, not after it.
+# docs/bad-input.md, "Round two": refused before the render, not after it.
 s = base(); s.camera = bpy.data.objects.new("Marker", None)
 s.collection.objects.link(s.camera); save("camera_empty")
 s = base(); s.camera.data.type = "PANO"; save("camera_pano")
@@ -236,7 +236,7 @@ REFUSED = {
     "nan_exponent": ("Material 'Clay · Phong Study' has exponent nan", "finite value ≥ 0"),
     "negative_ambient": ("Material 'Clay · Phong Study' has ambient (0, -0.25, 0)",),
     "linked": ("'LibCube' is linked from library", "Make Local"),
-    # issue 11: each was refused only after the render, or not at all
+    # before "Round two" (docs/bad-input.md) each was refused only after the render, or not at all
     "camera_empty": ("The scene's camera 'Marker' is an empty object, not a camera",
                      "make a camera active"),
     "camera_pano": ("Camera 'Camera' is panoramic", "perspective and orthographic"),

@@ -1,4 +1,5 @@
-"""Blender side of the hard cases (issue 4 §2): every case of tests/hard_cases/catalogue.py in
+"""Blender side of the hard cases (docs/hard-cases.md): every case of tests/hard_cases/catalogue.py
+in
 each of the six variants on Cycles (NODES/OSL × FLAT/GOURAUD/PHONG), and the node variants on
 EEVEE for the representative subset (``HardCase.eevee``), rendered by the add-on and compared
 with the evaluator on the exported scene files: no NaN/inf pixel, every judged pixel within the

@@ -146,6 +146,7 @@ def test_demo_scene_matches_the_evaluator(tmp_path, engine, mode):
     metrics = _evaluate_and_compare(tmp_path, engine)
     assert metrics.max_abs <= tol(engine), metrics
     assert metrics.passed(), metrics.summary()
+    assert not metrics.unwritten_aovs        # the node backend writes every AOV
     for name, m in metrics.aovs.items():
         assert m.max_abs <= tol(engine), (name, m)
 

@@ -1,4 +1,5 @@
-"""Issue 3's acceptance: every variant, on every engine it supports, renders the demo scene (a
+"""README's "What is checked" table: every variant, on every engine it supports, renders the demo
+scene (a
 low-poly smooth UV sphere and a non-uniformly scaled ico sphere, one point and one sun light)
 through the real CLI, and the evaluator verifies it: every pixel within the engine's tolerance
 (Cycles 1e-4, EEVEE 2e-3) of one of its candidates (docs/verdict.md), and the JSON result

@@ -1,4 +1,5 @@
-"""Issue 8 in real Blender: correct study renders pass at every size users pick, and wrong ones
+"""The verdict rule (docs/verdict.md) in real Blender: correct study renders pass at every size
+users pick, and wrong ones
 fail with the right reason.
 
 The scenes (tests/verdict_scenes.py) are the ones that make edge pixels plentiful: a low-poly

@@ -1,4 +1,5 @@
-"""The catalogue of hard cases (issue 4 §1), shared by the evaluator-side and Blender-side tests.
+"""The catalogue of hard cases (docs/hard-cases.md), shared by the evaluator-side and Blender-side
+tests.
 
 - ``catalogue``: one builder function per case, each returning a :class:`catalogue.HardCase`
   whose ``scene(mode)`` is a pure :class:`blender_phong.scene.Scene`; cases that are about

@@ -1,4 +1,5 @@
-"""The hard cases of issue 4 §1, each described once: a builder returning a :class:`HardCase`.
+"""The hard cases of docs/hard-cases.md, each described once: a builder returning a
+:class:`HardCase`.
 
 A case's ``scene(mode)`` is a pure :class:`blender_phong.scene.Scene` with every material set to
 ``mode`` ("flat", "gouraud" or "phong"; for the several-objects case the modes rotate so each
@@ -852,7 +853,7 @@ def sensor_shift_aspect():
         "units of the fitted dimension, pixel aspect 1:1.5)", build, eevee=True)
 
 
-#: Every case, in the order of issue 4 §1.
+#: Every case, in the order of docs/hard-cases.md.
 CASES = [f() for f in (
     exponent_zero, exponent_1e4, exponent_1e6, fractional_exponent, light_behind, grazing_light,
     light_at_vertex, light_on_face, camera_touching, orthographic, back_faces,

@@ -1,4 +1,4 @@
-"""What every hard case must show on the evaluator side (issue 4 §2), as reusable functions.
+"""What every hard case must show on the evaluator side (docs/hard-cases.md), as reusable functions.
 
 Used on the pure scenes (tests/test_hard_cases.py) and on the scenes the add-on exported from
 Blender (tests/blender/test_hard_cases_blender.py).
