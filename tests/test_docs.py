@@ -23,7 +23,6 @@ LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
 RUN = {
     "python -m tools.build_extension",
     "blender-phong evaluate out/e/scene.json -o out/e/reference.exr",
-    "blender-phong bench --no-blender -o out/eval",
 }
 #: Commands run by this file's slow Blender test (a 320×240 study render and its verify).
 RUN_BLENDER = {
@@ -38,6 +37,8 @@ NOT_RUN = [
     (r"blender-phong render my_scene\.blend ", "a placeholder for the user's own .blend"),
     (r"(\.venv311/bin/)?blender-phong bench( -o| --quick| --replot| --reuse-renders)",
      "the Blender sweep (minutes; tests/test_bench.py runs --quick) or a resume of one"),
+    (r"blender-phong bench --no-blender ", "the evaluator over the whole sweep: 4 minutes here "
+     "(tests/test_bench.py runs the bench)"),
     (r"blender-phong demo (triptych|NAME|\$d) ", "a demo: Cycles renders "
      "(tests/blender/test_demos.py runs every demo both ways)"),
     (r"blender --background --python demo_scenes/NAME\.py", "needs a Blender program "
@@ -133,12 +134,6 @@ def test_evaluate_command(tmp_path):
     demo.build("ellipsoid", (64, 48)).save(tmp_path / "out" / "e" / "scene.json")
     _run("blender-phong evaluate out/e/scene.json -o out/e/reference.exr", tmp_path)
     assert (tmp_path / "out" / "e" / "reference.exr").stat().st_size > 0
-
-
-@pytest.mark.slow
-def test_bench_without_blender_command(tmp_path):
-    _run("blender-phong bench --no-blender -o out/eval", tmp_path)
-    assert (tmp_path / "out" / "eval" / "cells.json").is_file()
 
 
 @pytest.mark.slow
