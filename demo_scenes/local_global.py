@@ -23,6 +23,8 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _common as demo  # noqa: E402
 
+from blender_phong import cost  # noqa: E402
+
 NAME = "local_global"
 LIGHT_INTENSITY = 6.0
 #: The study's attenuation is 1/(k_c + k_l d + k_q d²) with k_c > 0 (finite at the light);
@@ -83,7 +85,9 @@ def main():
                      specular=(0.25, 0.25, 0.25), exponent=40.0)
     checks = []
     out_local = os.path.join(args.out, "local")
-    local = demo.study_render(scene, out_local, "local (study, Phong)", checks)
+    local = demo.study_render(scene, out_local, "local (study, Phong)", checks,
+                              warm=cost.WARM_RENDERS)
+    local_seconds = cost.median_seconds(local["warm_seconds"])
     local_rgb = demo.read_layers(local["render"])["Combined"][..., :3]
 
     # The same objects with their own (Principled) materials back, path traced.
@@ -95,17 +99,18 @@ def main():
     global_path = os.path.join(out_global, "render.exr")
     global_seconds = path_trace(scene, global_path, args.samples)
     global_rgb = demo.read_layers(global_path)["Combined"][..., :3]
-    ratio = global_seconds / local["render_seconds"]
-    print(f"times: local (study) {local['render_seconds']:.2f} s, global (path traced, "
-          f"{args.samples} samples) {global_seconds:.2f} s: {ratio:.0f}× longer")
+    ratio = global_seconds / local_seconds
+    print(f"times: local (study) {local_seconds:.2f} s (median of {cost.WARM_RENDERS} warm "
+          f"renders), global (path traced, {args.samples} samples) {global_seconds:.2f} s (one "
+          f"render): {ratio:.0f}× longer")
     tiles = [(local_rgb, ["local: Phong, 1 sample",
-                          f"{local['render_seconds']:.2f} s render"]),
+                          f"{local_seconds:.2f} s: median of {cost.WARM_RENDERS} warm renders"]),
              (global_rgb, [f"global: path traced, {args.samples} samples",
-                           f"{global_seconds:.2f} s render ({ratio:.0f}×)"])]
+                           f"{global_seconds:.2f} s: one render ({ratio:.0f}×)"])]
     images = []
     demo.write_sheet(os.path.join(args.out, f"{NAME}.png"), [tiles],
                      title="Local illumination (the lecture's model) vs global", log=images)
-    facts = {"local_seconds": local["render_seconds"], "global_seconds": global_seconds,
+    facts = {"local_seconds": local_seconds, "global_seconds": global_seconds,
              "samples": args.samples, "ratio": ratio}
     return demo.write_record(args.out, NAME, images, checks, facts=facts)
 
