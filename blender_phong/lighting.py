@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import accel
+from . import accel, mistakes
 from .tolerances import LIGHT_AT_POINT, PLAIN_SQUARE_HI, PLAIN_SQUARE_LO, ZERO_LENGTH
 
 POINT, SUN, SPOT = 0, 1, 2
@@ -194,7 +194,7 @@ def _smoothstep(x):
 
 
 def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights, flip=None,
-          unit=False):
+          unit=False, slips=None):
     """Evaluate the Phong model at shading points.
 
     points : (..., 3) float64, world space
@@ -209,6 +209,8 @@ def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights, flip=Non
         side; see ``shading.terminator_ties``): a flipped unlit point gets the specular of R =
         2(n·L)n − L with no diffuse, a flipped lit one neither
     unit : the caller promises unit (or zero) normals and eye vectors: they are used as given
+    slips : optional mistakes.Slips: the formula with a student's mistake (the grader's
+        diagnosis); None or all False is the formula
     returns : Terms, each (..., 3) float64
     """
     if not isinstance(lights, LightArrays):
@@ -244,7 +246,8 @@ def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights, flip=Non
         return x if x.ndim < (2 if x.shape[-1:] == (3,) else 1) else x[sl]
 
     if unit and flip is None and p.ndim == 0 and blinn.ndim == 0 and n.ndim == 2 \
-            and e.ndim == 2 and k_a.ndim == k_d.ndim == k_s.ndim == 1 and accel.enabled():
+            and e.ndim == 2 and k_a.ndim == k_d.ndim == k_s.ndim == 1 and accel.enabled() \
+            and not mistakes.active(slips):
         # the compiled loop, one point at a time (the same operations, no temporaries)
         accel.shade_unit(flat, n, e, k_a, k_d, k_s, float(p), bool(blinn), lights,
                          ambient, diffuse, specular)
@@ -256,13 +259,15 @@ def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights, flip=Non
                      rows(k_s, sl), p if p.ndim == 0 else p[sl],
                      blinn if blinn.ndim == 0 else blinn[sl], lights,
                      ambient[sl], diffuse[sl], specular[sl],
-                     None if flip is None else flip[sl], unit)
+                     None if flip is None else flip[sl], unit, slips)
+    if mistakes.active(slips) and slips.ambient_once:
+        ambient[:] = k_a                             # k_a once, not Σ_l c_l k_a
     return Terms(ambient=ambient.reshape(points.shape), diffuse=diffuse.reshape(points.shape),
                  specular=specular.reshape(points.shape))
 
 
 def _shade_chunk(points, n, e, k_a, k_d, k_s, p, blinn, lights, ambient, diffuse, specular,
-                 flip=None, unit=False):
+                 flip=None, unit=False, slips=None):
     """The formula on flat (k, 3) arrays, accumulated into ambient/diffuse/specular in place.
 
     k_a, k_d, k_s are (k, 3) or (3,); p and blinn (k,) or scalars. R·e is expanded as
@@ -327,6 +332,11 @@ def _shade_chunk(points, n, e, k_a, k_d, k_s, p, blinn, lights, ambient, diffuse
             ndl_lit = np.where(lit, np.maximum(ndl, 0.0), 0.0)
         else:
             ndl_lit = np.maximum(ndl, 0.0)
+        if slips:
+            if slips.unclamped_diffuse:
+                ndl_lit = ndl
+            if slips.specular_unlit:
+                lit = np.ones_like(lit)
         diffuse += (c * k_d) * ndl_lit[:, None]
 
         # Only the model(s) in use are computed. R = 2(n·L)n − L is unit for unit n and L (and
@@ -337,14 +347,16 @@ def _shade_chunk(points, n, e, k_a, k_d, k_s, p, blinn, lights, ambient, diffuse
             h = normalize(L + e)
             b_base = dot(n, h)
             base = b_base if not any_phong else np.where(blinn, b_base, base)
-        np.clip(base, 0.0, 1.0, out=base)            # rule 1: clamp before pow
-        with np.errstate(under="ignore"):
+        if not (slips and slips.unclamped_specular):
+            np.clip(base, 0.0, 1.0, out=base)        # rule 1: clamp before pow
+        with np.errstate(under="ignore", invalid="ignore"):
             spec = np.power(base, p)                 # rule 3: 0**0 == 1
         spec = np.where(lit, spec, 0.0)              # rule 2: nothing on the unlit side
         specular += (c * k_s) * spec[:, None]
 
 
-def shade_material(points, normals, eye, material, lights, flip=None, unit=False):
+def shade_material(points, normals, eye, material, lights, flip=None, unit=False, slips=None):
     """:func:`shade` for one :class:`blender_phong.scene.Material` at every point."""
     return shade(points, normals, eye, material.ambient, material.diffuse, material.specular,
-                 material.exponent, material.specular_model == "blinn", lights, flip, unit)
+                 material.exponent, material.specular_model == "blinn", lights, flip, unit,
+                 slips)

@@ -42,8 +42,9 @@ class Geometry:
     material: np.ndarray
 
 
-def prepare(scene):
-    """Build :class:`Geometry` from a :class:`blender_phong.scene.Scene`."""
+def prepare(scene, slips=None):
+    """Build :class:`Geometry` from a :class:`blender_phong.scene.Scene` (``slips``: a
+    mistakes.Slips whose ``normals_by_model`` takes corner normals to world space by M)."""
     soup = raster.soup(scene.objects)
     fns, cns, mats = [], [], []
     for ob in scene.objects:
@@ -53,7 +54,10 @@ def prepare(scene):
         # would otherwise turn all of them into face normals.
         stored = ob.corner_normals
         degenerate = (dot(stored, stored) < DEGENERATE_NORMAL_SQ)[..., None]
-        cn = normalize(transform.transform_normals(ob.matrix_world, stored))
+        if slips and slips.normals_by_model:
+            cn = normalize(stored @ ob.matrix_world[:3, :3].T)
+        else:
+            cn = normalize(transform.transform_normals(ob.matrix_world, stored))
         fns.append(fn)
         cns.append(np.where(degenerate, fn[:, None, :], cn))
         mats.append(ob.triangle_materials)
@@ -68,10 +72,11 @@ def _fallback(n, face):
     return np.where(sq < DEGENERATE_NORMAL_SQ, face, normalize(n))
 
 
-def eye_vectors(camera, points):
-    """Unit vectors towards the viewer at world points (..., 3)."""
+def eye_vectors(camera, points, slips=None):
+    """Unit vectors towards the viewer at world points (..., 3) (``slips.constant_eye``: the
+    camera's axis everywhere)."""
     points = np.asarray(points, dtype=np.float64)
-    if camera.type == "ORTHO":
+    if camera.type == "ORTHO" or (slips and slips.constant_eye):
         return np.broadcast_to(camera.view_axis, points.shape)
     return normalize(camera.position - points)
 
@@ -118,12 +123,13 @@ def shade_pixels(scene, geom, rast, lights=None):
         got.counts
 
 
-def shade_hits(scene, geom, tri, bary, points, lights=None, variants=True):
+def shade_hits(scene, geom, tri, bary, points, lights=None, variants=True, slips=None):
     """The formula at hits given as flat arrays, each with its triangle's material and mode.
 
     tri : (k,) int64 global triangle ids; bary : (k, 3) barycentrics; points : (k, 3) world
     lights : lighting.LightArrays (packed from ``scene.lights`` when None)
     variants : also shade the terminator-tie variants (see :func:`terminator_ties`)
+    slips : optional mistakes.Slips, a student's mistake (the numpy path then)
     returns : :class:`Shaded`
     """
     if lights is None:
@@ -134,6 +140,7 @@ def shade_hits(scene, geom, tri, bary, points, lights=None, variants=True):
     counts = {"triangles": 0, "corners": 0, "pixels": 0}
     ties = np.zeros(k, dtype=bool)
     variant_of, variant_terms = [], []
+    fast = accel.enabled() and not slips
     for mi, material in enumerate(scene.materials):
         sel = np.flatnonzero(mat_of == mi)
         if not len(sel):
@@ -144,14 +151,15 @@ def shade_hits(scene, geom, tri, bary, points, lights=None, variants=True):
         if material.shading == "phong":
             p = points if whole else points[sel]
             want_ties = float(np.max(material.specular)) > 0
-            if accel.enabled():
+            if fast:
                 *got, n, e, tied = accel.phong_pixels(
                     scene.camera, geom, t, b, p, material, lights,
                     tie_scale(scene.camera) if want_ties else None)
                 terms = Terms(*got)
             else:
-                n, e = phong_normals(scene.camera, geom, t, b, p)
-                terms = lighting.shade_material(p, n, e, material, lights, unit=True)
+                n, e = phong_normals(scene.camera, geom, t, b, p, slips)
+                terms = lighting.shade_material(p, n, e, material, lights, unit=True,
+                                                slips=slips)
                 tied = terminator_ties(scene.camera, p, n, lights) if want_ties else None
             if want_ties:
                 at = np.flatnonzero(tied.any(axis=1))
@@ -161,7 +169,8 @@ def shade_hits(scene, geom, tri, bary, points, lights=None, variants=True):
                         q = at[rows]
                         variant_of.append(sel[q])
                         variant_terms.append(lighting.shade_material(
-                            p[q], n[q], e[q], material, lights, flip=flip, unit=True))
+                            p[q], n[q], e[q], material, lights, flip=flip, unit=True,
+                            slips=slips))
             counts["pixels"] += len(sel)
         else:
             used = np.zeros(len(geom.material), dtype=bool)
@@ -170,17 +179,17 @@ def shade_hits(scene, geom, tri, bary, points, lights=None, variants=True):
             lookup = np.zeros(len(geom.material), dtype=np.int64)
             lookup[used] = np.arange(len(used))
             if material.shading == "flat":
-                per_tri = _flat(scene.camera, geom, used, material, lights)
-                if accel.enabled():
+                per_tri = _flat(scene.camera, geom, used, material, lights, slips)
+                if fast:
                     terms = Terms(*accel.take_rows(lookup, t, per_tri))
                 else:
                     terms = Terms(*(x[lookup[t]] for x in (per_tri.ambient, per_tri.diffuse,
                                                            per_tri.specular)))
                 counts["triangles"] += len(used)
             else:
-                per_corner = _gouraud(scene.camera, geom, used, material, lights)
+                per_corner = _gouraud(scene.camera, geom, used, material, lights, slips)
                 c = lookup[t]
-                if accel.enabled():
+                if fast:
                     terms = Terms(*accel.gouraud_mix(c, b, per_corner))
                 else:
                     terms = Terms(*(b[:, 0, None] * x[c, 0] + b[:, 1, None] * x[c, 1]
@@ -228,34 +237,42 @@ def _flips(tied):
             yield rows, flip
 
 
-def _flat(camera, geom, tris, material, lights):
+def _flat(camera, geom, tris, material, lights, slips=None):
     """One evaluation per triangle in ``tris`` → Terms (k, 3)."""
     world = geom.soup.world[tris]
-    if material.flat_at == "provoking":
+    if slips and slips.flat_first_corner and material.flat_at == "centroid":
+        points = world[:, 0]
+        normals = geom.corner_normal[tris, 0]
+    elif material.flat_at == "provoking":
         points = world[:, 2]
         normals = geom.corner_normal[tris, 2]
     else:
         points = world.mean(axis=1)
         normals = geom.face_normal[tris]
-    return lighting.shade_material(points, normals, eye_vectors(camera, points), material,
-                                   lights, unit=True)
+    return lighting.shade_material(points, normals, eye_vectors(camera, points, slips),
+                                   material, lights, unit=True, slips=slips)
 
 
-def _gouraud(camera, geom, tris, material, lights):
+def _gouraud(camera, geom, tris, material, lights, slips=None):
     """One evaluation per corner of the triangles in ``tris`` → Terms (k, 3, 3)."""
     points = geom.soup.world[tris]
     return lighting.shade_material(points, geom.corner_normal[tris],
-                                   eye_vectors(camera, points), material, lights, unit=True)
+                                   eye_vectors(camera, points, slips), material, lights,
+                                   unit=True, slips=slips)
 
 
-def phong_normals(camera, geom, tris, bary, points):
+def phong_normals(camera, geom, tris, bary, points, slips=None):
     """Per-pixel shading normals (n, 3), unit: interpolated corner normals, renormalised, zero →
-    n_f, flipped towards the viewer on back faces. Also returns e (n, 3)."""
+    n_f, flipped towards the viewer on back faces (``slips.unnormalised``: not renormalised).
+    Also returns e (n, 3)."""
     cn = geom.corner_normal[tris]
     n = bary[:, 0, None] * cn[:, 0] + bary[:, 1, None] * cn[:, 1] + bary[:, 2, None] * cn[:, 2]
     face = geom.face_normal[tris]
-    n = _fallback(n, face)
-    e = eye_vectors(camera, points)
+    if slips and slips.unnormalised:
+        n = np.where(dot(n, n)[:, None] < DEGENERATE_NORMAL_SQ, face, n)
+    else:
+        n = _fallback(n, face)
+    e = eye_vectors(camera, points, slips)
     back = dot(face, e) < 0
     n = np.where(back[:, None], -n, n)
     return n, e

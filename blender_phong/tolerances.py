@@ -49,3 +49,27 @@ EEVEE_MAX_ABS = 2e-3
 
 #: Agreement between the evaluator (float64) and an independent high-precision computation.
 HIGH_PRECISION_AGREEMENT = 1e-9
+
+#: A student's float image (EXR, PFM) of a handout is judged as a Cycles render is: a float32
+#: renderer of the formula is good to about 1e-5 (Cycles, measured), so 1e-4 has a factor ten.
+GRADE_FLOAT_MAX_ABS = CYCLES_MAX_ABS
+
+#: The steepest slope of the sRGB encoding (its linear segment near black, 12.92; the power
+#: segment's slope at its start is 12.7 and falls from there): the most a linear error grows
+#: when encoded.
+SRGB_MAX_SLOPE = 12.92
+
+
+def display_tolerance(levels, encoding):
+    """The tolerance of an integer image with ``levels`` steps (255 for 8 bits, 65535 for 16)
+    in ``encoding`` ("srgb" or "linear"), in display values in [0, 1]:
+
+        ½ step (rounding to the nearest level) + slope × GRADE_FLOAT_MAX_ABS
+
+    the float tolerance a renderer has before it quantises, carried through the encoding's
+    steepest slope (SRGB_MAX_SLOPE for sRGB, 1 for linear). 8-bit sRGB: 0.5/255 + 12.92e-4 =
+    3.25e-3 = 0.83 step; 8-bit linear: 0.53 step. A correct 8-bit render is off by at most ½
+    step plus its float error, so it passes; a channel off by two steps from the right level
+    is at least 1.5 steps from the exact value, beyond 0.83, so it fails (docs/grading.md)."""
+    slope = SRGB_MAX_SLOPE if encoding == "srgb" else 1.0
+    return 0.5 / levels + slope * GRADE_FLOAT_MAX_ABS
