@@ -66,10 +66,14 @@ def main(argv=None):
         args, extra = parser.parse_known_args(argv)
         if getattr(args, "command", None) == "bench":
             args.bench_args = extra + list(args.bench_args)
+        elif getattr(args, "command", None) == "explain" and extra \
+                and not any(x.startswith("-") for x in extra):
+            args.paths += extra  # IMAGE after --pixel X Y (argparse does not intermix)
         elif extra:
             parser.error(f"unrecognized arguments: {' '.join(extra)}")
         if args.command is None:
-            raise CLIError(f"choose a command: evaluate, compare, render, verify, demo or bench "
+            raise CLIError(f"choose a command: evaluate, compare, render, verify, demo, bench, "
+                           f"handout, grade or explain "
                            f"(see `{PROG} --help`)")
         # numpy's floating-point warnings are the evaluator's own business (it computes 1/|n|
         # under a mask for zero normals, for one): a user gets the one line or the result,
@@ -155,6 +159,9 @@ def build_parser():
                        "backends and engines (`blender-phong bench --help`)", add_help=False)
     b.add_argument("bench_args", nargs=argparse.REMAINDER)
     b.set_defaults(func=cmd_bench)
+    from . import grade_cli
+
+    grade_cli.add_parsers(sub)  # handout, grade, explain
     return p
 
 

@@ -18,8 +18,8 @@ computed once per handout and kept in ``handout.cache``, so a class pays for it 
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Callable
 
 import numpy as np
 
@@ -28,6 +28,7 @@ from .evaluate import BAND, BEHIND, DEPTH
 from .imageio import srgb_encode
 from .mistakes import NONE, Slips
 from .scene import Light
+from .submission import encoder, evaluation_of
 
 
 @dataclass(frozen=True)
@@ -231,8 +232,6 @@ def _total(terms, drop):
 
 def expected(handout, mistake):
     """The handout's image under ``mistake`` (a :class:`Mistake`), cached per handout."""
-    from .grading import evaluation_of
-
     cache = handout.cache.setdefault("diagnosis", {})
     if mistake.name in cache:
         return cache[mistake.name]
@@ -272,6 +271,28 @@ def expected(handout, mistake):
 
 
 @dataclass
+class Diagnosis:
+    """What a failing image matches instead (:func:`diagnosis.diagnose`).
+
+    name : the mistake's id (``diagnosis.CATALOGUE``; "flipped+blinn" for a combination)
+    title : its words; matches : every pixel within tolerance of the mistake's image
+    share : share of the object pixels within tolerance of it (0..1); line : one sentence
+    also : other mistakes that match as well (the same image)
+    """
+
+    name: str
+    title: str
+    matches: bool
+    share: float
+    line: str
+    also: tuple = ()
+
+    def to_dict(self):
+        return {"name": self.name, "title": self.title, "matches": self.matches,
+                "share": self.share, "line": self.line, "also": list(self.also)}
+
+
+@dataclass
 class Trial:
     """One hypothesis judged: its name, title, share of object pixels within tolerance, and
     whether every pixel is."""
@@ -291,11 +312,9 @@ def _judge(sub_rgb, exp, encode, tol, coverage):
 
 
 def trials(handout, sub, *, combine=True):
-    """Every hypothesis judged against ``sub`` (a grading.Submission), singles first, then (when
+    """Every hypothesis judged against ``sub`` (a submission.Submission), singles first, then (when
     no single one matches and ``combine``) a model mistake with a file mistake, and two file
     mistakes. The first is the formula itself ("none")."""
-    from .grading import encoder, evaluation_of
-
     ev = evaluation_of(handout)
     tol = sub.tolerance
     own = encoder(sub.space)
@@ -329,12 +348,10 @@ def trials(handout, sub, *, combine=True):
 
 
 def diagnose(handout, sub):
-    """The :class:`grading.Diagnosis` of a submission: the first mistake (catalogue order,
+    """The :class:`Diagnosis` of a submission: the first mistake (catalogue order,
     singles before combinations) whose image the submission matches on every pixel; else the
     one that explains the most object pixels, if it explains more than the formula does; else
     "none" (no catalogued mistake comes closer than the formula itself)."""
-    from .grading import Diagnosis
-
     tried = trials(handout, sub)
     formula = tried[0]
     hits = [t for t in tried[1:] if t.matches]

@@ -108,7 +108,7 @@ def _file_stem(name, taken):
 
 
 def _orthonormal_camera(C):
-    """C with its axes normalised: the camera's scale does not zoom it (transform.camera_inverse)."""
+    """C with its axes normalised: a camera's scale does not zoom it (camera_inverse)."""
     C = np.array(C, dtype=np.float64)
     C[:3, :3] /= np.linalg.norm(C[:3, :3], axis=0)
     return C
@@ -216,7 +216,7 @@ def write_handout(scene: Scene, out_dir: Path, *, reference: bool = True) -> Pat
     stems = [_file_stem(name, taken) for name, *_ in parts]
     doc = handout_doc(scene, stems)
     (out_dir / "meshes").mkdir(parents=True, exist_ok=True)
-    for (name, ob, material, sel), stem in zip(parts, stems):
+    for (_, ob, material, sel), stem in zip(parts, stems):
         text = _obj_text(ob, sel, rotate=material.flat_at == "provoking")
         (out_dir / "meshes" / f"{stem}.obj").write_text(text, encoding="utf-8")
     path = out_dir / "scene.json"

@@ -26,8 +26,8 @@ class Slips:
     specular_unlit : the specular term also where n·L ≤ 0
     constant_eye : e the camera's view axis everywhere, not from the point to the camera
     ambient_once : the ambient term k_a once, not Σ_l c_l k_a
-    flat_first_corner : flat shading asked at the centroid done at the first corner (as listed) with that
-        corner's normal, instead of its centroid with the face normal
+    flat_first_corner : flat shading asked at the centroid done at the triangle's first
+        corner (as listed) with that corner's normal
     """
 
     normals_by_model: bool = False
