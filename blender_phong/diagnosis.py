@@ -182,8 +182,9 @@ def image_mistakes(space):
                              srgb_encode)]
     if space != "linear-float":
         base = srgb_encode if space.startswith("srgb") else _clip
+        # floor(v) is the rounding of v − ½ step: judged like rounding, at the same tolerance
         out.append(ImageMistake("truncated", "8-bit values truncated instead of rounded",
-                                lambda x: np.floor(base(x) * levels + 1e-9) / levels))
+                                lambda x: base(x) - 0.5 / levels))
     return out
 
 
