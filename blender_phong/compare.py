@@ -93,9 +93,12 @@ def judge(render, reference, pixel=None, low=None, high=None):
     render = np.asarray(render, dtype=np.float64)
     reference = np.asarray(reference, dtype=np.float64)
     h, w = reference.shape[:2]
-    finite = np.isfinite(render).all(axis=2)
+    # written out per channel: numpy's reductions over an axis of 3 are several times slower
+    fin = np.isfinite(render)
+    finite = fin[..., 0] & fin[..., 1] & fin[..., 2]
     with np.errstate(invalid="ignore"):
-        primary = np.abs(render - reference).max(axis=2)
+        diff = np.abs(render - reference)
+        primary = np.maximum(np.maximum(diff[..., 0], diff[..., 1]), diff[..., 2])
     primary[~finite] = np.nan
     best = np.where(finite, primary, np.inf).reshape(-1)
     matched = reference.reshape(-1, 3).copy()

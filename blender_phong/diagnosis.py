@@ -304,12 +304,24 @@ class Trial:
     matches: bool
 
 
-def _judge(sub_rgb, exp, encode, tol, coverage):
-    j = compare.judge(sub_rgb, encode(exp.image), exp.pixel, encode(exp.values))
+def _judge(sub_rgb, shown, tol, coverage):
+    """(share of the object pixels within ``tol``, every pixel within) of the student's image
+    against ``shown`` = (image, candidate pixels, candidate colours) in its space."""
+    image, pixel, values = shown
+    j = compare.judge(sub_rgb, image, pixel, values)
     ok = np.isfinite(j.best) & (j.best <= tol)
     n = int(coverage.sum())
     share = float(ok[coverage].sum() / n) if n else 1.0
     return share, bool(ok.all())
+
+
+def _shown(handout, key, exp, encode):
+    """``exp`` encoded by ``encode`` (image, pixels, values), kept per handout under ``key``:
+    the encoding of a class's hypotheses is done once."""
+    cache = handout.cache.setdefault("diagnosis-shown", {})
+    if key not in cache:
+        cache[key] = (encode(exp.image), exp.pixel, encode(exp.values))
+    return cache[key]
 
 
 def trials(handout, sub, *, combine=True):
@@ -327,24 +339,29 @@ def trials(handout, sub, *, combine=True):
     models = [m for m in CATALOGUE if m.applies is None or m.applies(scene)]
     files = image_mistakes(sub.space)
 
-    def run(name, title, exp, im=None):
-        share, ok = _judge(flipped if im is not None and im.flip else rgb, exp,
-                           im.encode if im is not None and im.encode else own, tol, coverage)
+    def run(name, title, model, exp, im=None):
+        encoding = im.name if im is not None and im.encode else sub.space
+        shown = _shown(handout, (model, encoding), exp,
+                       im.encode if im is not None and im.encode else own)
+        share, ok = _judge(flipped if im is not None and im.flip else rgb, shown, tol,
+                           coverage)
         return Trial(name, title, share, ok)
 
-    out = [run("none", "no mistake: the formula itself", correct)]
-    out += [run(m.name, m.title, expected(handout, m)) for m in models]
-    out += [run(im.name, im.title, correct, im) for im in files]
+    out = [run("none", "no mistake: the formula itself", "none", correct)]
+    out += [run(m.name, m.title, m.name, expected(handout, m)) for m in models]
+    out += [run(im.name, im.title, "none", correct, im) for im in files]
     if combine and not any(t.matches for t in out):
         for m in models:
             exp = expected(handout, m)
             for im in files:
-                out.append(run(f"{im.name}+{m.name}", f"{im.title}, and {m.title}", exp, im))
+                out.append(run(f"{im.name}+{m.name}", f"{im.title}, and {m.title}", m.name,
+                               exp, im))
         for a in files:
             for b in files:
                 if a.flip and not b.flip and b.encode is not None:
                     both = ImageMistake(f"{a.name}+{b.name}", "", b.encode, True)
-                    out.append(run(both.name, f"{a.title}, and {b.title}", correct, both))
+                    out.append(run(both.name, f"{a.title}, and {b.title}", "none", correct,
+                                   both))
     return out
 
 
