@@ -97,7 +97,8 @@ def main(argv=None):
           f"verdicts or diagnoses not the mistake made: {len(wrong)} {wrong or ''}")
     load = os.getloadavg()
     print(json.dumps({"students": len(files), "failing": len(fails), "width": w,
-                      "height": hgt, "total_s": round(total, 2), "cpu_s": round(cpu, 2), "load_s": round(t_load, 3),
+                      "height": hgt, "total_s": round(total, 2), "cpu_s": round(cpu, 2),
+                      "load_s": round(t_load, 3),
                       "evaluation_s": round(t_eval, 3),
                       "fail_mean_s": round(sum(fails) / max(len(fails), 1), 3),
                       "pass_mean_s": round(sum(passes) / max(len(passes), 1), 3),
