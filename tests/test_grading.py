@@ -8,36 +8,20 @@ blender_phong, so a wrong handout (a matrix, a row order, a normal) shows as a f
 
 import subprocess
 
+import grading_scenes
 import handout_renderer as hr
 import numpy as np
 import pytest
 from console import console_script
 
-from blender_phong import demo, diagnosis, grading, handout, meshgen
-from blender_phong.scene import Light, Material, MeshObject, Scene
+from blender_phong import demo, diagnosis, grading, handout
 from blender_phong.submission import evaluation_of, read_submission
 from blender_phong.tolerances import display_tolerance
 
 SIZE = (128, 72)
 
 
-def backlit_scene(resolution=SIZE):
-    """The three spheres of ``modes`` lit from behind with a low exponent: the unlit limbs the
-    camera sees hold the highlight ``specular-unlit`` puts there (invisible in the demos)."""
-    base = demo.build("modes", resolution)
-    materials = [Material(name=m.name, ambient=m.ambient, diffuse=m.diffuse,
-                          specular=m.specular, exponent=2.0, shading=m.shading)
-                 for m in base.materials]
-    light = Light(name="Back", type="POINT", matrix_world=demo.trs((1.0, 5.0, 1.0)))
-    mesh = meshgen.uv_sphere(12, 6)
-    objects = [MeshObject(name=ob.name, matrix_world=ob.matrix_world, positions=mesh.positions,
-                          triangles=mesh.triangles, corner_normals=mesh.corner_normals,
-                          materials=ob.materials) for ob in base.objects]
-    return Scene(camera=base.camera, lights=[light], materials=materials, objects=objects)
-
-
-SCENES = {**{name: (lambda name=name: demo.build(name, SIZE)) for name in demo.NAMES},
-          "backlit": backlit_scene}
+SCENES = grading_scenes.scenes(SIZE)
 
 
 @pytest.fixture(scope="module")
