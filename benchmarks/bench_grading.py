@@ -2,6 +2,7 @@
 
     python benchmarks/bench_grading.py                 # the class of record (issue 17)
     python benchmarks/bench_grading.py --failing 30    # every submission failing
+    python benchmarks/bench_grading.py --workers 2     # two submissions at a time (threads)
 
 The handout is the ``ellipsoid`` demo (three objects, two lights, flat and per-pixel Phong) at
 640×480. The class: ``--failing`` submissions (default 10) each made with one catalogued
@@ -31,6 +32,8 @@ def main(argv=None):
     p.add_argument("--students", type=int, default=30)
     p.add_argument("--failing", type=int, default=10)
     p.add_argument("--resolution", nargs=2, type=int, default=(640, 480))
+    p.add_argument("--workers", type=int, default=1,
+                   help="grade this many submissions at once (threads sharing the handout)")
     args = p.parse_args(argv)
     from blender_phong import accel, demo, diagnosis, grading, handout, imageio
     from blender_phong.evaluate import evaluate
@@ -72,12 +75,22 @@ def main(argv=None):
     grading.evaluation_of(h)
     t_eval = time.perf_counter() - t1
     rows = []
-    wrong = []
-    for path, made in files:
+    def one(job):
+        path, made = job
         t = time.perf_counter()
         g = grading.grade_image(h, path)
-        rows.append((path.name, g.verdict, g.diagnosis.name if g.diagnosis else "",
-                     time.perf_counter() - t))
+        return path, made, g, time.perf_counter() - t
+
+    if args.workers > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(args.workers) as pool:
+            results = list(pool.map(one, files))
+    else:
+        results = [one(job) for job in files]
+    wrong = []
+    for path, made, g, secs in results:
+        rows.append((path.name, g.verdict, g.diagnosis.name if g.diagnosis else "", secs))
         d = g.diagnosis
         if (made is None) != g.passed or (d is not None and made != d.name
                                            and made not in d.also):
@@ -102,7 +115,8 @@ def main(argv=None):
                       "evaluation_s": round(t_eval, 3),
                       "fail_mean_s": round(sum(fails) / max(len(fails), 1), 3),
                       "pass_mean_s": round(sum(passes) / max(len(passes), 1), 3),
-                      "wrong_diagnoses": len(wrong), "cpus": os.cpu_count(),
+                      "wrong_diagnoses": len(wrong), "workers": args.workers,
+                      "cpus": os.cpu_count(),
                       "loadavg": [round(x, 2) for x in load], "accel": accel.status(),
                       "python": sys.version.split()[0], "machine": platform.machine()}))
     return 0 if total < 30 and not wrong else 1

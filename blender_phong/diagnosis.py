@@ -18,6 +18,7 @@ computed once per handout and kept in ``handout.cache``, so a class pays for it 
 from __future__ import annotations
 
 import copy
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -236,6 +237,14 @@ def expected(handout, mistake):
     cache = handout.cache.setdefault("diagnosis", {})
     if mistake.name in cache:
         return cache[mistake.name]
+    # submissions graded on several threads share the handout: each image is made once
+    with handout.cache.setdefault("diagnosis-lock", threading.RLock()):
+        if mistake.name not in cache:
+            cache[mistake.name] = _expected(handout, mistake)
+    return cache[mistake.name]
+
+
+def _expected(handout, mistake):
     ev = evaluation_of(handout)
     scene, geom, lights = ev.context
     h, w = ev.image.shape[:2]
@@ -263,7 +272,6 @@ def expected(handout, mistake):
         pixel = np.concatenate([all_pix[len(pix):], all_pix[got.variant_of], bg_pix])
         values = np.concatenate([total[len(pix):], variants, bg_val])
         out = Expected(image.reshape(h, w, 3), pixel, values, ev.coverage)
-    cache[mistake.name] = out
     return out
 
 

@@ -146,9 +146,14 @@ def evaluation_of(handout):
     """The handout's evaluation, computed once per handout (a class shares it)."""
     ev = handout.cache.get("evaluation")
     if ev is None:
+        import threading
+
         from .evaluate import evaluate
 
-        ev = handout.cache["evaluation"] = evaluate(handout.scene)
+        with handout.cache.setdefault("evaluation-lock", threading.Lock()):
+            ev = handout.cache.get("evaluation")
+            if ev is None:
+                ev = handout.cache["evaluation"] = evaluate(handout.scene)
     return ev
 
 
