@@ -34,6 +34,7 @@ def main(argv=None):
     p.add_argument("--resolution", nargs=2, type=int, default=(640, 480))
     p.add_argument("--workers", type=int, default=1,
                    help="grade this many submissions at once (threads sharing the handout)")
+    p.add_argument("--plot", metavar="PNG", help="write the per-submission times as a figure")
     args = p.parse_args(argv)
     from blender_phong import accel, demo, diagnosis, grading, handout, imageio
     from blender_phong.evaluate import evaluate
@@ -119,7 +120,27 @@ def main(argv=None):
                       "cpus": os.cpu_count(),
                       "loadavg": [round(x, 2) for x in load], "accel": accel.status(),
                       "python": sys.version.split()[0], "machine": platform.machine()}))
+    if args.plot:
+        _plot(args.plot, rows, total, cpu, w, hgt)
     return 0 if total < 30 and not wrong else 1
+
+
+def _plot(path, rows, total, cpu, w, h):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 3.2), dpi=100)
+    colours = ["#d62728" if r[1] == "FAIL" else "#2ca02c" for r in rows]
+    ax.bar(range(len(rows)), [r[3] for r in rows], color=colours)
+    ax.set_xticks(range(len(rows)))
+    ax.set_xticklabels([r[2] or "ok" for r in rows], rotation=75, fontsize=6)
+    ax.set_ylabel("seconds (wall)")
+    ax.set_title(f"grading {len(rows)} submissions at {w}x{h}: {total:.1f} s wall, "
+                 f"{cpu:.1f} s CPU (red: FAIL + diagnosis, green: PASS)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
 
 
 if __name__ == "__main__":
