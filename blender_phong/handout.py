@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import transform
-from .scene import Camera, Light, Material, MeshObject, RenderInfo, Scene, SceneError
+from . import limits, transform
+from .scene import Camera, Light, Material, MeshObject, RenderInfo, Scene, SceneError, _fields
 
 FORMAT = "phong-study-handout"
 VERSION = 1
@@ -36,6 +36,13 @@ INSTRUCTOR_SUFFIX = "-instructor"
 MATRIX_AGREEMENT = 1e-9
 
 FLAT_POINTS = ("centroid", "first_vertex")
+
+#: A handout's scene.json holds matrices and materials, a few kB; the meshes are OBJ files.
+MAX_JSON_BYTES = 16 * 2**20
+
+#: Bytes of memory one byte of OBJ text may cost while it is parsed (Python lists of floats
+#: and ints, then the arrays): measured 7.0 on a 65k-triangle sphere (17 MB of OBJ text).
+OBJ_BYTES_FACTOR = 20
 SPECULAR_MODELS = ("phong", "blinn")
 
 
@@ -270,22 +277,14 @@ def write_pfm(path, image):
 
 
 def _need(d, name, keys, optional=()):
-    if not isinstance(d, dict):
-        raise HandoutError(f"{name}: expected an object, got {type(d).__name__}")
-    missing = [k for k in keys if k not in d]
-    if missing:
-        raise HandoutError(f"{name}: missing {', '.join(missing)} (docs/handout-format.md)")
-    unknown = [k for k in d if k not in keys and k not in optional]
-    if unknown:
-        raise HandoutError(f"{name}: unknown key(s) {', '.join(unknown)} "
-                           f"(docs/handout-format.md)")
+    _fields(d, name, keys, optional, doc="docs/handout-format.md", error=HandoutError)
 
 
 def _vec(value, name, n=3):
     try:
         arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise HandoutError(f"{name}: expected {n} numbers") from None
+    except (TypeError, ValueError, OverflowError):
+        raise HandoutError(f"{name}: expected {n} finite numbers") from None
     if arr.shape != (n,) or not np.all(np.isfinite(arr)):
         raise HandoutError(f"{name}: expected {n} finite numbers, got {value!r:.60}")
     return arr
@@ -294,7 +293,7 @@ def _vec(value, name, n=3):
 def _mat(value, name):
     try:
         arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise HandoutError(f"{name}: expected a 4x4 matrix (4 rows of 4 numbers)") from None
     if arr.shape != (4, 4) or not np.all(np.isfinite(arr)):
         raise HandoutError(f"{name}: expected a 4x4 matrix of finite numbers (4 rows of 4)")
@@ -321,17 +320,18 @@ def camera_from_matrices(C, P, D, width, height):
     if not (ortho or persp) or P[0, 0] <= 0 or P[1, 1] <= 0:
         raise HandoutError("camera.P: expected an OpenGL perspective (last row 0 0 -1 0) or "
                            "orthographic (last row 0 0 0 1) projection")
-    if persp:
-        a, b = P[2, 2], P[2, 3]
-        near, far = b / (a - 1.0), b / (a + 1.0)
-        wx, wy = 2 * near / P[0, 0], 2 * near / P[1, 1]
-        cx, cy = P[0, 2] * wx / 2, P[1, 2] * wy / 2
-    else:
-        span = -2.0 / P[2, 2]
-        total = -P[2, 3] * span
-        near, far = (total - span) / 2, (total + span) / 2
-        wx, wy = 2 / P[0, 0], 2 / P[1, 1]
-        cx, cy = -P[0, 3] * wx / 2, -P[1, 3] * wy / 2
+    with np.errstate(all="ignore"):  # a degenerate P gives inf or NaN: refused just below
+        if persp:
+            a, b = P[2, 2], P[2, 3]
+            near, far = b / (a - 1.0), b / (a + 1.0)
+            wx, wy = 2 * near / P[0, 0], 2 * near / P[1, 1]
+            cx, cy = P[0, 2] * wx / 2, P[1, 2] * wy / 2
+        else:
+            span = -2.0 / P[2, 2]
+            total = -P[2, 3] * span
+            near, far = (total - span) / 2, (total + span) / 2
+            wx, wy = 2 / P[0, 0], 2 / P[1, 1]
+            cx, cy = -P[0, 3] * wx / 2, -P[1, 3] * wy / 2
     if not (0 < near < far) or not all(map(math.isfinite, (near, far, wx, wy, cx, cy))):
         raise HandoutError(f"camera.P: its clip planes are not 0 < near < far (near {near:g}, "
                            f"far {far:g})")
@@ -374,6 +374,11 @@ def read_obj(path):
     :class:`HandoutError` naming the line."""
     v, vn, faces = [], [], []
     try:
+        size = Path(path).stat().st_size
+        # parsed into Python lists, a byte of OBJ text costs at most ~ OBJ_BYTES_FACTOR bytes
+        if (msg := limits.memory_refusal(f"{path}: reading its {size / 2**20:.0f} MiB",
+                                         size * OBJ_BYTES_FACTOR)) is not None:
+            raise HandoutError(msg)
         text = Path(path).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise HandoutError(f"{path}: cannot read the mesh ({exc})") from None
@@ -418,10 +423,18 @@ def load_handout(path: Path) -> Handout:
     if path.is_dir():
         path = path / "scene.json"
     try:
+        if path.stat().st_size > MAX_JSON_BYTES:
+            raise HandoutError(f"{path}: larger than a handout's scene.json can be (at most "
+                               f"{MAX_JSON_BYTES // 2**20} MiB: the meshes belong in the OBJ "
+                               f"files)")
         doc = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise HandoutError(f"{path}: no such handout (give the folder `blender-phong handout` "
                            f"wrote, or its scene.json)") from None
+    except HandoutError:
+        raise
+    except RecursionError:
+        raise HandoutError(f"{path}: nested too deeply to be a handout") from None
     except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise HandoutError(f"{path}: not a handout scene.json ({exc})") from None
     _need(doc, "handout", ("format", "version", "image", "background", "camera", "lights",

@@ -129,16 +129,18 @@ def _world_bound(name, points):
         raise SceneError(msg)
 
 
-def _fields(data, name, required, optional=()):
+def _fields(data, name, required, optional=(), *, doc="docs/scene-format.md",
+            error=SceneError):
+    """``data`` must be an object with every ``required`` key and no key beyond ``optional``;
+    else ``error`` naming the field (and ``doc``, where the keys are listed)."""
     if not isinstance(data, dict):
-        raise SceneError(f"{name}: expected an object, got {type(data).__name__}")
+        raise error(f"{name}: expected an object, got {type(data).__name__}")
     missing = [k for k in required if k not in data]
     if missing:
-        raise SceneError(f"{name}: missing field(s) {', '.join(missing)}")
+        raise error(f"{name}: missing field(s) {', '.join(missing)}")
     unknown = [k for k in data if k not in required and k not in optional]
     if unknown:
-        raise SceneError(f"{name}: unknown field(s) {', '.join(unknown)} "
-                         f"(see docs/scene-format.md)")
+        raise error(f"{name}: unknown field(s) {', '.join(unknown)} (see {doc})")
 
 
 def _named_fields(data, kind, i, required, optional=()):

@@ -108,7 +108,7 @@ def test_refusals(tmp_path):
 
 @pytest.mark.parametrize("edit,match", [
     (lambda d: d.update(format="x"), "format"),
-    (lambda d: d.update(extra=1), "unknown key"),
+    (lambda d: d.update(extra=1), "unknown field"),
     (lambda d: d["camera"]["D"][0].__setitem__(0, 1.0), "camera.D"),
     (lambda d: d["camera"]["P"][0].__setitem__(1, 0.3), "camera.P"),
     (lambda d: d["objects"][0].__setitem__("shading", "toon"), "shading"),
@@ -144,3 +144,70 @@ def test_explain_sums_to_the_evaluation(written):
     bg = np.argwhere(~ev.coverage)[0]
     t = explain_pixel(h, int(bg[1]), int(bg[0]))
     assert t["hit"] is None and t["expected"] == list(map(float, h.scene.render.background))
+
+
+def _leaves(x, path=()):
+    if isinstance(x, dict):
+        for k, v in x.items():
+            yield from _leaves(v, path + (k,))
+    elif isinstance(x, list):
+        for i, v in enumerate(x):
+            yield from _leaves(v, path + (i,))
+    yield path
+
+
+JUNK = [None, -1, 0, "x", [], {}, [1, 2], 1e308, float("nan"), float("inf"), True, 10 ** 400,
+        [[1, 2, 3, 4]] * 4, [0.0, 0.0, 0.0], "meshes/none.obj", "first_vertex", "blinn"]
+
+
+def test_fuzzed_handouts_give_one_clear_error(tmp_path):
+    """Any value of a handout's scene.json replaced by junk: it loads, or refuses with a
+    HandoutError / SceneError naming the problem, never another exception."""
+    import random
+
+    from blender_phong.scene import SceneError
+
+    handout.write_handout(demo.build("ellipsoid", SIZE), tmp_path / "hw", reference=False)
+    path = tmp_path / "hw" / "scene.json"
+    original = json.loads(path.read_text())
+    paths = [p for p in _leaves(original) if p]
+    rng = random.Random(17)
+    refused = 0
+    for _ in range(300):
+        doc = json.loads(json.dumps(original))
+        where = rng.choice(paths)
+        node = doc
+        for key in where[:-1]:
+            node = node[key]
+        node[where[-1]] = rng.choice(JUNK)
+        path.write_text(json.dumps(doc))
+        try:
+            handout.load_handout(path)
+        except SceneError as exc:           # HandoutError is one
+            assert str(exc) and "\n" not in str(exc)
+            refused += 1
+    assert refused > 150  # most junk is refused; the rest is a valid handout
+
+
+def test_bad_images_are_one_line_errors(tmp_path):
+    from blender_phong import grading
+    from blender_phong.compare import CompareError
+    from blender_phong.imageio import ImageError
+
+    handout.write_handout(demo.build("modes", SIZE), tmp_path / "hw", reference=False)
+    h = handout.load_handout(tmp_path / "hw")
+    (tmp_path / "text.png").write_text("not a png")
+    with pytest.raises(ImageError, match="text.png"):
+        grading.grade_image(h, tmp_path / "text.png")
+    ref = handout.write_references(h, tmp_path / "refs")[1]
+    data = ref.read_bytes()
+    (tmp_path / "cut.png").write_bytes(data[: len(data) // 2])
+    with pytest.raises(ImageError, match="cut.png"):
+        grading.grade_image(h, tmp_path / "cut.png")
+    small = handout.load_handout(tmp_path / "hw")
+    handout.write_handout(demo.build("modes", (32, 18)), tmp_path / "hw2", reference=False)
+    other = handout.write_references(handout.load_handout(tmp_path / "hw2"), tmp_path / "r2")
+    with pytest.raises(CompareError, match="32x18"):
+        grading.grade_image(small, other[0])
+    with pytest.raises(ImageError, match="float image holds linear"):
+        grading.grade_image(h, ref.with_suffix(".exr"), encoding="srgb")
