@@ -389,6 +389,30 @@ class PHONG_OT_verify(_SteppedOperator, Operator):
         return {"FINISHED"}
 
 
+class PHONG_OT_export_handout(Operator):
+    """Write a handout of this study for students' own renderers: scene.json (camera matrices
+    C, P, D, lights, materials), meshes/*.obj and a README in a new handout folder of the
+    output folder, and the reference images beside it in handout-instructor (keep those)"""
+
+    bl_idname = "phong.export_handout"
+    bl_label = "Export Handout"
+    # it writes files only; on the undo stack as every study operator is (an empty step)
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        from . import export, handout_export, preflight
+        scene = context.scene
+        try:
+            base = preflight.output_folder(scene)
+            out = handout_export.export_handout(context.evaluated_depsgraph_get(), scene, base)
+        except (preflight.StudyError, export.ExportError,
+                handout_export.HandoutExportError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Handout written to {out} (references in {out}-instructor)")
+        return {"FINISHED"}
+
+
 classes = (
     PHONG_OT_apply_study,
     PHONG_OT_restore,
@@ -396,6 +420,7 @@ classes = (
     PHONG_OT_render_study,
     PHONG_OT_render_comparison,
     PHONG_OT_verify,
+    PHONG_OT_export_handout,
 )
 
 

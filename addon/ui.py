@@ -243,6 +243,7 @@ class PHONG_PT_viewport_render(_SidebarPanel, Panel):
         col.operator("phong.render_study", icon="RENDER_STILL")
         col.operator("phong.render_comparison", icon="IMAGE")
         col.operator("phong.verify", icon="CHECKMARK")
+        col.operator("phong.export_handout", icon="EXPORT")
         running = context.window_manager.phong_study
         if running.task:
             # The step alone fits the bar; the status bar says which operation it is.

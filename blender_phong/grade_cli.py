@@ -19,11 +19,14 @@ def add_parsers(sub):
                        "DIR/scene.json, DIR/meshes/*.obj, DIR/README.md; the references in "
                        "DIR-instructor/ (docs/handout-format.md)")
     h.add_argument("source", metavar="SOURCE",
-                   help="a study folder (scene.json + scene.npz) or a built-in demo name "
-                   "(ellipsoid, modes, ortho)")
+                   help="a study folder (scene.json + scene.npz), a .blend with the study "
+                   "applied, or a built-in demo name (ellipsoid, modes, ortho)")
     h.add_argument("-o", "--output", required=True, metavar="DIR")
     h.add_argument("--resolution", nargs=2, type=positive_int, metavar=("W", "H"),
                    help="image size (demo scenes; a study folder keeps its own)")
+    h.add_argument("--blender", metavar="PATH",
+                   help="a .blend SOURCE: the Blender program to export it with (default: "
+                   "$PHONG_STUDY_BLENDER, else the bpy wheel of this Python)")
     h.add_argument("--no-reference", action="store_true",
                    help="do not write DIR-instructor/ (the reference images)")
     h.set_defaults(func=cmd_handout)
@@ -51,7 +54,7 @@ def add_parsers(sub):
     e.set_defaults(func=cmd_explain)
 
 
-def _source_scene(source, resolution):
+def _source_scene(source, resolution, blender=None):
     from . import demo
     from .scene import Scene
 
@@ -63,9 +66,9 @@ def _source_scene(source, resolution):
     if path.suffix.lower() == ".json" and path.is_file():
         return Scene.load(path)
     if path.suffix.lower() == ".blend":
-        raise CLIError(f"{source}: a .blend is handed out from Blender (render it first with "
-                       f"`blender-phong render {source} -o DIR`, then `blender-phong handout "
-                       f"DIR -o HANDOUT`)")
+        if resolution is not None:
+            raise CLIError("--resolution: a .blend keeps its own resolution")
+        return _blend_scene(path, blender)
     if source in demo.NAMES:
         return demo.build(source, **({} if resolution is None else
                                      {"resolution": tuple(resolution)}))
@@ -73,11 +76,42 @@ def _source_scene(source, resolution):
                    f"({', '.join(demo.NAMES)})")
 
 
+def _blend_scene(path, blender):
+    """The study scene of a .blend, exported by the add-on in a Blender child process
+    (``phong_study.handout_child``): the study must be applied there."""
+    import tempfile
+
+    from . import blender_runner as runner
+    from .scene import Scene
+
+    if not path.is_file():
+        raise CLIError(f"{path}: no such .blend file")
+    if runner.blender_program(blender) is None:
+        runner.bpy_python()  # BlenderNotFound says how to install bpy
+    try:
+        init = runner.addon_init()
+    except runner.BlenderNotFound:
+        init = None
+    if init is None or not (init.parent / "handout_child.py").is_file():
+        raise CLIError("the add-on (phong_study) is not installed: `pip install -e .` from the "
+                       "repository installs it")
+    with tempfile.TemporaryDirectory(prefix="phong-study-handout-") as tmp:
+        json_path = Path(tmp) / "scene.json"
+        proc = runner.run_module("phong_study.handout_child",
+                                 [str(path.resolve()), str(json_path)], capture=True,
+                                 blender=blender)
+        if proc.returncode != 0 or not json_path.is_file():
+            lines = [s for s in proc.stderr.splitlines() if s.strip()]
+            line = lines[-1] if lines else f"Blender exited with status {proc.returncode}"
+            raise CLIError(f"{path}: {line.removeprefix('blender-phong: error: ')}")
+        return Scene.load(json_path)
+
+
 def cmd_handout(args):
     from .evaluate import check_memory
     from .handout import instructor_folder, write_handout
 
-    scene = _source_scene(args.source, args.resolution)
+    scene = _source_scene(args.source, args.resolution, args.blender)
     check_memory(scene)
     out = Path(args.output)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):

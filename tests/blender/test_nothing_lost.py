@@ -38,7 +38,8 @@ def test_every_operator_that_changes_data_is_on_the_undo_stack(tmp_path):
     # apply/restore/set_mode edit materials and slots; the render operators may add AOVs and
     # write the verify result into the scene: all of them must be undoable.
     assert set(result) == {"phong.apply_study", "phong.restore", "phong.set_mode",
-                           "phong.render_study", "phong.render_comparison", "phong.verify"}
+                           "phong.render_study", "phong.render_comparison", "phong.verify",
+                           "phong.export_handout"}
     for idname, options in result.items():
         assert "UNDO" in options and "REGISTER" in options, (idname, options)
 
