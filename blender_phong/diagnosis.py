@@ -332,7 +332,7 @@ def _shown(handout, key, exp, encode):
     return cache[key]
 
 
-def trials(handout, sub, *, combine=True):
+def trials(handout, sub, *, combine=True, progress=None):
     """Every hypothesis judged against ``sub`` (a submission.Submission), singles first, then (when
     no single one matches and ``combine``) a model mistake with a file mistake, and two file
     mistakes. The first is the formula itself ("none")."""
@@ -356,7 +356,10 @@ def trials(handout, sub, *, combine=True):
         return Trial(name, title, share, ok)
 
     out = [run("none", "no mistake: the formula itself", "none", correct)]
-    out += [run(m.name, m.title, m.name, expected(handout, m)) for m in models]
+    for k, m in enumerate(models):
+        out.append(run(m.name, m.title, m.name, expected(handout, m)))
+        if progress is not None:
+            progress(k + 1, len(models))
     out += [run(im.name, im.title, "none", correct, im) for im in files]
     if combine and not any(t.matches for t in out):
         for m in models:
@@ -373,12 +376,13 @@ def trials(handout, sub, *, combine=True):
     return out
 
 
-def diagnose(handout, sub):
+def diagnose(handout, sub, progress=None):
     """The :class:`Diagnosis` of a submission: the first mistake (catalogue order,
     singles before combinations) whose image the submission matches on every pixel; else the
     one that explains the most object pixels, if it explains more than the formula does; else
-    "none" (no catalogued mistake comes closer than the formula itself)."""
-    tried = trials(handout, sub)
+    "none" (no catalogued mistake comes closer than the formula itself). ``progress``:
+    callable(done, total) over the catalogue."""
+    tried = trials(handout, sub, progress=progress)
     formula = tried[0]
     hits = [t for t in tried[1:] if t.matches]
     if formula.matches:

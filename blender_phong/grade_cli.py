@@ -11,6 +11,7 @@ import shutil
 from pathlib import Path
 
 from .arguments import CLIError, out_folder, positive_int
+from .progress import Progress
 
 
 def add_parsers(sub):
@@ -122,7 +123,8 @@ def cmd_handout(args):
     out_folder(out, "handout folder")
     made_inst = not inst.exists()
     try:
-        path = write_handout(scene, out, reference=not args.no_reference)
+        with Progress("evaluating the references", enabled=args.progress) as bar:
+            path = write_handout(scene, out, reference=not args.no_reference, progress=bar)
     except BaseException:
         # nothing is left over: the folders were new or empty, so they go back to that
         for folder, remove in ((out, False), (inst, made_inst)):
@@ -140,12 +142,20 @@ def cmd_handout(args):
 
 
 def cmd_grade(args):
-    from .grading import grade_image
+    from .diagnosis import diagnose
+    from .grading import grade_submission
     from .handout import load_handout
+    from .submission import check_size, evaluation_of, read_submission
 
     handout = load_handout(Path(args.handout))
-    grade = grade_image(handout, Path(args.image), encoding=args.encoding,
-                        diagnose=not args.no_diagnosis)
+    sub = read_submission(Path(args.image), args.encoding)
+    check_size(handout, sub)
+    with Progress("evaluating the handout", enabled=args.progress) as bar:
+        evaluation_of(handout, progress=bar)
+    grade = grade_submission(handout, sub, diagnose=False)
+    if not grade.passed and not args.no_diagnosis:
+        with Progress("diagnosing", enabled=args.progress) as bar:
+            grade.diagnosis = diagnose(handout, sub, progress=bar)
     if args.json:
         print(json.dumps(grade.to_dict(), allow_nan=False))
     else:

@@ -207,13 +207,14 @@ def _rows(m):
     return [[float(x) for x in row] for row in np.asarray(m, dtype=np.float64)]
 
 
-def write_handout(scene: Scene, out_dir: Path, *, reference: bool = True) -> Path:
+def write_handout(scene: Scene, out_dir: Path, *, reference: bool = True,
+                  progress=None) -> Path:
     """Write the handout of ``scene`` into ``out_dir`` (made if needed): scene.json, meshes/,
     README.md; with ``reference`` also the instructor's references in
     :func:`instructor_folder` (reference.exr, linear float with AOVs; reference.png, 8-bit
     sRGB; reference-linear.png, 8-bit linear). Raises :class:`HandoutError` naming what the
     handout format cannot say (spot lights, attenuation, mixed specular models). Returns the
-    path of scene.json."""
+    path of scene.json. ``progress``: evaluate()'s callback for the references' evaluation."""
     reasons = _refusals(scene)
     if reasons:
         raise HandoutError("cannot hand out this scene: " + "; ".join(reasons))
@@ -230,11 +231,11 @@ def write_handout(scene: Scene, out_dir: Path, *, reference: bool = True) -> Pat
     path.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     (out_dir / "README.md").write_text(readme_text(doc), encoding="utf-8")
     if reference:
-        write_references(load_handout(path), instructor_folder(out_dir))
+        write_references(load_handout(path), instructor_folder(out_dir), progress)
     return path
 
 
-def write_references(handout, folder):
+def write_references(handout, folder, progress=None):
     """The evaluator's image of ``handout`` into ``folder``: reference.exr (linear float32 with
     the ambient/diffuse/specular AOVs), reference.png (8-bit sRGB), reference-linear.png
     (8-bit linear) and reference.pfm (linear float, bottom row first). Returns the paths."""
@@ -243,7 +244,7 @@ def write_references(handout, folder):
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    ev = evaluate(handout.scene)
+    ev = evaluate(handout.scene, progress=progress)
     handout.cache["evaluation"] = ev
     out = [folder / "reference.exr", folder / "reference.png", folder / "reference-linear.png",
            folder / "reference.pfm"]

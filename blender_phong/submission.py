@@ -142,8 +142,9 @@ def _encoded(cand, encode):
     return out
 
 
-def evaluation_of(handout):
-    """The handout's evaluation, computed once per handout (a class shares it)."""
+def evaluation_of(handout, progress=None):
+    """The handout's evaluation, computed once per handout (a class shares it); ``progress``
+    as evaluate()'s, called when it is computed."""
     ev = handout.cache.get("evaluation")
     if ev is None:
         import threading
@@ -153,7 +154,7 @@ def evaluation_of(handout):
         with handout.cache.setdefault("evaluation-lock", threading.Lock()):
             ev = handout.cache.get("evaluation")
             if ev is None:
-                ev = handout.cache["evaluation"] = evaluate(handout.scene)
+                ev = handout.cache["evaluation"] = evaluate(handout.scene, progress=progress)
     return ev
 
 
