@@ -1,0 +1,453 @@
+"""A class at once: ``blender-phong grade HANDOUT SUBMISSIONS/ -o REPORT/``.
+
+Grades every submission in a folder (``submissions``: one image file or one folder per student)
+against one handout, evaluated once for the whole class, and writes REPORT/:
+
+- ``index.html`` with ``report.css``, ``report.js`` (copied from ``report_page/``) and
+  ``data.js``: the table (failures first) and a viewer per student (reference, image, heat-map;
+  side by side, flicker, swipe; pixel-exact zoom) with the trace of a clicked pixel. Everything
+  is in files loaded by ``<script src>`` and ``<img src>``, so the page works opened from
+  ``file://`` (no fetch());
+- ``grades.csv`` and ``grades.json`` for a gradebook;
+- ``reference.png``, and per student ``students/SLUG/image.png`` (their image as a screen shows
+  it) and ``heat.png`` (the error at every pixel, same size), ``traces.js``.
+
+Traces (docs/grading.md, "The class report"): ``explain_pixel`` is the one implementation of a
+pixel's trace. Its handout part (point, n, L, R or H, e, terms, candidates) does not depend on
+the student, so it is computed once for the class at a grid of pixels (``traces-handout.js``);
+each student adds their value, error and verdict at those pixels, and the full trace (with the
+matched candidate) at up to :data:`FAILING_TRACES` of their failing pixels. A click shows the
+nearest traced pixel and says so; any other pixel is one ``blender-phong explain`` away.
+
+The verdict is the grader's (``grading.grade_image``); FLIP (``flip_error``) is shown beside it.
+Exit: 0 when every submission passes, 1 when any fails or is invalid (the report is written
+either way), 2 when the class cannot be graded (bad handout, no folder, report not writable).
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime
+import json
+import math
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from . import compare, flip_error, imageio, submissions
+
+#: At most this many grid pixels get a shared trace (the grid's step grows with the image:
+#: 24 px at 640×480); each costs one ``explain_pixel`` for the whole class.
+GRID_TRACES = 600
+
+#: Full traces (with the submission's value and matched candidate) per failing submission:
+#: its worst pixel and others spread over its failing pixels in reading order.
+FAILING_TRACES = 12
+
+#: The page's own files, copied into every report.
+PAGE_FILES = ("index.html", "report.css", "report.js")
+
+VERDICT_ORDER = {"FAIL": 0, "INVALID": 1, "PASS": 2}
+
+
+def _api():
+    """(load_handout, grade_image, explain_pixel): the grader's, or the stand-in until the
+    grader lands (``_grading_stub``)."""
+    from .handout import load_handout
+
+    try:
+        from .grading import explain_pixel, grade_image
+    except ImportError:
+        from ._grading_stub import explain_pixel, grade_image
+    return load_handout, grade_image, explain_pixel
+
+
+@dataclass
+class Row:
+    """One student's line of the report."""
+
+    student: str
+    slug: str
+    source: str
+    verdict: str
+    summary: str
+    diagnosis: str | None = None
+    diagnosis_line: str | None = None
+    max_abs: float | None = None
+    within_share: float | None = None
+    object_pixels: int | None = None
+    flip: float | None = None
+    space: str | None = None
+    failing_pixels: int | None = None
+    file: str | None = None       # the image graded (a folder's is found inside it)
+    seconds: float = 0.0
+    traced: list = field(default_factory=list)
+
+    def gradebook(self):
+        return {"student": self.student, "verdict": self.verdict,
+                "diagnosis": self.diagnosis, "max_abs": self.max_abs,
+                "within_share": self.within_share, "flip": self.flip,
+                "failing_pixels": self.failing_pixels, "object_pixels": self.object_pixels,
+                "summary": self.summary, "source": self.source, "file": self.file}
+
+
+def _bad_submission_errors():
+    """The errors that mean a submission cannot be graded (its row says why): bad image files
+    and sizes (ValueError: ImageError, CompareError), unreadable files, out of memory."""
+    return (ValueError, OSError, MemoryError)
+
+
+def _one_line(exc):
+    from .arguments import one_line
+
+    return one_line(exc)
+
+
+def _tolerance(grade):
+    for name in ("tolerance", "tol"):
+        value = getattr(grade, name, None)
+        if value is not None:
+            return float(value)
+    return compare.CYCLES_MAX_ABS
+
+
+def display_srgb(image, space):
+    """(H, W, 3) values in the judged ``space`` → sRGB display values in [0, 1]."""
+    arr = np.nan_to_num(np.asarray(image, np.float64), nan=0.0, posinf=1.0, neginf=0.0)
+    if str(space).lower() in ("srgb", "display", "srgb display"):
+        return np.clip(arr, 0.0, 1.0)
+    return imageio.srgb_encode(arr)
+
+
+def heat_image(error, failing, tol):
+    """The per-pixel heat-map at the image's own size (so it lines up with the images): the
+    error on compare's log scale around ``tol`` (viridis), red beyond it, magenta NaN/inf.
+    (H, W, 3) uint8."""
+    err = np.asarray(error, np.float64)
+    finite = np.isfinite(err)
+    rgb = compare.colormap(compare.error_scale(np.where(finite, err, 0.0), tol))
+    rgb[np.asarray(failing, bool) & finite] = compare.FAILED_COLOUR
+    rgb[~finite] = compare.NONFINITE_COLOUR
+    return np.round(rgb * 255).astype(np.uint8)
+
+
+def grid_pixels(width, height, budget=GRID_TRACES):
+    """The traced grid: pixel centres every ``step`` pixels, at most ``budget`` of them.
+    Returns (step, [(x, y), ...]) in reading order."""
+    step = max(1, math.ceil(math.sqrt(width * height / budget)))
+    while math.ceil(width / step) * math.ceil(height / step) > budget:
+        step += 1
+    xs = range(min(step // 2, width - 1), width, step)
+    ys = range(min(step // 2, height - 1), height, step)
+    return step, [(x, y) for y in ys for x in xs]
+
+
+def failing_pixels_to_trace(failing, error, n=FAILING_TRACES):
+    """Up to ``n`` failing pixels worth a full trace: the worst, then others spread evenly
+    over the failing pixels in reading order. [(x, y), ...]"""
+    flat = np.flatnonzero(np.asarray(failing, bool).reshape(-1))
+    if not len(flat):
+        return []
+    w = failing.shape[1]
+    err = np.asarray(error, np.float64).reshape(-1)[flat]
+    worst = flat[int(np.argmax(np.where(np.isfinite(err), err, np.inf)))]
+    picks = [worst]
+    for i in np.linspace(0, len(flat) - 1, min(n, len(flat))).astype(np.int64):
+        if len(picks) >= n:
+            break
+        if flat[i] not in picks:
+            picks.append(flat[i])
+    return [(int(p % w), int(p // w)) for p in picks]
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        x = float(x)
+        return x if math.isfinite(x) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def _diff(full, shared):
+    """The keys of ``full`` whose values differ from ``shared``'s: a student's part of a trace."""
+    return {k: v for k, v in full.items() if shared is None or shared.get(k) != v}
+
+
+def _write_js(path, variable, value, key=None):
+    """``window.VARIABLE = value;`` (or ``window.VARIABLE[key] = value;``): data a page opened
+    from file:// can load with <script src>."""
+    text = json.dumps(_jsonable(value), allow_nan=False, separators=(",", ":"))
+    text = text.replace("</", "<\\/")  # a student's name never closes the script
+    if key is None:
+        body = f"window.{variable} = {text};\n"
+    else:
+        body = (f"window.{variable} = window.{variable} || {{}};\n"
+                f"window.{variable}[{json.dumps(key)}] = {text};\n")
+    Path(path).write_text(body, encoding="utf-8")
+
+
+def _unique_slugs(subs):
+    seen = set()
+    for s in subs:
+        slug, n = s.slug, 2
+        while slug.lower() in seen:
+            slug, n = f"{s.slug}-{n}", n + 1
+        seen.add(slug.lower())
+        s.report_slug = slug
+
+
+@dataclass
+class ClassReport:
+    rows: list
+    folder: Path
+    seconds: float
+    timings: dict
+
+    @property
+    def exit_code(self):
+        return 0 if self.rows and all(r.verdict == "PASS" for r in self.rows) else 1
+
+    def counts(self):
+        out = {"PASS": 0, "FAIL": 0, "INVALID": 0}
+        for r in self.rows:
+            out[r.verdict] = out.get(r.verdict, 0) + 1
+        return out
+
+
+def grade_class(handout_path, submissions_dir, out_dir, *, encoding=None, progress=None,
+                use_flip=True):
+    """Grade every submission in ``submissions_dir`` against the handout at ``handout_path``
+    and write the report folder ``out_dir`` (made by the caller). Returns :class:`ClassReport`.
+
+    A submission that cannot be graded is a row with its reason; a handout that cannot be read
+    raises (the caller's exit 2).
+    """
+    load_handout, grade_image, explain_pixel = _api()
+    start = time.perf_counter()
+    timings = {"grade": 0.0, "flip": 0.0, "images": 0.0, "traces": 0.0}
+    out_dir = Path(out_dir)
+    if isinstance(handout_path, (str, Path)):
+        handout = load_handout(handout_path)
+    else:
+        handout, handout_path = handout_path, handout_path.folder
+    subs, ignored = submissions.find(submissions_dir)
+    _unique_slugs(subs)
+    flip_missing = flip_error.available() if use_flip else "FLIP not computed (--no-flip)"
+
+    rows, graded = [], []  # graded: (row, grade, submission)
+    reference_srgb = None
+    for i, sub in enumerate(subs):
+        if progress is not None:
+            progress(i, len(subs), stage=sub.student)
+        t0 = time.perf_counter()
+        row = Row(sub.student, sub.report_slug, str(sub.source), "INVALID", sub.problem or "",
+                  file=None if sub.image is None else str(sub.image))
+        rows.append(row)
+        if sub.image is None:
+            continue
+        try:
+            grade = grade_image(handout, sub.image, encoding=encoding or sub.encoding)
+        except _bad_submission_errors() as exc:
+            row.summary = _one_line(exc)
+            row.seconds = time.perf_counter() - t0
+            timings["grade"] += row.seconds
+            continue
+        timings["grade"] += time.perf_counter() - t0
+        row.verdict, row.summary = grade.verdict, grade.summary
+        row.max_abs, row.within_share = float(grade.max_abs), float(grade.within_share)
+        row.object_pixels, row.space = int(grade.object_pixels), str(grade.space)
+        row.failing_pixels = int(np.count_nonzero(grade.failing))
+        d = grade.diagnosis
+        if d is not None:
+            row.diagnosis = getattr(d, "title", None) or getattr(d, "name", None)
+            row.diagnosis_line = getattr(d, "line", None)
+        t1 = time.perf_counter()
+        got = display_srgb(grade.got_display, grade.space)
+        if reference_srgb is None:
+            reference_srgb = display_srgb(grade.expected_display, grade.space)
+            imageio.write_png(out_dir / "reference.png", reference_srgb, encode=False)
+        folder = out_dir / "students" / row.slug
+        folder.mkdir(parents=True, exist_ok=True)
+        imageio.write_png(folder / "image.png", got, encode=False)
+        imageio.write_png(folder / "heat.png",
+                          heat_image(grade.error, grade.failing, _tolerance(grade)))
+        timings["images"] += time.perf_counter() - t1
+        if flip_missing is None:
+            t2 = time.perf_counter()
+            row.flip = flip_error.mean_flip(reference_srgb, got)
+            timings["flip"] += time.perf_counter() - t2
+        row.seconds = time.perf_counter() - t0
+        graded.append((row, grade, sub))
+    if progress is not None:
+        progress(len(subs), len(subs), stage="traces")
+
+    t3 = time.perf_counter()
+    width, height = _size(handout, graded)
+    step, grid = grid_pixels(width, height) if width else (0, [])
+    shared = [_jsonable(explain_pixel(handout, x, y)) for x, y in grid] if graded else []
+    shared_at = dict(zip(grid, shared))
+    _write_js(out_dir / "traces-handout.js", "PHONG_TRACES_SHARED", shared)
+    for row, grade, sub in graded:
+        _write_student_traces(out_dir, row, grade, sub, grid, shared_at, handout, explain_pixel)
+    timings["traces"] = time.perf_counter() - t3
+
+    rows.sort(key=lambda r: (VERDICT_ORDER.get(r.verdict, 1), r.student.lower()))
+    seconds = time.perf_counter() - start
+    report = ClassReport(rows, out_dir, seconds, timings)
+    meta = {
+        "title": f"Grades: {Path(handout_path).name}",
+        "handout": str(handout_path), "submissions": str(submissions_dir),
+        "generated": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "width": width, "height": height, "counts": report.counts(),
+        "ignored": ignored, "seconds": round(seconds, 2),
+        "flip": {"available": flip_missing is None, "note": flip_missing,
+                 "ppd": flip_error.PIXELS_PER_DEGREE},
+        "grid": {"step": step, "points": grid},
+        "failing_traces": FAILING_TRACES,
+        "reference": "reference.png" if reference_srgb is not None else None,
+    }
+    _write_gradebook(out_dir, rows, meta)
+    _write_js(out_dir / "data.js", "PHONG_REPORT",
+              {**meta, "students": [_page_row(r) for r in rows]})
+    page = resources.files("blender_phong") / "report_page"
+    for name in PAGE_FILES:
+        with resources.as_file(page / name) as src:
+            shutil.copyfile(src, out_dir / name)
+    return report
+
+
+def _size(handout, graded):
+    if graded:
+        h, w = graded[0][1].error.shape[:2]
+        return w, h
+    for attr in ("width", "image_size", "size"):
+        value = getattr(handout, attr, None)
+        if isinstance(value, tuple) and len(value) == 2:
+            return value
+    return 0, 0
+
+
+def _write_student_traces(out_dir, row, grade, sub, grid, shared_at, handout, explain_pixel):
+    """students/SLUG/traces.js: at the grid, the submission's value, error and verdict; at its
+    traced failing pixels, its part of the full trace (what differs from the shared one)."""
+    got = np.asarray(grade.got_display, np.float64)
+    err = np.asarray(grade.error, np.float64)
+    fail = np.asarray(grade.failing, bool)
+    tol = _tolerance(grade)
+
+    def submission_part(x, y):
+        e = float(err[y, x])
+        return {"got": got[y, x].tolist(), "expected": np.asarray(
+                    grade.expected_display[y, x], np.float64).tolist(),
+                "error": e if math.isfinite(e) else None, "tolerance": tol,
+                "judged": "beyond tolerance" if fail[y, x] else "within tolerance",
+                "space": str(grade.space)}
+
+    grid_part = [submission_part(x, y) for x, y in grid]
+    pixels = {}
+    for x, y in failing_pixels_to_trace(fail, err):
+        full = _jsonable(explain_pixel(handout, x, y, sub.image))
+        pixels[f"{x},{y}"] = {"trace": _diff(full, shared_at.get((x, y))),
+                              "shared": (x, y) in shared_at,
+                              "submission": submission_part(x, y)}
+    row.traced = [[int(k.split(",")[0]), int(k.split(",")[1])] for k in pixels]
+    _write_js(out_dir / "students" / row.slug / "traces.js", "PHONG_TRACES",
+              {"grid": grid_part, "pixels": pixels}, key=row.slug)
+
+
+def _page_row(r):
+    graded = r.verdict != "INVALID"
+    return {**r.gradebook(), "slug": r.slug, "diagnosis_line": r.diagnosis_line,
+            "space": r.space, "traced": r.traced,
+            "image": f"students/{r.slug}/image.png" if graded else None,
+            "heat": f"students/{r.slug}/heat.png" if graded else None,
+            "traces": f"students/{r.slug}/traces.js" if graded else None}
+
+
+CSV_COLUMNS = ("student", "verdict", "diagnosis", "max_abs", "within_share", "flip",
+               "failing_pixels", "object_pixels", "summary", "source", "file")
+
+
+def _write_gradebook(out_dir, rows, meta):
+    with open(out_dir / "grades.csv", "w", newline="", encoding="utf-8") as f:
+        writer = csv.DictWriter(f, CSV_COLUMNS)
+        writer.writeheader()
+        for r in rows:
+            d = r.gradebook()
+            writer.writerow({k: "" if d[k] is None else d[k] for k in CSV_COLUMNS})
+    doc = {k: meta[k] for k in ("handout", "submissions", "generated", "counts", "ignored")}
+    doc["flip"] = meta["flip"]
+    doc["students"] = [r.gradebook() for r in rows]
+    (out_dir / "grades.json").write_text(json.dumps(_jsonable(doc), indent=1, allow_nan=False)
+                                         + "\n", encoding="utf-8")
+
+
+def class_summary(report):
+    """The one line printed after grading a class."""
+    c = report.counts()
+    parts = [f"{c['PASS']} PASS", f"{c['FAIL']} FAIL"]
+    if c["INVALID"]:
+        parts.append(f"{c['INVALID']} invalid")
+    return (f"graded {len(report.rows)} submissions in {report.seconds:.1f} s: "
+            f"{', '.join(parts)}; report: {report.folder / 'index.html'}")
+
+
+def run(args):
+    """``blender-phong grade HANDOUT SUBMISSIONS/ -o REPORT/``: exit 0 all pass, 1 any fail or
+    invalid submission, 2 (raised) when the class cannot be graded."""
+    from .arguments import CLIError, out_folder
+    from .progress import Progress
+
+    if not args.output:
+        raise CLIError(f"{args.target} is a folder of submissions: name the report folder "
+                       f"with -o REPORT/")
+    handout, subs, out = Path(args.handout), Path(args.target), Path(args.output)
+    inside = [p.resolve() for p in (handout, subs)]
+    if out.resolve() in inside or any(p in out.resolve().parents for p in inside):
+        raise CLIError(f"-o {out}: the report would be written inside the handout or the "
+                       f"submissions: choose a folder outside them")
+    if any(out.resolve() in p.parents for p in inside):
+        raise CLIError(f"-o {out}: holds the handout or the submissions: choose another folder")
+    if not subs.is_dir():
+        raise CLIError(f"{subs}: no such folder of submissions")
+    from .handout import load_handout
+
+    loaded = load_handout(handout)  # a bad handout is refused before any folder is made
+    out = out_folder(out, "report folder")
+    # written into a partial folder beside it, moved in when complete: an interrupted or
+    # failed run leaves the report folder as it was
+    partial = Path(tempfile.mkdtemp(prefix=".phong-report-partial-", dir=out))
+    try:
+        with Progress("grading", enabled=args.progress) as bar:
+            report = grade_class(loaded, subs, partial, encoding=args.encoding, progress=bar,
+                                 use_flip=args.flip)
+        for item in sorted(partial.iterdir()):
+            target = out / item.name
+            if target.is_dir() and not target.is_symlink():
+                shutil.rmtree(target)
+            elif target.exists() or target.is_symlink():
+                target.unlink()
+            item.rename(target)
+        report.folder = out
+    finally:
+        shutil.rmtree(partial, ignore_errors=True)
+    for r in report.rows:
+        line = r.summary if r.summary.startswith(r.verdict) else f"{r.verdict}: {r.summary}"
+        print(f"{r.student}: {line}" +
+              (f" [{r.diagnosis}]" if r.diagnosis else ""))
+    print(class_summary(report))
+    return report.exit_code
