@@ -23,6 +23,7 @@ from class_submissions import make_class
 from console import console_script
 
 from blender_phong import class_report, flip_error, submissions
+from blender_phong.evaluate import evaluate
 from blender_phong.handout import load_handout
 
 SIZE = (160, 120)
@@ -243,6 +244,7 @@ def _click_pixel(page, x, y, frame=".frame"):
     page.click(f"#stage {frame} >> nth=0",
                position={"x": (x + 0.5) * zoom, "y": (y + 0.5) * zoom})
     page.wait_for_selector(f"#trace-title[data-x='{x}'][data-y='{y}'] ~ table.tree")
+    assert page.query_selector("#trace .note") is None  # the clicked pixel itself, no snap
 
 
 def test_page_in_chromium(graded, browser_ready, tmp_path):
@@ -263,9 +265,9 @@ def test_page_in_chromium(graded, browser_ready, tmp_path):
         passing = next(s for s in data["students"] if s["verdict"] == "PASS")
         page.click(f"#grades tr[data-slug='{passing['slug']}']")
         page.wait_for_function(f"window.PHONG_TRACES && window.PHONG_TRACES['{passing['slug']}']")
-        ev_cov = h.cache.get("evaluation")
+        coverage = evaluate(h.scene).coverage
         grid = data["grid"]["points"]
-        on_object = [p for p in grid if ev_cov is None or ev_cov.coverage[p[1], p[0]]]
+        on_object = [p for p in grid if coverage[p[1], p[0]]]
         x, y = on_object[len(on_object) // 2]
         _click_pixel(page, x, y)
         _check_trace(page, explain_pixel(h, x, y), "trace")
