@@ -56,14 +56,11 @@ VERDICT_ORDER = {"FAIL": 0, "INVALID": 1, "PASS": 2}
 
 
 def _api():
-    """(load_handout, grade_image, explain_pixel): the grader's, or the stand-in until the
-    grader lands (``_grading_stub``)."""
+    """(load_handout, grade_image, explain_pixel): the grader's, one home each."""
+    from .explain import explain_pixel
+    from .grading import grade_image
     from .handout import load_handout
 
-    try:
-        from .grading import explain_pixel, grade_image
-    except ImportError:
-        from ._grading_stub import explain_pixel, grade_image
     return load_handout, grade_image, explain_pixel
 
 
@@ -76,7 +73,9 @@ class Row:
     source: str
     verdict: str
     summary: str
-    diagnosis: str | None = None
+    diagnosis: str | None = None          # the catalogue's id (diagnosis.CATALOGUE)
+    diagnosis_title: str | None = None    # its words, for people
+    diagnosis_matches: bool | None = None  # every pixel matches it (else: the closest)
     diagnosis_line: str | None = None
     max_abs: float | None = None
     within_share: float | None = None
@@ -90,7 +89,8 @@ class Row:
 
     def gradebook(self):
         return {"student": self.student, "verdict": self.verdict,
-                "diagnosis": self.diagnosis, "max_abs": self.max_abs,
+                "diagnosis": self.diagnosis, "diagnosis_matches": self.diagnosis_matches,
+                "max_abs": self.max_abs,
                 "within_share": self.within_share, "flip": self.flip,
                 "failing_pixels": self.failing_pixels, "object_pixels": self.object_pixels,
                 "summary": self.summary, "source": self.source, "file": self.file}
@@ -108,20 +108,18 @@ def _one_line(exc):
     return one_line(exc)
 
 
-def _tolerance(grade):
-    for name in ("tolerance", "tol"):
-        value = getattr(grade, name, None)
-        if value is not None:
-            return float(value)
-    return compare.CYCLES_MAX_ABS
-
-
 def display_srgb(image, space):
-    """(H, W, 3) values in the judged ``space`` → sRGB display values in [0, 1]."""
-    arr = np.nan_to_num(np.asarray(image, np.float64), nan=0.0, posinf=1.0, neginf=0.0)
-    if str(space).lower() in ("srgb", "display", "srgb display"):
-        return np.clip(arr, 0.0, 1.0)
-    return imageio.srgb_encode(arr)
+    """(H, W, 3) values in the judged ``space`` (grading.Grade.space) → (H, W, 3) uint8 sRGB
+    display values, as a screen shows the file: sRGB files as they are, linear ones (float,
+    or 8/16-bit declared linear) encoded (IEC 61966-2-1, in float32: a picture, not a
+    verdict); NaN as 0, clipped to [0, 1]."""
+    arr = np.nan_to_num(np.asarray(image, np.float32), nan=0.0, posinf=1.0, neginf=0.0)
+    np.clip(arr, 0.0, 1.0, out=arr)
+    if not str(space).lower().startswith("srgb"):  # "srgb-8bit", "srgb-16bit": display values
+        arr = np.where(arr <= 0.0031308, np.float32(12.92) * arr,
+                       np.float32(1.055) * np.power(arr, np.float32(1 / 2.4)) -
+                       np.float32(0.055))
+    return np.round(arr * np.float32(255)).astype(np.uint8)
 
 
 def heat_image(error, failing, tol):
@@ -228,17 +226,31 @@ class ClassReport:
         return out
 
 
-def grade_class(handout_path, submissions_dir, out_dir, *, encoding=None, progress=None,
-                use_flip=True):
-    """Grade every submission in ``submissions_dir`` against the handout at ``handout_path``
-    and write the report folder ``out_dir`` (made by the caller). Returns :class:`ClassReport`.
+def workers():
+    """Submissions graded at once: ``$PHONG_STUDY_THREADS`` or one per core, at most 4 (each
+    holds one grade's images in memory: about 40 MB at 640×480)."""
+    from .evaluate import threads
 
-    A submission that cannot be graded is a row with its reason; a handout that cannot be read
-    raises (the caller's exit 2).
+    return max(1, min(threads(), 4))
+
+
+def grade_class(handout_path, submissions_dir, out_dir, *, encoding=None, progress=None,
+                use_flip=True, diagnose=True):
+    """Grade every submission in ``submissions_dir`` against the handout at ``handout_path``
+    (a path, or a loaded handout) and write the report folder ``out_dir`` (made by the caller).
+    Returns :class:`ClassReport`.
+
+    The handout is evaluated once; its traces at the grid are made once; then each submission
+    is graded, drawn and traced, and its arrays dropped (:func:`workers` at a time), so memory
+    does not grow with the class. A submission that cannot be graded is a row with its reason;
+    a handout that cannot be read raises (the caller's exit 2).
     """
+    from concurrent.futures import ThreadPoolExecutor
+
+    from .submission import evaluation_of
+
     load_handout, grade_image, explain_pixel = _api()
     start = time.perf_counter()
-    timings = {"grade": 0.0, "flip": 0.0, "images": 0.0, "traces": 0.0}
     out_dir = Path(out_dir)
     if isinstance(handout_path, (str, Path)):
         handout = load_handout(handout_path)
@@ -247,63 +259,29 @@ def grade_class(handout_path, submissions_dir, out_dir, *, encoding=None, progre
     subs, ignored = submissions.find(submissions_dir)
     _unique_slugs(subs)
     flip_missing = flip_error.available() if use_flip else "FLIP not computed (--no-flip)"
-
-    rows, graded = [], []  # graded: (row, grade, submission)
-    reference_srgb = None
-    for i, sub in enumerate(subs):
-        if progress is not None:
-            progress(i, len(subs), stage=sub.student)
-        t0 = time.perf_counter()
-        row = Row(sub.student, sub.report_slug, str(sub.source), "INVALID", sub.problem or "",
-                  file=None if sub.image is None else str(sub.image))
-        rows.append(row)
-        if sub.image is None:
-            continue
-        try:
-            grade = grade_image(handout, sub.image, encoding=encoding or sub.encoding)
-        except _bad_submission_errors() as exc:
-            row.summary = _one_line(exc)
-            row.seconds = time.perf_counter() - t0
-            timings["grade"] += row.seconds
-            continue
-        timings["grade"] += time.perf_counter() - t0
-        row.verdict, row.summary = grade.verdict, grade.summary
-        row.max_abs, row.within_share = float(grade.max_abs), float(grade.within_share)
-        row.object_pixels, row.space = int(grade.object_pixels), str(grade.space)
-        row.failing_pixels = int(np.count_nonzero(grade.failing))
-        d = grade.diagnosis
-        if d is not None:
-            row.diagnosis = getattr(d, "title", None) or getattr(d, "name", None)
-            row.diagnosis_line = getattr(d, "line", None)
-        t1 = time.perf_counter()
-        got = display_srgb(grade.got_display, grade.space)
-        if reference_srgb is None:
-            reference_srgb = display_srgb(grade.expected_display, grade.space)
-            imageio.write_png(out_dir / "reference.png", reference_srgb, encode=False)
-        folder = out_dir / "students" / row.slug
-        folder.mkdir(parents=True, exist_ok=True)
-        imageio.write_png(folder / "image.png", got, encode=False)
-        imageio.write_png(folder / "heat.png",
-                          heat_image(grade.error, grade.failing, _tolerance(grade)))
-        timings["images"] += time.perf_counter() - t1
-        if flip_missing is None:
-            t2 = time.perf_counter()
-            row.flip = flip_error.mean_flip(reference_srgb, got)
-            timings["flip"] += time.perf_counter() - t2
-        row.seconds = time.perf_counter() - t0
-        graded.append((row, grade, sub))
     if progress is not None:
-        progress(len(subs), len(subs), stage="traces")
+        progress(0, len(subs) + 1, stage="the handout")
 
-    t3 = time.perf_counter()
-    width, height = _size(handout, graded)
-    step, grid = grid_pixels(width, height) if width else (0, [])
-    shared = [_jsonable(explain_pixel(handout, x, y)) for x, y in grid] if graded else []
-    shared_at = dict(zip(grid, shared))
+    t0 = time.perf_counter()
+    ev = evaluation_of(handout)  # once, before the workers share it
+    width, height = handout.width, handout.height
+    reference_srgb = display_srgb(ev.image, "linear-float")
+    imageio.write_png(out_dir / "reference.png", reference_srgb)
+    step, grid = grid_pixels(width, height)
+    shared = [_jsonable(explain_pixel(handout, x, y)) for x, y in grid]
     _write_js(out_dir / "traces-handout.js", "PHONG_TRACES_SHARED", shared)
-    for row, grade, sub in graded:
-        _write_student_traces(out_dir, row, grade, sub, grid, shared_at, handout, explain_pixel)
-    timings["traces"] = time.perf_counter() - t3
+    timings = {"handout": time.perf_counter() - t0, "grade": 0.0, "flip": 0.0, "images": 0.0,
+               "traces": 0.0}
+    context = _Context(handout, grade_image, explain_pixel, out_dir, encoding, diagnose,
+                       None if flip_missing else reference_srgb, grid, dict(zip(grid, shared)),
+                       timings)
+
+    rows = []
+    with ThreadPoolExecutor(workers()) as pool:
+        for i, row in enumerate(pool.map(context.grade, subs)):
+            rows.append(row)
+            if progress is not None:
+                progress(i + 2, len(subs) + 1, stage=row.student)
 
     rows.sort(key=lambda r: (VERDICT_ORDER.get(r.verdict, 1), r.student.lower()))
     seconds = time.perf_counter() - start
@@ -318,7 +296,7 @@ def grade_class(handout_path, submissions_dir, out_dir, *, encoding=None, progre
                  "ppd": flip_error.PIXELS_PER_DEGREE},
         "grid": {"step": step, "points": grid},
         "failing_traces": FAILING_TRACES,
-        "reference": "reference.png" if reference_srgb is not None else None,
+        "reference": "reference.png",
     }
     _write_gradebook(out_dir, rows, meta)
     _write_js(out_dir / "data.js", "PHONG_REPORT",
@@ -330,15 +308,66 @@ def grade_class(handout_path, submissions_dir, out_dir, *, encoding=None, progre
     return report
 
 
-def _size(handout, graded):
-    if graded:
-        h, w = graded[0][1].error.shape[:2]
-        return w, h
-    for attr in ("width", "image_size", "size"):
-        value = getattr(handout, attr, None)
-        if isinstance(value, tuple) and len(value) == 2:
-            return value
-    return 0, 0
+@dataclass
+class _Context:
+    """What grading one submission needs; :meth:`grade` runs on the worker threads."""
+
+    handout: object
+    grade_image: object
+    explain_pixel: object
+    out_dir: Path
+    encoding: str | None
+    diagnose: bool
+    reference_srgb: np.ndarray | None  # None: no FLIP
+    grid: list
+    shared_at: dict
+    timings: dict
+
+    def _add(self, name, since):
+        self.timings[name] += time.perf_counter() - since  # (one bytecode op per += of floats
+        # is not atomic, but a lost update only blurs a timing figure)
+
+    def grade(self, sub):
+        t0 = time.perf_counter()
+        row = Row(sub.student, sub.report_slug, str(sub.source), "INVALID", sub.problem or "",
+                  file=None if sub.image is None else str(sub.image))
+        if sub.image is None:
+            return row
+        try:
+            grade = self.grade_image(self.handout, sub.image,
+                                     encoding=sub.encoding or self.encoding,
+                                     diagnose=self.diagnose)
+        except _bad_submission_errors() as exc:
+            row.summary = _one_line(exc)
+            row.seconds = time.perf_counter() - t0
+            return row
+        self._add("grade", t0)
+        row.verdict, row.summary = grade.verdict, grade.summary
+        row.max_abs, row.within_share = float(grade.max_abs), float(grade.within_share)
+        row.object_pixels, row.space = int(grade.object_pixels), str(grade.space)
+        row.failing_pixels = int(np.count_nonzero(grade.failing))
+        d = grade.diagnosis
+        if d is not None:
+            row.diagnosis, row.diagnosis_title = d.name, d.title
+            row.diagnosis_matches, row.diagnosis_line = bool(d.matches), d.line
+        t1 = time.perf_counter()
+        got = display_srgb(grade.got_display, grade.space)
+        folder = self.out_dir / "students" / row.slug
+        folder.mkdir(parents=True, exist_ok=True)
+        imageio.write_png(folder / "image.png", got)
+        imageio.write_png(folder / "heat.png",
+                          heat_image(grade.error, grade.failing, float(grade.tolerance)))
+        self._add("images", t1)
+        if self.reference_srgb is not None:
+            t2 = time.perf_counter()
+            row.flip = flip_error.mean_flip(self.reference_srgb, got)
+            self._add("flip", t2)
+        t3 = time.perf_counter()
+        _write_student_traces(self.out_dir, row, grade, sub, self.grid, self.shared_at,
+                              self.handout, self.explain_pixel)
+        self._add("traces", t3)
+        row.seconds = time.perf_counter() - t0
+        return row
 
 
 def _write_student_traces(out_dir, row, grade, sub, grid, shared_at, handout, explain_pixel):
@@ -347,7 +376,7 @@ def _write_student_traces(out_dir, row, grade, sub, grid, shared_at, handout, ex
     got = np.asarray(grade.got_display, np.float64)
     err = np.asarray(grade.error, np.float64)
     fail = np.asarray(grade.failing, bool)
-    tol = _tolerance(grade)
+    tol = float(grade.tolerance)
 
     def submission_part(x, y):
         e = float(err[y, x])
@@ -372,14 +401,16 @@ def _write_student_traces(out_dir, row, grade, sub, grid, shared_at, handout, ex
 def _page_row(r):
     graded = r.verdict != "INVALID"
     return {**r.gradebook(), "slug": r.slug, "diagnosis_line": r.diagnosis_line,
+            "diagnosis_title": r.diagnosis_title,
             "space": r.space, "traced": r.traced,
             "image": f"students/{r.slug}/image.png" if graded else None,
             "heat": f"students/{r.slug}/heat.png" if graded else None,
             "traces": f"students/{r.slug}/traces.js" if graded else None}
 
 
-CSV_COLUMNS = ("student", "verdict", "diagnosis", "max_abs", "within_share", "flip",
-               "failing_pixels", "object_pixels", "summary", "source", "file")
+CSV_COLUMNS = ("student", "verdict", "diagnosis", "diagnosis_matches", "max_abs",
+               "within_share", "flip", "failing_pixels", "object_pixels", "summary", "source",
+               "file")
 
 
 def _write_gradebook(out_dir, rows, meta):
@@ -413,9 +444,9 @@ def run(args):
     from .progress import Progress
 
     if not args.output:
-        raise CLIError(f"{args.target} is a folder of submissions: name the report folder "
+        raise CLIError(f"{args.image} is a folder of submissions: name the report folder "
                        f"with -o REPORT/")
-    handout, subs, out = Path(args.handout), Path(args.target), Path(args.output)
+    handout, subs, out = Path(args.handout), Path(args.image), Path(args.output)
     inside = [p.resolve() for p in (handout, subs)]
     if out.resolve() in inside or any(p in out.resolve().parents for p in inside):
         raise CLIError(f"-o {out}: the report would be written inside the handout or the "
@@ -434,7 +465,7 @@ def run(args):
     try:
         with Progress("grading", enabled=args.progress) as bar:
             report = grade_class(loaded, subs, partial, encoding=args.encoding, progress=bar,
-                                 use_flip=args.flip)
+                                 use_flip=args.flip, diagnose=not args.no_diagnosis)
         for item in sorted(partial.iterdir()):
             target = out / item.name
             if target.is_dir() and not target.is_symlink():
@@ -447,7 +478,8 @@ def run(args):
         shutil.rmtree(partial, ignore_errors=True)
     for r in report.rows:
         line = r.summary if r.summary.startswith(r.verdict) else f"{r.verdict}: {r.summary}"
-        print(f"{r.student}: {line}" +
-              (f" [{r.diagnosis}]" if r.diagnosis else ""))
+        print(f"{r.student}: {line}")
+        if r.diagnosis_line:
+            print(f"  diagnosis: {r.diagnosis}: {r.diagnosis_line}")
     print(class_summary(report))
     return report.exit_code

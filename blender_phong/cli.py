@@ -154,19 +154,6 @@ def build_parser():
     _blender_options(d)
     d.set_defaults(func=cmd_demo)
 
-    g = sub.add_parser("grade", help="grade students' images against a handout: one IMAGE, "
-                       "or a folder of SUBMISSIONS/ with -o REPORT/ (index.html, grades.csv, "
-                       "grades.json; docs/grading.md)")
-    g.add_argument("handout", metavar="HANDOUT")
-    g.add_argument("target", metavar="IMAGE|SUBMISSIONS/")
-    g.add_argument("-o", "--output", metavar="REPORT/",
-                   help="the class report's folder (with a SUBMISSIONS/ folder)")
-    g.add_argument("--encoding", choices=("srgb", "linear"),
-                   help="what 8-bit images hold (default sRGB; a student's encoding.txt wins)")
-    g.add_argument("--no-flip", dest="flip", action="store_false",
-                   help="skip the perceptual FLIP figure (the class report)")
-    g.set_defaults(func=cmd_grade)
-
     b = sub.add_parser("bench", help="the accuracy-versus-time study: error against the exact "
                        "sphere and render time of flat, Gouraud and Phong over tessellation, "
                        "backends and engines (`blender-phong bench --help`)", add_help=False)
@@ -542,16 +529,6 @@ def run_demo(name, out_dir, args):
     h, w = ev.image.shape[:2]
     print(f"wrote {png} and {exr} ({w}x{h}, {time.perf_counter() - start:.2f} s)")
     return 0
-
-
-def cmd_grade(args):
-    """A folder of submissions is a class (``class_report``); one image is graded alone."""
-    if Path(args.target).is_dir():
-        from . import class_report
-
-        return class_report.run(args)
-    raise CLIError(f"{args.target}: grading one image is not in this build yet; give a folder "
-                   f"of submissions with -o REPORT/")
 
 
 def cmd_bench(args):

@@ -2,7 +2,7 @@
 when the two are alternated on a screen, shown beside the exact verdict, never deciding it.
 
 FLIP (NVIDIA's LDR-FLIP, the optional ``flip-evaluator`` package: the ``report`` extra) is
-computed on the two sRGB display images (8-bit values as a viewer shows them, in [0, 1]) at
+computed on the two sRGB display images (the 8-bit pictures a viewer shows) at
 :data:`PIXELS_PER_DEGREE`: a 0.7 m wide 3840-pixel monitor seen from 0.7 m, the package's own
 default. 0 means identical pictures, 1 the largest difference.
 """
@@ -32,15 +32,16 @@ def available():
 
 
 def mean_flip(reference, test):
-    """Mean LDR-FLIP of ``test`` against ``reference``, both (H, W, 3) sRGB display values in
-    [0, 1]. Where the two 8-bit pictures are equal the error map is 0 beyond the filters'
-    reach, so only the box around the differing pixels (grown by :data:`FILTER_REACH`, clipped
-    to the image) is evaluated, and its error summed over the whole image's pixel count."""
+    """Mean LDR-FLIP of ``test`` against ``reference``, both (H, W, 3) uint8 sRGB display
+    images. Where the two are equal the error map is 0 beyond the filters' reach, so only the
+    box around the differing pixels (grown by :data:`FILTER_REACH`, clipped to the image) is
+    evaluated, and its error summed over the whole image's pixel count."""
     import flip_evaluator as flip
 
-    ref = np.round(np.clip(np.asarray(reference, np.float64), 0, 1) * 255).astype(np.uint8)
-    got = np.round(np.clip(np.nan_to_num(np.asarray(test, np.float64)), 0, 1) * 255) \
-        .astype(np.uint8)
+    ref, got = np.asarray(reference), np.asarray(test)
+    if ref.dtype != np.uint8 or got.dtype != np.uint8 or ref.shape != got.shape:
+        raise ValueError(f"mean_flip: expected two uint8 images of one shape, got "
+                         f"{ref.dtype} {ref.shape} and {got.dtype} {got.shape}")
     differ = np.argwhere((ref != got).any(axis=2))
     if not len(differ):
         return 0.0
@@ -49,8 +50,8 @@ def mean_flip(reference, test):
     y0, x0 = max(0, y0 - FILTER_REACH), max(0, x0 - FILTER_REACH)
     y1, x1 = min(h, y1 + FILTER_REACH + 1), min(w, x1 + FILTER_REACH + 1)
     crop = (slice(y0, y1), slice(x0, x1))
-    errors, _, _ = flip.evaluate((ref[crop] / 255.0).astype(np.float32),
-                                 (got[crop] / 255.0).astype(np.float32), "LDR",
+    errors, _, _ = flip.evaluate((ref[crop] / np.float32(255)).astype(np.float32),
+                                 (got[crop] / np.float32(255)).astype(np.float32), "LDR",
                                  applyMagma=False, computeMeanError=False,
                                  parameters={"ppd": PIXELS_PER_DEGREE})
     return float(np.asarray(errors, np.float64).sum() / (h * w))

@@ -31,8 +31,13 @@ def add_parsers(sub):
     g = sub.add_parser("grade", help="grade a student's image of a handout (exit 0 PASS, "
                        "1 FAIL with a diagnosis, 2 bad input; docs/grading.md)")
     g.add_argument("handout", metavar="HANDOUT", help="the handout folder (or its scene.json)")
-    g.add_argument("image", metavar="IMAGE",
-                   help="EXR, PFM (bottom row first), PNG 8/16-bit or PPM/PNM")
+    g.add_argument("image", metavar="IMAGE|SUBMISSIONS/",
+                   help="EXR, PFM (bottom row first), PNG 8/16-bit or PPM/PNM; or a folder "
+                   "of students' submissions, graded into the class report -o REPORT/")
+    g.add_argument("-o", "--output", metavar="REPORT/", help="the class report's folder: "
+                   "index.html, grades.csv, grades.json (class_report.py)")
+    g.add_argument("--no-flip", dest="flip", action="store_false",
+                   help="the class report without the perceptual FLIP figure")
     g.add_argument("--encoding", choices=("srgb", "linear"),
                    help="what an 8/16-bit image holds (default srgb)")
     g.add_argument("--no-diagnosis", action="store_true", help="the verdict only")
@@ -106,6 +111,13 @@ def cmd_handout(args):
 
 
 def cmd_grade(args):
+    if Path(args.image).is_dir():  # a class: the class report
+        from . import class_report
+
+        return class_report.run(args)
+    if args.output is not None:
+        raise CLIError(f"-o: {args.image} is one image (its grade is printed); -o names the "
+                       f"report of a folder of submissions")
     from .grading import grade_image
     from .handout import load_handout
 

@@ -17,8 +17,11 @@ from blender_phong import demo, imageio
 from blender_phong.evaluate import evaluate
 from blender_phong.handout import load_handout, write_handout
 
-#: (student, what they handed in): "exr"/"png" correct, else a mistake's name.
+#: The mistakes handed in, in order (the other students hand in "exr" or "png", correct), and
+#: what the grader's diagnosis calls each (blender_phong.diagnosis.CATALOGUE).
 MISTAKES = ("flipped", "no_specular", "no_ambient", "srgb_twice", "blinn", "gouraud")
+DIAGNOSIS = {"flipped": "flipped", "no_specular": "no-specular", "no_ambient": "no-ambient",
+             "srgb_twice": "srgb-twice", "blinn": "blinn-for-phong", "gouraud": "all-gouraud"}
 
 
 def _changed(scene, **material):

@@ -19,10 +19,10 @@ import subprocess
 import numpy as np
 import pytest
 from browser_page import missing, open_page
-from class_submissions import make_class
+from class_submissions import DIAGNOSIS, make_class
 from console import console_script
 
-from blender_phong import class_report, flip_error, submissions
+from blender_phong import class_report, flip_error, imageio, submissions
 from blender_phong.evaluate import evaluate
 from blender_phong.handout import load_handout
 
@@ -60,12 +60,13 @@ def test_every_submission_is_a_row_with_its_verdict(graded):
     assert set(rows) == set(what)
     for student, kind in what.items():
         r = rows[student]
-        if kind == "exr":
-            assert r["verdict"] == "PASS", r
+        if kind in ("exr", "png"):
+            assert r["verdict"] == "PASS" and r["diagnosis"] is None, r
         elif kind in ("unreadable", "two images"):
             assert r["verdict"] == "INVALID" and r["summary"], r
-        elif kind != "png":  # 8-bit: the grader's display space decides (its own tests)
-            assert r["verdict"] == "FAIL", r
+        else:
+            assert (r["verdict"], r["diagnosis"], r["diagnosis_matches"]) == \
+                ("FAIL", DIAGNOSIS[kind], True), r
     assert "not a PNG" in rows["zoe"]["summary"] or "cannot read" in rows["zoe"]["summary"]
     assert "2 images" in rows["yann"]["summary"] and "render.*" in rows["yann"]["summary"]
     assert doc["ignored"] == ["README.txt"]
@@ -91,6 +92,7 @@ def test_gradebook_figures_are_the_graders(graded):
         assert (r["verdict"], r["max_abs"]) == (g.verdict, pytest.approx(float(g.max_abs)))
         assert r["within_share"] == pytest.approx(float(g.within_share))
         assert r["failing_pixels"] == int(np.count_nonzero(g.failing))
+        assert r["diagnosis"] == (None if g.diagnosis is None else g.diagnosis.name)
 
 
 def test_a_report_folder_is_replaced_whole_and_nothing_left_over(graded, tmp_path):
@@ -162,15 +164,26 @@ def test_flip_crop_equals_the_whole_image():
     import flip_evaluator as flip
 
     rng = np.random.default_rng(3)
-    ref = rng.uniform(0, 1, (90, 130, 3))
+    ref = rng.integers(0, 256, (90, 130, 3), dtype=np.uint8)
     test = ref.copy()
-    test[40:52, 60:75] += 0.2
-    test[5, 3] = 0.0  # near a corner: the box is clipped to the image
-    q = [(np.round(np.clip(a, 0, 1) * 255) / 255).astype(np.float32) for a in (ref, test)]
-    _, whole, _ = flip.evaluate(q[0], q[1], "LDR", applyMagma=False,
+    test[40:52, 60:75] //= 2
+    test[5, 3] = 0  # near a corner: the box is clipped to the image
+    _, whole, _ = flip.evaluate((ref / 255).astype(np.float32), (test / 255).astype(np.float32),
+                                "LDR", applyMagma=False,
                                 parameters={"ppd": flip_error.PIXELS_PER_DEGREE})
     assert flip_error.mean_flip(ref, test) == pytest.approx(whole, rel=1e-5)
     assert flip_error.mean_flip(ref, ref) == 0.0
+
+
+def test_display_encoding_is_imageios():
+    """The report's fast float32 sRGB encoding gives imageio's 8-bit values (a second method:
+    float64, IEC 61966-2-1) but for a rounding tie, at most one step."""
+    x = np.linspace(-0.1, 1.1, 300_000, dtype=np.float32).reshape(-1, 1, 3)
+    mine = class_report.display_srgb(x, "linear-float").astype(int)
+    ref = np.round(imageio.srgb_encode(x) * 255).astype(int)
+    assert np.abs(mine - ref).max() <= 1 and (mine != ref).mean() < 1e-3
+    assert (class_report.display_srgb(x, "srgb-8bit").astype(int) ==
+            np.round(np.clip(x, 0, 1) * 255).astype(int)).all()
 
 
 def test_grid_stays_within_its_budget():

@@ -53,8 +53,9 @@
         el("td", { text: s.student }),
         el("td", {}, el("span", { class: "verdict " + s.verdict.toLowerCase(),
                                   text: s.verdict })),
-        el("td", { text: s.diagnosis || (s.verdict === "FAIL" ? "no catalogued mistake" : "") ,
-                   title: s.diagnosis_line || "" }),
+        el("td", { class: "diagnosis", title: s.diagnosis_line || "",
+                   text: !s.diagnosis ? "" : s.diagnosis_matches ? s.diagnosis_title
+                     : "closest: " + s.diagnosis_title }),
         el("td", { class: "n", text: s.max_abs == null ? "–" : num(s.max_abs, 3) }),
         el("td", { class: "n", text: pct(s.within_share) }),
         el("td", { class: "n", text: s.flip == null ? "–" : num(s.flip, 3) }),
