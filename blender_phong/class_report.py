@@ -297,6 +297,7 @@ def grade_class(handout_path, submissions_dir, out_dir, *, encoding=None, progre
         "grid": {"step": step, "points": grid},
         "failing_traces": FAILING_TRACES,
         "reference": "reference.png",
+        "timings": {k: round(v, 2) for k, v in timings.items()},
     }
     _write_gradebook(out_dir, rows, meta)
     _write_js(out_dir / "data.js", "PHONG_REPORT",
@@ -420,7 +421,8 @@ def _write_gradebook(out_dir, rows, meta):
         for r in rows:
             d = r.gradebook()
             writer.writerow({k: "" if d[k] is None else d[k] for k in CSV_COLUMNS})
-    doc = {k: meta[k] for k in ("handout", "submissions", "generated", "counts", "ignored")}
+    doc = {k: meta[k] for k in ("handout", "submissions", "generated", "counts", "ignored",
+                                "seconds", "timings")}
     doc["flip"] = meta["flip"]
     doc["students"] = [r.gradebook() for r in rows]
     (out_dir / "grades.json").write_text(json.dumps(_jsonable(doc), indent=1, allow_nan=False)

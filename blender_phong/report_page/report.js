@@ -20,8 +20,12 @@
     for (const kid of kids) if (kid != null) e.append(kid);
     return e;
   };
-  const num = (x, digits) => (x == null ? "–" : Number.isInteger(x) ? String(x)
-    : Number(x).toPrecision(digits || 4));
+  const num = (x, digits) => {
+    if (x == null) return "–";
+    if (Number.isInteger(x)) return String(x);
+    const a = Math.abs(x);
+    return a < 1e-3 || a >= 1e6 ? x.toExponential((digits || 4) - 1) : x.toPrecision(digits || 4);
+  };
   const pct = (x) => (x == null ? "–" : (100 * x).toFixed(x >= 0.9995 && x < 1 ? 3 : 2) + " %");
 
   const state = { student: null, mode: "side", zoom: 1, pixel: null, flickerTimer: null,
