@@ -42,7 +42,7 @@ import numpy as np
 from . import compare, flip_error, imageio, submissions
 
 #: At most this many grid pixels get a shared trace (the grid's step grows with the image:
-#: 24 px at 640×480); each costs one ``explain_pixel`` for the whole class.
+#: 23 px at 640×480); each costs one ``explain_pixel`` for the whole class.
 GRID_TRACES = 600
 
 #: Full traces (with the submission's value and matched candidate) per failing submission:
@@ -111,15 +111,13 @@ def _one_line(exc):
 def display_srgb(image, space):
     """(H, W, 3) values in the judged ``space`` (grading.Grade.space) → (H, W, 3) uint8 sRGB
     display values, as a screen shows the file: sRGB files as they are, linear ones (float,
-    or 8/16-bit declared linear) encoded (IEC 61966-2-1, in float32: a picture, not a
-    verdict); NaN as 0, clipped to [0, 1]."""
-    arr = np.nan_to_num(np.asarray(image, np.float32), nan=0.0, posinf=1.0, neginf=0.0)
-    np.clip(arr, 0.0, 1.0, out=arr)
-    if not str(space).lower().startswith("srgb"):  # "srgb-8bit", "srgb-16bit": display values
-        arr = np.where(arr <= 0.0031308, np.float32(12.92) * arr,
-                       np.float32(1.055) * np.power(arr, np.float32(1 / 2.4)) -
-                       np.float32(0.055))
-    return np.round(arr * np.float32(255)).astype(np.uint8)
+    or 8/16-bit declared linear) through ``imageio.srgb_encode``; NaN as 0, clipped to [0, 1].
+    A correct 8-bit sRGB file gives the reference's picture exactly."""
+    if str(space).lower().startswith("srgb"):  # "srgb-8bit", "srgb-16bit": display values
+        arr = np.clip(np.nan_to_num(np.asarray(image, np.float64), nan=0.0), 0.0, 1.0)
+    else:
+        arr = imageio.srgb_encode(image)
+    return np.round(arr * 255).astype(np.uint8)
 
 
 def heat_image(error, failing, tol):

@@ -175,15 +175,15 @@ def test_flip_crop_equals_the_whole_image():
     assert flip_error.mean_flip(ref, ref) == 0.0
 
 
-def test_display_encoding_is_imageios():
-    """The report's fast float32 sRGB encoding gives imageio's 8-bit values (a second method:
-    float64, IEC 61966-2-1) but for a rounding tie, at most one step."""
-    x = np.linspace(-0.1, 1.1, 300_000, dtype=np.float32).reshape(-1, 1, 3)
-    mine = class_report.display_srgb(x, "linear-float").astype(int)
-    ref = np.round(imageio.srgb_encode(x) * 255).astype(int)
-    assert np.abs(mine - ref).max() <= 1 and (mine != ref).mean() < 1e-3
-    assert (class_report.display_srgb(x, "srgb-8bit").astype(int) ==
-            np.round(np.clip(x, 0, 1) * 255).astype(int)).all()
+def test_display_pictures():
+    """Linear values through imageio's sRGB curve, display values as they are, both to the
+    8-bit picture write_png makes (so a correct sRGB PNG is the reference's picture exactly)."""
+    x = np.linspace(-0.1, 1.1, 300_000).reshape(-1, 1, 3)
+    assert (class_report.display_srgb(x, "linear-float") ==
+            np.round(imageio.srgb_encode(x) * 255).astype(np.uint8)).all()
+    assert (class_report.display_srgb(x, "srgb-8bit") ==
+            np.round(np.clip(x, 0, 1) * 255).astype(np.uint8)).all()
+    assert class_report.display_srgb(np.full((1, 1, 3), np.nan), "linear-8bit").max() == 0
 
 
 def test_grid_stays_within_its_budget():
