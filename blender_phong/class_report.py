@@ -268,8 +268,8 @@ def grade_class(handout_path, submissions_dir, out_dir, *, encoding=None, progre
     step, grid = grid_pixels(width, height)
     shared = [_jsonable(explain_pixel(handout, x, y)) for x, y in grid]
     _write_js(out_dir / "traces-handout.js", "PHONG_TRACES_SHARED", shared)
-    timings = {"handout": time.perf_counter() - t0, "grade": 0.0, "flip": 0.0, "images": 0.0,
-               "traces": 0.0}
+    timings = {"handout": time.perf_counter() - t0, **{f"{stage}{kind}": 0.0 for stage in (
+        "grade", "images", "flip", "traces") for kind in ("", "_cpu")}}
     context = _Context(handout, grade_image, explain_pixel, out_dir, encoding, diagnose,
                        None if flip_missing else reference_srgb, grid, dict(zip(grid, shared)),
                        timings)
@@ -307,6 +307,10 @@ def grade_class(handout_path, submissions_dir, out_dir, *, encoding=None, progre
     return report
 
 
+def _now():
+    return time.perf_counter(), time.thread_time()
+
+
 @dataclass
 class _Context:
     """What grading one submission needs; :meth:`grade` runs on the worker threads."""
@@ -323,11 +327,15 @@ class _Context:
     timings: dict
 
     def _add(self, name, since):
-        self.timings[name] += time.perf_counter() - since  # (one bytecode op per += of floats
-        # is not atomic, but a lost update only blurs a timing figure)
+        """Add the time since ``since`` = (wall, this thread's CPU) to stage ``name``: wall
+        seconds summed over the workers, and the CPU seconds of the worker's own thread
+        (a lost update between two threads would only blur a figure)."""
+        wall, cpu = since
+        self.timings[name] += time.perf_counter() - wall
+        self.timings[name + "_cpu"] += time.thread_time() - cpu
 
     def grade(self, sub):
-        t0 = time.perf_counter()
+        t0 = _now()
         row = Row(sub.student, sub.report_slug, str(sub.source), "INVALID", sub.problem or "",
                   file=None if sub.image is None else str(sub.image))
         if sub.image is None:
@@ -338,7 +346,7 @@ class _Context:
                                      diagnose=self.diagnose)
         except _bad_submission_errors() as exc:
             row.summary = _one_line(exc)
-            row.seconds = time.perf_counter() - t0
+            row.seconds = time.perf_counter() - t0[0]
             return row
         self._add("grade", t0)
         row.verdict, row.summary = grade.verdict, grade.summary
@@ -349,7 +357,7 @@ class _Context:
         if d is not None:
             row.diagnosis, row.diagnosis_title = d.name, d.title
             row.diagnosis_matches, row.diagnosis_line = bool(d.matches), d.line
-        t1 = time.perf_counter()
+        t1 = _now()
         got = display_srgb(grade.got_display, grade.space)
         folder = self.out_dir / "students" / row.slug
         folder.mkdir(parents=True, exist_ok=True)
@@ -358,14 +366,14 @@ class _Context:
                           heat_image(grade.error, grade.failing, float(grade.tolerance)))
         self._add("images", t1)
         if self.reference_srgb is not None:
-            t2 = time.perf_counter()
+            t2 = _now()
             row.flip = flip_error.mean_flip(self.reference_srgb, got)
             self._add("flip", t2)
-        t3 = time.perf_counter()
+        t3 = _now()
         _write_student_traces(self.out_dir, row, grade, sub, self.grid, self.shared_at,
                               self.handout, self.explain_pixel)
         self._add("traces", t3)
-        row.seconds = time.perf_counter() - t0
+        row.seconds = time.perf_counter() - t0[0]
         return row
 
 
