@@ -26,6 +26,10 @@ IMAGE_SUFFIXES = (".png", ".exr", ".pfm", ".ppm", ".pnm", ".pgm", ".tif", ".tiff
 #: project checkout is refused by name instead of walked without end.
 MAX_FILES_PER_FOLDER = 10_000
 
+#: At most this many entries in a submissions folder (a class, not a file system: each is a row
+#: of the page and a few hundred kB of report); more is refused by name.
+MAX_SUBMISSIONS = 5_000
+
 #: The encodings an ``encoding.txt`` may declare for an 8-bit image.
 ENCODINGS = ("srgb", "linear")
 
@@ -111,7 +115,13 @@ def find(folder):
     Raises OSError when the folder cannot be listed."""
     folder = Path(folder)
     subs, ignored = [], []
-    for p in sorted(folder.iterdir()):
+    entries = []
+    for p in folder.iterdir():
+        entries.append(p)
+        if len(entries) > MAX_SUBMISSIONS:
+            raise OSError(f"{folder}: more than {MAX_SUBMISSIONS} entries: not a folder of "
+                          f"one class's submissions")
+    for p in sorted(entries):
         if _hidden(p):
             continue
         if p.is_dir():

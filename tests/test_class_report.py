@@ -152,6 +152,14 @@ def test_submission_folder_rules(tmp_path):
     assert ignored == ["notes.pdf"]
 
 
+def test_a_folder_of_more_than_a_class_is_refused(tmp_path, monkeypatch):
+    monkeypatch.setattr(submissions, "MAX_SUBMISSIONS", 3)
+    for i in range(4):
+        (tmp_path / f"s{i}.png").write_bytes(b"")
+    with pytest.raises(OSError, match="more than 3 entries"):
+        submissions.find(tmp_path)
+
+
 # ---------------------------------------------------------------------------------------------
 # the pieces
 
