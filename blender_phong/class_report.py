@@ -385,13 +385,21 @@ def _write_student_traces(out_dir, row, grade, sub, grid, shared_at, handout, ex
     fail = np.asarray(grade.failing, bool)
     tol = float(grade.tolerance)
 
+    from .submission import encoder
+
+    encode = encoder(str(grade.space))
+
     def submission_part(x, y):
         e = float(err[y, x])
-        return {"got": got[y, x].tolist(), "expected": np.asarray(
+        part = {"got": got[y, x].tolist(), "expected": np.asarray(
                     grade.expected_display[y, x], np.float64).tolist(),
                 "error": e if math.isfinite(e) else None, "tolerance": tol,
                 "judged": "beyond tolerance" if fail[y, x] else "within tolerance",
                 "space": str(grade.space)}
+        shared = shared_at.get((x, y))
+        if shared is not None:
+            part["matched"] = _matched(shared, got[y, x], encode)
+        return part
 
     grid_part = [submission_part(x, y) for x, y in grid]
     pixels = {}
@@ -403,6 +411,18 @@ def _write_student_traces(out_dir, row, grade, sub, grid, shared_at, handout, ex
     row.traced = [[int(k.split(",")[0]), int(k.split(",")[1])] for k in pixels]
     _write_js(out_dir / "students" / row.slug / "traces.js", "PHONG_TRACES",
               {"grid": grid_part, "pixels": pixels}, key=row.slug)
+
+
+def _matched(trace, got, encode):
+    """Which of the trace's point candidates (the nearest hit, then ``trace["candidates"]``)
+    the value ``got`` (in the judged space; ``encode`` maps linear values there) is nearest:
+    the rule explain_pixel's ``image.matched`` follows, applied to the shared trace so a grid
+    pixel needs no read of the image (tests/test_class_report.py checks the two agree)."""
+    values = [trace["expected"]] + [c["color"] for c in trace.get("candidates", [])]
+    errors = [float(np.abs(np.asarray(got) - encode(np.asarray(v, np.float64)[None])[0]).max())
+              for v in values]
+    best = int(np.argmin(errors))
+    return "nearest hit" if best == 0 else trace["candidates"][best - 1]["kind"]
 
 
 def _page_row(r):

@@ -295,6 +295,8 @@ def test_page_in_chromium(graded, browser_ready, tmp_path):
         g = grade_image(h, passing["file"])
         _check_trace(page, {"got": g.got_display[y, x].tolist(),
                             "error": float(g.error[y, x])}, "submission")
+        mine = explain_pixel(h, x, y, passing["file"])["image"]
+        _check_trace(page, {"got": mine["got"], "matched": mine["matched"]}, "submission")
         # a click between grid pixels snaps to the nearest and says so
         _click_pixel(page, x, y)  # (again: stable)
         zoom = int(page.eval_on_selector("#zoom", "e => e.value"))
@@ -335,3 +337,36 @@ def test_page_in_chromium(graded, browser_ready, tmp_path):
                                     "getComputedStyle(i).imageRendering]")
         assert box == [SIZE[0] * 8, SIZE[1] * 8, "pixelated"]
         assert problems == [], problems
+
+
+def _js_value(path):
+    """The value a data script assigns (``window.X = …;`` or ``window.X["k"] = …;``)."""
+    text = path.read_text().strip().splitlines()[-1]
+    return json.loads(text.split("=", 1)[1].strip().rstrip(";"))
+
+
+def test_grid_matched_agrees_with_explain(graded):
+    """At grid pixels the report names the matched candidate from the shared trace, without
+    reading the image again: the same answer as explain_pixel against the image (the first
+    implementation), at every grid pixel with a second candidate and at 20 others."""
+    handout, subs, what, out, proc = graded
+    _, _, explain_pixel = _api()
+    h = load_handout(handout)
+    data = _js_value(out / "data.js")
+    shared = _js_value(out / "traces-handout.js")
+    grid = data["grid"]["points"]
+    with_candidates = [i for i, t in enumerate(shared) if t.get("candidates")]
+    assert with_candidates  # the scene has edges on the grid: the check below means something
+    picks = with_candidates + list(range(0, len(grid), max(1, len(grid) // 20)))
+    checked = 0
+    for s in data["students"]:
+        if s["verdict"] == "INVALID":
+            continue
+        mine = _js_value(out / s["traces"])["grid"]
+        for i in picks:
+            x, y = grid[i]
+            want = explain_pixel(h, x, y, s["file"])["image"]
+            assert mine[i]["matched"] == want["matched"], (s["student"], x, y)
+            assert mine[i]["got"] == pytest.approx(want["got"], abs=1e-7)
+            checked += 1
+    assert checked > 50
