@@ -275,11 +275,17 @@ def grade_class(handout_path, submissions_dir, out_dir, *, encoding=None, progre
                        timings)
 
     rows = []
-    with ThreadPoolExecutor(workers()) as pool:
+    pool = ThreadPoolExecutor(workers())
+    try:
         for i, row in enumerate(pool.map(context.grade, subs)):
             rows.append(row)
             if progress is not None:
                 progress(i + 2, len(subs) + 1, stage=row.student)
+    except BaseException:
+        # interrupted (Ctrl-C) or failed: the submissions not started are not graded at all
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown()
 
     rows.sort(key=lambda r: (VERDICT_ORDER.get(r.verdict, 1), r.student.lower()))
     seconds = time.perf_counter() - start

@@ -370,3 +370,36 @@ def test_grid_matched_agrees_with_explain(graded):
             assert mine[i]["got"] == pytest.approx(want["got"], abs=1e-7)
             checked += 1
     assert checked > 50
+
+
+def test_an_interrupted_class_leaves_the_folder_as_it_was(tmp_path):
+    """Ctrl-C while a class is graded: exit 130, the new report folder is gone again, an
+    existing one keeps exactly what it had (the report is written aside and moved in only when
+    complete)."""
+    import signal
+    import time
+
+    handout, subs, _ = make_class(tmp_path / "class", n=40, size=(320, 240), broken=False)
+    for existed in (False, True):
+        out = tmp_path / f"report-{existed}"
+        if existed:
+            out.mkdir()
+            (out / "grades.csv").write_text("the last report\n")
+        proc = subprocess.Popen([console_script(), "grade", str(handout), str(subs), "-o",
+                                 str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)
+        for _ in range(600):  # until it has started writing
+            if out.is_dir() and any(p.name.startswith(".phong-report-partial")
+                                    for p in out.iterdir()):
+                break
+            time.sleep(0.05)
+        time.sleep(0.5)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+        assert proc.returncode == 130, err
+        assert "interrupted" in err and "Traceback" not in err
+        if existed:
+            assert [p.name for p in out.iterdir()] == ["grades.csv"]
+            assert (out / "grades.csv").read_text() == "the last report\n"
+        else:
+            assert not out.exists()
