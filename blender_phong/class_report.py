@@ -1,6 +1,6 @@
 """A class at once: ``blender-phong grade HANDOUT SUBMISSIONS/ -o REPORT/``.
 
-Grades every submission in a folder (``submissions``: one image file or one folder per student)
+Grades every submission in a folder (``class_folder``: one image file or one folder per student)
 against one handout, evaluated once for the whole class, and writes REPORT/:
 
 - ``index.html`` with ``report.css``, ``report.js`` (copied from ``report_page/``) and
@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import compare, flip_error, imageio, submissions
+from . import class_folder, compare, flip_error, imageio
 
 #: At most this many grid pixels get a shared trace (the grid's step grows with the image:
 #: 23 px at 640×480); each costs one ``explain_pixel`` for the whole class.
@@ -254,7 +254,7 @@ def grade_class(handout_path, submissions_dir, out_dir, *, encoding=None, progre
         handout = load_handout(handout_path)
     else:
         handout, handout_path = handout_path, handout_path.folder
-    subs, ignored = submissions.find(submissions_dir)
+    subs, ignored = class_folder.find(submissions_dir)
     _unique_slugs(subs)
     flip_missing = flip_error.available() if use_flip else "FLIP not computed (--no-flip)"
     if progress is not None:

@@ -22,7 +22,7 @@ from browser_page import missing, open_page
 from class_submissions import DIAGNOSIS, make_class
 from console import console_script
 
-from blender_phong import class_report, flip_error, imageio, submissions
+from blender_phong import class_folder, class_report, flip_error, imageio
 from blender_phong.evaluate import evaluate
 from blender_phong.handout import load_handout
 
@@ -143,7 +143,7 @@ def test_submission_folder_rules(tmp_path):
     (tmp_path / ".DS_Store").write_bytes(b"")
     (tmp_path / "__MACOSX").mkdir()
     (tmp_path / "notes.pdf").write_bytes(b"")
-    subs, ignored = submissions.find(tmp_path)
+    subs, ignored = class_folder.find(tmp_path)
     got = {s.student: s for s in subs}
     assert sorted(got) == ["a", "b", "c", "d.exr", "d.png"]
     assert got["a"].image.name == "x.png" and got["a"].problem is None
@@ -153,11 +153,11 @@ def test_submission_folder_rules(tmp_path):
 
 
 def test_a_folder_of_more_than_a_class_is_refused(tmp_path, monkeypatch):
-    monkeypatch.setattr(submissions, "MAX_SUBMISSIONS", 3)
+    monkeypatch.setattr(class_folder, "MAX_SUBMISSIONS", 3)
     for i in range(4):
         (tmp_path / f"s{i}.png").write_bytes(b"")
     with pytest.raises(OSError, match="more than 3 entries"):
-        submissions.find(tmp_path)
+        class_folder.find(tmp_path)
 
 
 # ---------------------------------------------------------------------------------------------
