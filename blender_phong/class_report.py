@@ -446,13 +446,23 @@ CSV_COLUMNS = ("student", "verdict", "diagnosis", "diagnosis_matches", "max_abs"
                "file")
 
 
+def _cell(value):
+    """A gradebook cell: empty for None; text that a spreadsheet would run as a formula (a
+    student's file named ``=cmd…``) quoted with a leading apostrophe."""
+    if value is None:
+        return ""
+    if isinstance(value, str) and value[:1] in ("=", "+", "-", "@"):
+        return "'" + value
+    return value
+
+
 def _write_gradebook(out_dir, rows, meta):
     with open(out_dir / "grades.csv", "w", newline="", encoding="utf-8") as f:
         writer = csv.DictWriter(f, CSV_COLUMNS)
         writer.writeheader()
         for r in rows:
             d = r.gradebook()
-            writer.writerow({k: "" if d[k] is None else d[k] for k in CSV_COLUMNS})
+            writer.writerow({k: _cell(d[k]) for k in CSV_COLUMNS})
     doc = {k: meta[k] for k in ("handout", "submissions", "generated", "counts", "ignored",
                                 "seconds", "timings")}
     doc["flip"] = meta["flip"]

@@ -35,8 +35,9 @@ def _changed(scene, **material):
 def make_class(root, *, n=30, size=(640, 480), scene_name="modes", mistakes=MISTAKES,
                broken=True):
     """Write ``root/handout`` and ``root/submissions`` (``n`` students, ``len(mistakes)`` of them
-    wrong, and with ``broken`` two bad entries more: a file that is no image and a folder with
-    two images). Returns (handout folder, submissions folder, {student: what})."""
+    wrong, and with ``broken`` three bad entries more: a file that is no image, a folder with
+    two images, an image of the wrong size). Returns (handout folder, submissions folder,
+    {student: what})."""
     root = Path(root)
     scene = demo.build(scene_name, size)
     write_handout(scene, root / "handout", reference=False)
@@ -86,5 +87,7 @@ def make_class(root, *, n=30, size=(640, 480), scene_name="modes", mistakes=MIST
         imageio.write_exr(subs / "yann" / "a.exr", image)
         imageio.write_exr(subs / "yann" / "b.exr", image)
         what["yann"] = "two images"
+        imageio.write_exr(subs / "xavier.exr", image[: size[1] // 2, : size[0] // 2].copy())
+        what["xavier"] = "wrong size"
         (subs / "README.txt").write_text("submissions of the class\n")
     return root / "handout", subs, what

@@ -62,13 +62,15 @@ def test_every_submission_is_a_row_with_its_verdict(graded):
         r = rows[student]
         if kind in ("exr", "png"):
             assert r["verdict"] == "PASS" and r["diagnosis"] is None, r
-        elif kind in ("unreadable", "two images"):
+        elif kind in ("unreadable", "two images", "wrong size"):
             assert r["verdict"] == "INVALID" and r["summary"], r
         else:
             assert (r["verdict"], r["diagnosis"], r["diagnosis_matches"]) == \
                 ("FAIL", DIAGNOSIS[kind], True), r
     assert "not a PNG" in rows["zoe"]["summary"] or "cannot read" in rows["zoe"]["summary"]
     assert "2 images" in rows["yann"]["summary"] and "render.*" in rows["yann"]["summary"]
+    w, h = SIZE
+    assert f"{w // 2}x{h // 2}" in rows["xavier"]["summary"], rows["xavier"]
     assert doc["ignored"] == ["README.txt"]
     # failures first, then the invalid, then the passes
     order = [class_report.VERDICT_ORDER[r["verdict"]] for r in doc["students"]]
@@ -403,3 +405,10 @@ def test_an_interrupted_class_leaves_the_folder_as_it_was(tmp_path):
             assert (out / "grades.csv").read_text() == "the last report\n"
         else:
             assert not out.exists()
+
+
+def test_gradebook_cells_never_run_as_formulas():
+    assert class_report._cell("=HYPERLINK(\"x\")") == "'=HYPERLINK(\"x\")"
+    assert class_report._cell("-1+2") == "'-1+2"
+    assert class_report._cell("alice") == "alice" and class_report._cell(None) == ""
+    assert class_report._cell(-0.5) == -0.5  # numbers are numbers
