@@ -82,6 +82,7 @@ class Row:
     object_pixels: int | None = None
     flip: float | None = None
     space: str | None = None
+    tolerance: float | None = None
     failing_pixels: int | None = None
     file: str | None = None       # the image graded (a folder's is found inside it)
     seconds: float = 0.0
@@ -93,6 +94,7 @@ class Row:
                 "max_abs": self.max_abs,
                 "within_share": self.within_share, "flip": self.flip,
                 "failing_pixels": self.failing_pixels, "object_pixels": self.object_pixels,
+                "space": self.space, "tolerance": self.tolerance,
                 "summary": self.summary, "source": self.source, "file": self.file}
 
 
@@ -358,6 +360,7 @@ class _Context:
         row.verdict, row.summary = grade.verdict, grade.summary
         row.max_abs, row.within_share = float(grade.max_abs), float(grade.within_share)
         row.object_pixels, row.space = int(grade.object_pixels), str(grade.space)
+        row.tolerance = float(grade.tolerance)
         row.failing_pixels = int(np.count_nonzero(grade.failing))
         d = grade.diagnosis
         if d is not None:
@@ -435,15 +438,15 @@ def _page_row(r):
     graded = r.verdict != "INVALID"
     return {**r.gradebook(), "slug": r.slug, "diagnosis_line": r.diagnosis_line,
             "diagnosis_title": r.diagnosis_title,
-            "space": r.space, "traced": r.traced,
+            "traced": r.traced,
             "image": f"students/{r.slug}/image.png" if graded else None,
             "heat": f"students/{r.slug}/heat.png" if graded else None,
             "traces": f"students/{r.slug}/traces.js" if graded else None}
 
 
 CSV_COLUMNS = ("student", "verdict", "diagnosis", "diagnosis_matches", "max_abs",
-               "within_share", "flip", "failing_pixels", "object_pixels", "summary", "source",
-               "file")
+               "within_share", "flip", "failing_pixels", "object_pixels", "space", "tolerance",
+               "summary", "source", "file")
 
 
 def _cell(value):

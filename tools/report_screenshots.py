@@ -34,8 +34,9 @@ def main():
         handout, subs, what = make_class(Path(tmp) / "class", n=8, size=(320, 240))
         report = Path(tmp) / "report"
         exe = Path(sys.executable).with_name("blender-phong")
-        proc = subprocess.run([str(exe), "grade", str(handout), str(subs), "-o", str(report)],
-                              capture_output=True, text=True)
+        # relative paths, as an instructor types them: the page's lines name submissions/...
+        proc = subprocess.run([str(exe), "grade", "handout", "submissions", "-o", "../report"],
+                              capture_output=True, text=True, cwd=handout.parent)
         if proc.returncode not in (0, 1):
             print(proc.stderr, file=sys.stderr)
             return 2
