@@ -502,6 +502,9 @@ def run(args):
         raise CLIError(f"-o {out}: holds the handout or the submissions: choose another folder")
     if not subs.is_dir():
         raise CLIError(f"{subs}: no such folder of submissions")
+    if not class_folder.find(subs)[0]:
+        raise CLIError(f"{subs}: no submissions in it (expected one image file or one folder "
+                       f"per student: docs/grading.md)")
     from .handout import load_handout
 
     loaded = load_handout(handout)  # a bad handout is refused before any folder is made
