@@ -15,6 +15,7 @@ import math
 import os
 import re
 import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -416,3 +417,9 @@ def test_gradebook_cells_never_run_as_formulas():
     assert class_report._cell("-1+2") == "'-1+2"
     assert class_report._cell("alice") == "alice" and class_report._cell(None) == ""
     assert class_report._cell(-0.5) == -0.5  # numbers are numbers
+
+
+def test_without_flip_the_report_says_so(monkeypatch):
+    monkeypatch.setitem(sys.modules, "flip_evaluator", None)  # import fails as if absent
+    why = flip_error.available()
+    assert why is not None and "flip-evaluator" in why and "report" in why

@@ -224,7 +224,7 @@
     if (t[0] !== cx || t[1] !== cy) {
       kids.push(el("p", { class: "note", text:
         `You clicked x=${cx} y=${cy}; the nearest traced pixel is shown. For that pixel: ` +
-        `blender-phong explain HANDOUT --pixel ${cx} ${cy} ${state.student.file}` }));
+        `blender-phong explain ${R.handout} --pixel ${cx} ${cy} ${state.student.file}` }));
     }
     if (!data) {
       kids.push(el("p", { text: "loading the traces…" }));
