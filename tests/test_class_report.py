@@ -113,14 +113,17 @@ def test_a_report_folder_is_replaced_whole_and_nothing_left_over(graded, tmp_pat
     assert doc["flip"]["available"] is False and all(r["flip"] is None for r in doc["students"])
 
 
-@pytest.mark.parametrize("case", ["no -o", "no folder", "inside", "bad handout", "empty"])
+@pytest.mark.parametrize("case", ["no -o", "no folder", "inside", "bad handout", "empty",
+                                  "one image with -o"])
 def test_refusals_are_one_line_and_write_nothing(graded, tmp_path, case):
     handout, subs, what, out, proc = graded
     args = {"no -o": [str(handout), str(subs)],
             "no folder": [str(handout), str(tmp_path / "nothing"), "-o", str(tmp_path / "r")],
             "inside": [str(handout), str(subs), "-o", str(subs / "report")],
             "bad handout": [str(tmp_path), str(subs), "-o", str(tmp_path / "r")],
-            "empty": [str(handout), str(tmp_path / "empty"), "-o", str(tmp_path / "r")]}[case]
+            "empty": [str(handout), str(tmp_path / "empty"), "-o", str(tmp_path / "r")],
+            "one image with -o": [str(handout), str(next(subs.glob("*.exr"))), "-o",
+                                  str(tmp_path / "r")]}[case]
     if case == "empty":
         (tmp_path / "empty").mkdir()
         (tmp_path / "empty" / "README.txt").write_text("nothing handed in yet")
