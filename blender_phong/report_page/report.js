@@ -58,8 +58,8 @@
         el("td", {}, el("span", { class: "verdict " + s.verdict.toLowerCase(),
                                   text: s.verdict })),
         el("td", { class: "diagnosis", title: s.diagnosis_line || "",
-                   text: !s.diagnosis ? "" : s.diagnosis_matches ? s.diagnosis_title
-                     : "closest: " + s.diagnosis_title }),
+                   text: !s.diagnosis ? "" : s.diagnosis_matches || s.diagnosis === "none"
+                     ? s.diagnosis_title : "closest: " + s.diagnosis_title }),
         el("td", { class: "n", text: s.max_abs == null ? "–" : num(s.max_abs, 3),
                    title: s.space ? `judged in ${s.space} to ${num(s.tolerance, 3)}` : "" }),
         el("td", { class: "n", text: pct(s.within_share) }),
