@@ -383,9 +383,9 @@ def test_grid_matched_agrees_with_explain(graded):
 
 
 def test_an_interrupted_class_leaves_the_folder_as_it_was(tmp_path):
-    """Ctrl-C while a class is graded: exit 130, the new report folder is gone again, an
-    existing one keeps exactly what it had (the report is written aside and moved in only when
-    complete)."""
+    """Ctrl-C while a class is graded: exit 2 with one line naming the signal, the new report
+    folder is gone again, an existing one keeps exactly what it had (the report is written
+    aside and moved in only when complete)."""
     import signal
     import time
 
@@ -406,8 +406,9 @@ def test_an_interrupted_class_leaves_the_folder_as_it_was(tmp_path):
         time.sleep(0.5)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=120)
-        assert proc.returncode == 130, err
-        assert "interrupted" in err and "Traceback" not in err
+        assert proc.returncode == 2, err
+        assert "stopped by SIGINT" in err and "Traceback" not in err
+        assert len(err.strip().splitlines()) == 1, err
         if existed:
             assert [p.name for p in out.iterdir()] == ["grades.csv"]
             assert (out / "grades.csv").read_text() == "the last report\n"

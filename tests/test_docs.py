@@ -24,6 +24,14 @@ RUN = {
     "python -m tools.build_extension",
     "blender-phong evaluate out/e/scene.json -o out/e/reference.exr",
 }
+#: README's grading tutorial, run in order by test_grading_commands (alice.png is the
+#: instructor's own reference, so a correct student's image).
+RUN_GRADING = (
+    "blender-phong handout modes -o hw1 --resolution 640 480",
+    "blender-phong grade hw1 alice.png",
+    "blender-phong explain hw1 --pixel 320 240 alice.png",
+    "blender-phong grade hw1 submissions/ -o report/",
+)
 #: Commands run by this file's slow Blender test (a 320×240 study render and its verify).
 RUN_BLENDER = {
     "blender-phong render --demo sphere --mode gouraud --backend osl --engine cycles -o out/g",
@@ -44,6 +52,11 @@ NOT_RUN = [
     (r"blender --background --python demo_scenes/NAME\.py", "needs a Blender program "
      "(tests/real_blender runs the demos in one)"),
     (r"for d in .*; do$|done$", "the lesson's loop over every demo at slide size"),
+    (r"blender-phong (grade|explain) (hw1|handout/) ", "the grading tutorial's other files "
+     "(bob.exr, carol.png, ...): README's sequence is run here, every format and encoding by "
+     "tests/test_grading.py"),
+    (r"blender-phong handout (modes -o handout/|out/demo )", "another demo or make demo's "
+     "study folder (tests/test_handout.py hands out demos and study folders)"),
 ]
 
 
@@ -102,11 +115,12 @@ def _commands():
 
 def test_every_shell_command_is_listed():
     unknown = [f"{page}: {cmd}" for page, cmd in _commands()
-               if cmd not in RUN | RUN_BLENDER and not any(re.match(p, cmd)
+               if cmd not in RUN | RUN_BLENDER | set(RUN_GRADING) and not any(re.match(p, cmd)
                                                            for p, _ in NOT_RUN)]
     assert not unknown, "commands neither run nor listed as not run:\n" + "\n".join(unknown)
     shown = {cmd for _, cmd in _commands()}
-    assert RUN | RUN_BLENDER <= shown, (RUN | RUN_BLENDER) - shown   # no stale entries
+    every = RUN | RUN_BLENDER | set(RUN_GRADING)
+    assert every <= shown, every - shown   # no stale entries
 
 
 def _run(command, cwd, extra=()):
@@ -134,6 +148,24 @@ def test_evaluate_command(tmp_path):
     demo.build("ellipsoid", (64, 48)).save(tmp_path / "out" / "e" / "scene.json")
     _run("blender-phong evaluate out/e/scene.json -o out/e/reference.exr", tmp_path)
     assert (tmp_path / "out" / "e" / "reference.exr").stat().st_size > 0
+
+
+def test_grading_commands(tmp_path):
+    """README's grading tutorial as written: hand out, grade one image, explain a pixel, grade
+    a folder of submissions."""
+    handout, grade, explain, grade_class = RUN_GRADING
+    _run(handout, tmp_path)
+    shutil.copy(tmp_path / "hw1-instructor" / "reference.png", tmp_path / "alice.png")
+    assert _run(grade, tmp_path).stdout.startswith("PASS: ")
+    trace = _run(explain, tmp_path).stdout
+    assert trace.startswith("pixel x=320 y=240") and "matched nearest hit" in trace, trace
+    (tmp_path / "submissions").mkdir()
+    for student in ("alice", "bob"):
+        shutil.copy(tmp_path / "alice.png", tmp_path / "submissions" / f"{student}.png")
+    _run(grade_class, tmp_path)
+    assert (tmp_path / "report" / "index.html").is_file()
+    rows = (tmp_path / "report" / "grades.csv").read_text().splitlines()[1:]
+    assert [r.split(",")[:2] for r in rows] == [["alice", "PASS"], ["bob", "PASS"]]
 
 
 @pytest.mark.slow
