@@ -22,8 +22,10 @@ attribute (``geometry.rebuild``, run by ``build_study`` before this builder), no
 which 5.x interpolates at reduced precision.
 """
 
+import contextlib
 import os
 import re
+import shutil
 import sys
 import tempfile
 
@@ -241,6 +243,22 @@ class _CapturedOutput:
         return False
 
 
+@contextlib.contextmanager
+def _private_tempdir():
+    """Cycles compiles an internal script to a temporary .oso it never removes (its
+    ``update_script_node`` deletes the file only for external scripts): every compile would leave
+    one in the user's temp folder. Point Python's tempfile at a folder of our own meanwhile and
+    remove it afterwards."""
+    folder = tempfile.mkdtemp(prefix="phong-study-osl-")
+    saved = tempfile.tempdir
+    tempfile.tempdir = folder
+    try:
+        yield folder
+    finally:
+        tempfile.tempdir = saved
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 def compile_script_node(node, material_name):
     """Compile the Script node's internal text and create its sockets; raise OSLBuildError with
     the compiler's own messages when it fails."""
@@ -257,7 +275,7 @@ def compile_script_node(node, material_name):
     def report(kind, message):
         reports.append((next(iter(kind)), message))
 
-    with _CapturedOutput() as captured:
+    with _CapturedOutput() as captured, _private_tempdir():
         ok = cycles_osl.update_script_node(node, report)
     errors = [m for k, m in reports if k == "ERROR"]
     missing = [name for name in OUTPUTS if name not in node.outputs]

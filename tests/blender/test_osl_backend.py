@@ -200,6 +200,20 @@ def test_sun_over_plane_is_the_closed_form_everywhere(tmp_path, mode, model):
     assert source.count("// light ") == 1
 
 
+def test_compiling_the_shader_leaves_nothing_in_the_temp_folder(tmp_path, monkeypatch):
+    """Cycles' own compile of an internal script leaves a temporary .oso behind (it removes it
+    only for external files); the study compiles in a folder of its own, so a render leaves the
+    user's temp folder as it was."""
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    monkeypatch.setenv("TMPDIR", str(temp))
+    spec = {"mesh": plane(), "material": material("PHONG"), "camera": ortho_camera(),
+            "lights": [light("Sun", "SUN", euler_matrix(0.3, 0.2, 0.0))], "resolution": [8, 6]}
+    (tmp_path / "render").mkdir()
+    render(tmp_path / "render", spec)
+    assert sorted(p.name for p in temp.rglob("*")) == []
+
+
 def test_point_light_over_plane_perspective(tmp_path):
     """Perspective camera over a plane, attenuated point light: each pixel's world point is the
     ray/plane hit, e points back to the camera; under the light n = L, so the value there is
