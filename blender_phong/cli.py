@@ -224,13 +224,6 @@ def _progress(args, label):
     return Progress(label, enabled=args.progress)
 
 
-def _evaluate(scene, args, label="evaluating"):
-    from .evaluate import evaluate
-
-    with _progress(args, label) as bar:
-        return evaluate(scene, progress=bar)
-
-
 def _load_scene(path):
     """Load a scene and refuse, before any image is read or allocated, one whose resolution
     would not fit in memory."""
@@ -252,23 +245,25 @@ def _check_size(render, scene, render_path, scene_path):
                            f"{sw}x{sh}: the render and the scene files do not belong together")
 
 
-def _compare_and_report(args, render, scene, evaluation, render_path, scene_path, report_dir,
-                        extra=None):
-    """Compare, print, write the report folder; returns the exit code (0 pass, 1 fail)."""
+def _compare_and_report(args, render, scene, render_path, scene_path, report_dir, extra=None):
+    """Evaluate and compare band by band (``stream.judge_render``), print, write the report
+    folder; returns the exit code (0 pass, 1 fail)."""
     from . import compare as cmp
+    from .stream import judge_render
 
     tol = args.tol if args.tol is not None else cmp.default_tolerance(scene.render.engine)
-    metrics = cmp.compare(render.rgb, evaluation, tol, aovs=render.aovs)
+    # verify is the study's own check, so its folder always shows the pictures; compare
+    # (a test-suite tool) keeps them only on failure, like Blender's render tests
+    images = True if args.command == "verify" else None
+    with _progress(args, "evaluating") as bar:
+        metrics, evaluation, writer = judge_render(render_path, scene, tol, report_dir,
+                                                   progress=bar)
     doc = cmp.report(metrics, render_path=render_path, scene_path=scene_path,
                      evaluation=evaluation, engine=scene.render.engine, extra=extra)
     if render.srgb_decoded:
         doc["note"] = "the render was an 8-bit display image, decoded from sRGB to linear"
-    if report_dir is not None:
-        # verify is the study's own check, so its folder always shows the pictures; compare
-        # (a test-suite tool) writes them only on failure, like Blender's render tests
-        images = True if args.command == "verify" else None
-        written = cmp.write_report(report_dir, render.rgb, evaluation, metrics, doc,
-                                   images=images)
+    if writer is not None:
+        written = writer.finish(doc, images)
         doc["files"] = [str(p) for p in written]
         doc["report_path"] = str(Path(report_dir) / "report.json")
     if args.json:
@@ -305,7 +300,7 @@ def _outputs_apart(option, outputs, inputs):
 
 
 def cmd_evaluate(args):
-    from . import compare, imageio
+    from .stream import write_evaluation
 
     out = Path(args.output)
     if not args.output or out.name in ("", ".", ".."):
@@ -322,13 +317,10 @@ def cmd_evaluate(args):
             raise CLIError(f"-o {out}: {msg}; or write a .png preview")
     out_folder(out.parent if str(out.parent) else ".")
     start = time.perf_counter()
-    ev = _evaluate(scene, args)
-    if out.suffix.lower() == ".png":
-        imageio.write_png(out, ev.image)
-    else:
-        imageio.write_exr(out, ev.image, compare.evaluation_aovs(ev))
-    h, w = ev.image.shape[:2]
-    print(f"wrote {out} ({w}x{h}, {int(ev.coverage.sum())} object pixels, "
+    with _progress(args, "evaluating") as bar:
+        covered = write_evaluation(scene, [out], bar)
+    w, h = scene.camera.size
+    print(f"wrote {out} ({w}x{h}, {covered} object pixels, "
           f"{time.perf_counter() - start:.2f} s)")
     return 0
 
@@ -336,15 +328,15 @@ def cmd_evaluate(args):
 def cmd_compare(args):
     from . import imageio
 
-    render = imageio.read_render(args.render)
+    with imageio.RenderFile(args.render) as render:  # its headers: read band by band later
+        pass
     scene = _load_scene(args.scene)
     _check_size(render, scene, args.render, args.scene)
     if args.report:
         _outputs_apart("--report", [Path(args.report) / f for f in REPORT_FILES],
                        [args.render, *scene.files])
     report_dir = out_folder(args.report, "report folder") if args.report else None
-    ev = _evaluate(scene, args)
-    return _compare_and_report(args, render, scene, ev, args.render, args.scene, report_dir)
+    return _compare_and_report(args, render, scene, args.render, args.scene, report_dir)
 
 
 def cmd_verify(args):
@@ -355,14 +347,14 @@ def cmd_verify(args):
         raise CLIError(f"{out_dir}: no such study folder (make one with `{PROG} render`)")
     scene_path, render_path = out_dir / "scene.json", out_dir / "render.exr"
     scene = _load_scene(scene_path)
-    render = imageio.read_render(render_path)
+    with imageio.RenderFile(render_path) as render:  # its headers: read band by band later
+        pass
     _check_size(render, scene, render_path, scene_path)
     report = Path(args.report or out_dir / "verify")
     _outputs_apart("--report", [report / f for f in REPORT_FILES],
                    [render_path, out_dir / "render.json", *scene.files])
     report_dir = out_folder(report, "report folder")
-    ev = _evaluate(scene, args)
-    return _compare_and_report(args, render, scene, ev, render_path, scene_path, report_dir,
+    return _compare_and_report(args, render, scene, render_path, scene_path, report_dir,
                                extra={"render_info": _render_info(out_dir / "render.json")})
 
 
@@ -507,7 +499,8 @@ def run_demo_script(script, out_dir, resolution, args):
 def run_demo(name, out_dir, args):
     """Evaluate the built-in evaluator scene ``name`` (no Blender); write ``out_dir/NAME.png``
     (sRGB preview) and ``out_dir/NAME.exr`` (linear, with AOVs)."""
-    from . import compare, demo, imageio
+    from . import demo
+    from .stream import write_evaluation
 
     if name not in demo.NAMES:
         raise CLIError(f"unknown demo {name!r}: choose one of {', '.join(demo.NAMES)}")
@@ -515,11 +508,10 @@ def run_demo(name, out_dir, args):
     kwargs = {} if args.resolution is None else {"resolution": tuple(args.resolution)}
     scene = demo.build(name, **kwargs)
     start = time.perf_counter()
-    ev = _evaluate(scene, args, f"demo {name}")
     png, exr = out_dir / f"{name}.png", out_dir / f"{name}.exr"
-    imageio.write_png(png, ev.image)
-    imageio.write_exr(exr, ev.image, compare.evaluation_aovs(ev))
-    h, w = ev.image.shape[:2]
+    with _progress(args, f"demo {name}") as bar:
+        write_evaluation(scene, [png, exr], bar)
+    w, h = scene.camera.size
     print(f"wrote {png} and {exr} ({w}x{h}, {time.perf_counter() - start:.2f} s)")
     return 0
 

@@ -172,7 +172,11 @@ class Metrics:
         """(object pixels beyond tol, background pixels beyond tol, second-candidate pixels),
         recounted from the stored errors for a tolerance other than the metrics' own."""
         tol = self.tol if tol is None else tol
-        if tol == self.tol or self._object_errors is None:
+        if tol != self.tol and self._object_errors is None:
+            # judged band by band (compare_bands): the per-pixel errors were not kept
+            raise ValueError(f"these metrics were judged at {self.tol:g} band by band: judge "
+                             f"again to count at {tol:g}")
+        if tol == self.tol:
             return (self.object_pixels - self.within,
                     self.background_pixels - self.background_within,
                     self.second_candidate_pixels)
@@ -341,9 +345,18 @@ def _argmax_xy(err, mask):
 
 
 def _metrics(render, reference, coverage, tol, evaluation, name, cand, j=None):
-    h, w = reference.shape[:2]
+    """Metrics of one whole image (a single band: the per-pixel errors are kept, so
+    :meth:`Metrics.counts` can recount them at another tolerance)."""
+    return _combine([_partial(render, reference, coverage, tol, evaluation, name, cand, j)],
+                    tol, evaluation, keep=True)
+
+
+def _partial(render, reference, coverage, tol, evaluation, name, cand, j=None):
+    """One band's share of an image's metrics: counts, sums and extremes (positions in image
+    rows, ``evaluation.row0`` on), which :func:`_combine` adds up over the bands."""
     if j is None:
         j = judge(render, reference, *_candidate_values(cand, name))
+    row0 = getattr(evaluation, "row0", 0)
     finite = np.isfinite(j.best)
     obj_mask, bg_mask = coverage, ~coverage
     obj_err = j.best[obj_mask]
@@ -353,16 +366,19 @@ def _metrics(render, reference, coverage, tol, evaluation, name, cand, j=None):
         diff = render - j.matched
         d2 = dot(diff, diff)                       # per pixel, summed over channels
     d2[~finite] = np.inf
-    rmse = float(np.sqrt(d2[obj_mask].sum() / (3 * obj_err.size))) if obj_err.size else 0.0
-    bg_rmse = float(np.sqrt(d2[bg_mask].sum() / (3 * bg_err.size))) if bg_err.size else 0.0
     best = np.where(finite, j.best, np.inf)
-    worst = _argmax_xy(best, obj_mask)
-    bg_worst = _argmax_xy(best, bg_mask)
+
+    def extreme(errors, mask):
+        xy = _argmax_xy(best, mask)
+        if xy is None:
+            return None
+        return float(errors.max()), (xy[0], xy[1] + row0), _triangle_at(evaluation, xy)
+
     bad = ~finite
     first_bad = None
     if bad.any():
         y, x = np.argwhere(bad)[0]
-        first_bad = (int(x), int(y))
+        first_bad = ((int(x), int(y) + row0), _triangle_at(evaluation, (int(x), int(y))))
     ties = getattr(evaluation, "ambiguous", None)
     edge = np.asarray(getattr(evaluation, "edge", np.zeros_like(coverage)), bool)
     second = j.second(tol)
@@ -371,22 +387,63 @@ def _metrics(render, reference, coverage, tol, evaluation, name, cand, j=None):
         kinds = np.asarray(cand.kind)[j.row[second]]
         for k, n in zip(*np.unique(kinds, return_counts=True)):
             by_kind[KIND_NAMES.get(int(k), f"kind {int(k)}")] = int(n)
-    return Metrics(
-        width=w, height=h, tol=float(tol),
+    return dict(
+        height=reference.shape[0], width=reference.shape[1],
         object_pixels=int(obj_mask.sum()), background_pixels=int(bg_mask.sum()),
-        candidate_pixels=int(edge.sum()),
-        max_abs=float(obj_err.max()) if obj_err.size else 0.0, rmse=rmse, psnr=_psnr(rmse),
-        within=_count_within(obj_err, tol),
-        background_max_abs=float(bg_err.max()) if bg_err.size else 0.0,
-        background_rmse=bg_rmse, background_within=_count_within(bg_err, tol),
-        nonfinite=int(bad.sum()), second_candidate_pixels=int(second.sum()),
+        candidate_pixels=int(edge.sum()), object_d2=d2[obj_mask].sum(),
+        background_d2=d2[bg_mask].sum(), within=_count_within(obj_err, tol),
+        background_within=_count_within(bg_err, tol), nonfinite=int(bad.sum()),
+        second=int(second.sum()), by_kind=by_kind, worst=extreme(obj_err, obj_mask),
+        background_worst=extreme(bg_err, bg_mask), first_nonfinite=first_bad,
+        ties=0 if ties is None else int((coverage & np.asarray(ties, bool)).sum()),
+        arrays=(obj_err, bg_err, j))
+
+
+def _combine(parts, tol, evaluation, keep=False):
+    """:class:`Metrics` from the bands' :func:`_partial` shares, top to bottom. With ``keep``
+    (one band: the whole image) the per-pixel errors stay in it for other tolerances."""
+    def total(key):
+        return sum(p[key] for p in parts)
+
+    def first_max(key):
+        found = [p[key] for p in parts if p[key] is not None]
+        if not found:
+            return None
+        top = max(f[0] for f in found)
+        return next(f for f in found if f[0] == top)    # the first such pixel, as argmax
+
+    n_obj, n_bg = total("object_pixels"), total("background_pixels")
+    # one band: the sum as numpy forms it over the whole image; more: the bands' sums added
+    obj_d2 = parts[0]["object_d2"] if len(parts) == 1 else sum(float(p["object_d2"])
+                                                                 for p in parts)
+    bg_d2 = parts[0]["background_d2"] if len(parts) == 1 else sum(float(p["background_d2"])
+                                                                    for p in parts)
+    rmse = float(np.sqrt(obj_d2 / (3 * n_obj))) if n_obj else 0.0
+    bg_rmse = float(np.sqrt(bg_d2 / (3 * n_bg))) if n_bg else 0.0
+    worst, bg_worst = first_max("worst"), first_max("background_worst")
+    bad = next((p["first_nonfinite"] for p in parts if p["first_nonfinite"] is not None), None)
+    by_kind = {}
+    for p in parts:
+        for k, n in p["by_kind"].items():
+            by_kind[k] = by_kind.get(k, 0) + n
+    obj_err, bg_err, j = parts[0]["arrays"] if keep else (None, None, None)
+    return Metrics(
+        width=parts[0]["width"], height=total("height"), tol=float(tol),
+        object_pixels=n_obj, background_pixels=n_bg,
+        candidate_pixels=total("candidate_pixels"),
+        max_abs=worst[0] if worst else 0.0, rmse=rmse, psnr=_psnr(rmse),
+        within=total("within"),
+        background_max_abs=bg_worst[0] if bg_worst else 0.0,
+        background_rmse=bg_rmse, background_within=total("background_within"),
+        nonfinite=total("nonfinite"), second_candidate_pixels=total("second"),
         second_by_kind=by_kind,
-        worst=worst, worst_triangle=_triangle_at(evaluation, worst),
-        background_worst=bg_worst, first_nonfinite=first_bad,
-        first_nonfinite_triangle=_triangle_at(evaluation, first_bad),
-        tie_pixels=0 if ties is None else int((coverage & np.asarray(ties, bool)).sum()),
-        _object_errors=obj_err, _background_errors=bg_err, _second=(j.primary, j.best),
-        _judgement=j)
+        worst=worst[1] if worst else None, worst_triangle=worst[2] if worst else None,
+        background_worst=bg_worst[1] if bg_worst else None,
+        first_nonfinite=bad[0] if bad else None,
+        first_nonfinite_triangle=bad[1] if bad else None,
+        tie_pixels=total("ties"),
+        _object_errors=obj_err, _background_errors=bg_err,
+        _second=None if j is None else (j.primary, j.best), _judgement=j)
 
 
 def _psnr(rmse):
@@ -407,26 +464,53 @@ def compare(render, evaluation, tol, aovs=None):
     aovs : optional name → (H, W, 3) render AOVs; each present in the evaluation is judged the
         same way (against the candidates' own terms) and lands in ``Metrics.aovs``
     """
-    _check_shapes(render, evaluation)
-    coverage = np.asarray(evaluation.coverage, dtype=bool)
-    reference = np.asarray(evaluation.image, dtype=np.float64)
-    images = {"image": (render, reference)}
-    for name, arr in (aovs or {}).items():
-        ref = getattr(evaluation, name, None)
-        if ref is None:
-            continue
-        arr = np.asarray(arr)
-        if arr.shape != reference.shape:
-            raise CompareError(f"the render's {name} AOV is {arr.shape[1]}x{arr.shape[0]}, the "
-                               f"scene renders {reference.shape[1]}x{reference.shape[0]}")
-        images[name] = (arr, np.asarray(ref, np.float64))
-    # ranges are asked for where the combined image fails only: the AOVs are diagnostics (black
-    # under OSL), and a range found there would cost nine evaluations per pixel for nothing
-    cand, j = _with_float32_ranges(evaluation, render, reference, tol)
-    metrics = _metrics(render, reference, coverage, tol, evaluation, "image", cand, j)
-    for name, (arr, ref) in images.items():
-        if name != "image":
-            metrics.aovs[name] = _metrics(arr, ref, coverage, tol, evaluation, name, cand)
+    return compare_bands([(render, aovs, evaluation)], tol, keep=True)
+
+
+def compare_bands(bands, tol, on_band=None, keep=False):
+    """:func:`compare`, band by band: ``bands`` yields (render (n, W, 3), render AOVs (name →
+    (n, W, 3)) or None, evaluation of the same n rows), top to bottom
+    (``evaluate.bands``). ``on_band(render, evaluation, judgement)`` is called with each
+    band's final judgement of the combined image (the report's pictures are written from
+    it). Memory holds one band: the metrics are sums, counts and extremes (``keep``: one
+    band, whose per-pixel errors stay in the metrics for :meth:`Metrics.counts` at another
+    tolerance)."""
+    parts = {}
+    evaluation = None
+    for render, aovs, evaluation in bands:
+        _check_shapes(render, evaluation)
+        coverage = np.asarray(evaluation.coverage, dtype=bool)
+        reference = np.asarray(evaluation.image, dtype=np.float64)
+        images = {}
+        for name, arr in (aovs or {}).items():
+            ref = getattr(evaluation, name, None)
+            if ref is None:
+                continue
+            arr = np.asarray(arr)
+            if arr.shape != reference.shape:
+                raise CompareError(f"the render's {name} AOV is {arr.shape[1]}x{arr.shape[0]}, "
+                                   f"the scene renders {reference.shape[1]}x{reference.shape[0]}")
+            images[name] = (arr, np.asarray(ref, np.float64))
+        # ranges are asked for where the combined image fails only: the AOVs are diagnostics
+        # (black under OSL), and a range found there would cost nine evaluations per pixel
+        cand, j = _with_float32_ranges(evaluation, render, reference, tol)
+        if j is None:
+            j = judge(render, reference, *_candidate_values(cand, "image"))
+        shares = {"image": _partial(render, reference, coverage, tol, evaluation, "image",
+                                    cand, j)}
+        for name, (arr, ref) in images.items():
+            shares[name] = _partial(arr, ref, coverage, tol, evaluation, name, cand)
+        for name, share in shares.items():
+            if not keep:
+                share["arrays"] = None     # the band's per-pixel errors go with the band
+            parts.setdefault(name, []).append(share)
+        if on_band is not None:
+            on_band(render, evaluation, j)
+    if evaluation is None:
+        raise CompareError("nothing to compare: no rows")
+    metrics = _combine(parts.pop("image"), tol, evaluation, keep)
+    for name, p in parts.items():
+        metrics.aovs[name] = _combine(p, tol, evaluation, keep)
     return metrics
 
 
@@ -534,6 +618,7 @@ def heatmap(render, evaluation, tol, judgement=None):
     candidate red, pixels within it only for a second candidate white, NaN/inf pixels magenta.
     Small images are enlarged (nearest neighbour) so the legend fits. To the right: the colour
     bar with decade labels and a white tick at the tolerance, and the three marks' swatches.
+    (:class:`Heatmap` makes it band by band.)
     """
     _check_shapes(render, evaluation)
     j = judgement
@@ -542,55 +627,86 @@ def heatmap(render, evaluation, tol, judgement=None):
         cand, j = _with_float32_ranges(evaluation, render, reference, tol)
         if j is None:
             j = judge(render, reference, *_candidate_values(cand, "image"))
-    finite = np.isfinite(j.best)
-    rgb = colormap(error_scale(np.where(finite, j.best, 0.0), tol))
-    rgb[j.second(tol)] = SECOND_COLOUR
-    rgb[finite & (j.best > tol)] = FAILED_COLOUR
-    rgb[~finite] = NONFINITE_COLOUR
-    h, w = rgb.shape[:2]
-    k = max(1, min(8, 256 // h))
-    rgb = np.repeat(np.repeat(rgb, k, axis=0), k, axis=1)
-    h, w = rgb.shape[:2]
+    h, w = j.best.shape
+    maker = Heatmap(w, h, tol)
+    return np.concatenate([maker.rows(j), maker.tail()])
 
-    font = 2  # glyph pixels are font × font: 3×5 glyphs become 6×10
-    marks = (("fail", FAILED_COLOUR), ("2nd", SECOND_COLOUR), ("nan", NONFINITE_COLOUR))
-    swatch_h = len(marks) * (5 * font + 6) + 4
-    canvas_h = max(h, 160 + swatch_h)
-    top, bottom = 5 * font // 2 + 4, canvas_h - swatch_h - (5 * font // 2 + 4)
-    lo = math.log10(tol) - DECADES
 
-    def y_of(value):
-        return int(round(top + (1 - (math.log10(value) - lo) / (2 * DECADES))
-                         * (bottom - top - 1)))
-
-    labels = []  # (y, text): decade ticks, the tolerance's one says "tol"
-    y_tol = y_of(tol)
-    tol_is_decade = abs(math.log10(tol) - round(math.log10(tol))) < 1e-9
-    if not tol_is_decade:
-        labels.append((y_tol, f"{_label(tol)} tol"))
-    for d in range(math.ceil(lo - 1e-9), math.floor(lo + 2 * DECADES + 1e-9) + 1):
-        y = y_of(10.0 ** d)
-        if tol_is_decade and d == round(math.log10(tol)):
-            labels.append((y, f"1e{d} tol"))
-        elif tol_is_decade or abs(y - y_tol) > 6 * font:
-            labels.append((y, f"1e{d}"))
-    text_w = max(len(t) for _, t in labels) * 4 * font
-    bar_x = w + 8
-    canvas = np.full((canvas_h, bar_x + 16 + 4 + text_w + 6, 3), 0.1)
-    canvas[:h, :w] = rgb
-    # the colour bar: high errors at the top
-    t = np.linspace(1.0, 0.0, bottom - top)
-    canvas[top:bottom, bar_x:bar_x + 16] = colormap(t)[:, None, :]
-    for y, text in labels:
-        canvas[y, bar_x + 12:bar_x + 20] = 1.0
-        _draw_text(canvas, text, bar_x + 22, y - 5 * font // 2, font)
-    canvas[y_tol, bar_x - 4:bar_x + 20] = 1.0  # the tolerance line crosses the whole bar
-    y = bottom + 5 * font // 2 + 8
-    for text, colour in marks:
-        canvas[y:y + 5 * font, bar_x:bar_x + 16] = colour
-        _draw_text(canvas, text, bar_x + 22, y, font)
-        y += 5 * font + 6
+def _display(canvas):
+    """Float display colours → uint8."""
     return np.round(np.clip(canvas, 0, 1) * 255).astype(np.uint8)
+
+
+class Heatmap:
+    """:func:`heatmap` band by band, for an image of ``width`` × ``height`` pixels judged at
+    ``tol``: :meth:`rows` (the canvas rows of one band's judgement, top to bottom), then
+    :meth:`tail` (the rows below the image when the legend is taller). ``shape`` is the
+    canvas's (H', W'). The legend is made once (a few bytes per canvas row)."""
+
+    def __init__(self, width, height, tol):
+        self.tol = tol
+        self.k = k = max(1, min(8, 256 // height))
+        self.w, self.h = w, h = width * k, height * k
+        font = 2  # glyph pixels are font × font: 3×5 glyphs become 6×10
+        marks = (("fail", FAILED_COLOUR), ("2nd", SECOND_COLOUR), ("nan", NONFINITE_COLOUR))
+        swatch_h = len(marks) * (5 * font + 6) + 4
+        canvas_h = max(h, 160 + swatch_h)
+        top, bottom = 5 * font // 2 + 4, canvas_h - swatch_h - (5 * font // 2 + 4)
+        lo = math.log10(tol) - DECADES
+
+        def y_of(value):
+            return int(round(top + (1 - (math.log10(value) - lo) / (2 * DECADES))
+                             * (bottom - top - 1)))
+
+        labels = []  # (y, text): decade ticks, the tolerance's one says "tol"
+        y_tol = y_of(tol)
+        tol_is_decade = abs(math.log10(tol) - round(math.log10(tol))) < 1e-9
+        if not tol_is_decade:
+            labels.append((y_tol, f"{_label(tol)} tol"))
+        for d in range(math.ceil(lo - 1e-9), math.floor(lo + 2 * DECADES + 1e-9) + 1):
+            y = y_of(10.0 ** d)
+            if tol_is_decade and d == round(math.log10(tol)):
+                labels.append((y, f"1e{d} tol"))
+            elif tol_is_decade or abs(y - y_tol) > 6 * font:
+                labels.append((y, f"1e{d}"))
+        text_w = max(len(t) for _, t in labels) * 4 * font
+        bar_x = 8          # in the legend, which starts at the image's right edge
+        legend = np.full((canvas_h, bar_x + 16 + 4 + text_w + 6, 3), 0.1)
+        # the colour bar: high errors at the top
+        t = np.linspace(1.0, 0.0, bottom - top)
+        legend[top:bottom, bar_x:bar_x + 16] = colormap(t)[:, None, :]
+        for y, text in labels:
+            legend[y, bar_x + 12:bar_x + 20] = 1.0
+            _draw_text(legend, text, bar_x + 22, y - 5 * font // 2, font)
+        legend[y_tol, bar_x - 4:bar_x + 20] = 1.0  # the tolerance line crosses the whole bar
+        y = bottom + 5 * font // 2 + 8
+        for text, colour in marks:
+            legend[y:y + 5 * font, bar_x:bar_x + 16] = colour
+            _draw_text(legend, text, bar_x + 22, y, font)
+            y += 5 * font + 6
+        self.legend = _display(legend)
+        self.shape = (canvas_h, w + legend.shape[1])
+        self._y = 0
+
+    def rows(self, j):
+        """The canvas rows of the next band: :class:`Judgement` ``j`` of (n, width) pixels →
+        (n·k, W', 3) uint8."""
+        tol = self.tol
+        finite = np.isfinite(j.best)
+        rgb = colormap(error_scale(np.where(finite, j.best, 0.0), tol))
+        rgb[j.second(tol)] = SECOND_COLOUR
+        rgb[finite & (j.best > tol)] = FAILED_COLOUR
+        rgb[~finite] = NONFINITE_COLOUR
+        k = self.k
+        rgb = _display(np.repeat(np.repeat(rgb, k, axis=0), k, axis=1))
+        y0, self._y = self._y, self._y + len(rgb)
+        return np.concatenate([rgb, self.legend[y0:self._y]], axis=1)
+
+    def tail(self):
+        """The canvas rows below the image (the legend's, where it is taller), (m, W', 3)."""
+        rest = self.legend[self.h:]
+        blank = _display(np.full((len(rest), self.w, 3), 0.1))
+        return np.concatenate([blank, rest], axis=1)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -630,30 +746,98 @@ def write_report(folder, render, evaluation, metrics, doc, *, images=None):
 
     Always ``report.json`` and ``diff.png`` (the heat-map); with ``images`` (default: when the
     render failed) also ``render.png``, ``reference.png`` and ``reference.exr``. Returns the
-    list of written paths.
+    list of written paths. (:class:`ReportWriter` writes one band by band.)
     """
-    from . import imageio
-
-    folder = Path(folder)
     if images is None:
         images = not doc.get("passed", False)
-    written = []
-    imageio.write_png(folder / "diff.png", heatmap(render, evaluation, metrics.tol,
-                                                   metrics._judgement))
-    written.append(folder / "diff.png")
-    if images:
-        imageio.write_png(folder / "render.png", render)
-        imageio.write_png(folder / "reference.png", evaluation.image)
-        imageio.write_exr(folder / "reference.exr", evaluation.image, evaluation_aovs(evaluation))
-        written += [folder / "render.png", folder / "reference.png", folder / "reference.exr"]
-    path = folder / "report.json"
-    tmp = path.with_name(".report.json.partial")
-    with open(tmp, "w", encoding="utf-8") as f:
-        json.dump({**doc, "files": [p.name for p in written] + ["report.json"]}, f, indent=1,
-                  allow_nan=False)
-    tmp.replace(path)
-    written.append(path)
-    return written
+    h, w = np.asarray(evaluation.image).shape[:2]
+    out = ReportWriter(folder, w, h, metrics.tol, tuple(evaluation_aovs(evaluation)),
+                       pictures=images)
+    try:
+        j = metrics._judgement
+        if j is None:
+            reference = np.asarray(evaluation.image, dtype=np.float64)
+            cand, j = _with_float32_ranges(evaluation, render, reference, metrics.tol)
+            if j is None:
+                j = judge(render, reference, *_candidate_values(cand, "image"))
+        out.add(render, evaluation, j)
+    except BaseException:
+        out.abort()
+        raise
+    return out.finish(doc, images)
+
+
+class ReportWriter:
+    """A report folder (:func:`write_report`) written band by band, as the bands are judged:
+    :meth:`add` per band (``compare_bands``' ``on_band``), then :meth:`finish` with the
+    report. With ``pictures`` the render, the reference and its EXR are written too, and kept
+    by :meth:`finish` when it is told to (or, by default, when the render failed); without,
+    only the heat-map. Nothing is in place until :meth:`finish`; :meth:`abort` leaves no
+    file."""
+
+    def __init__(self, folder, width, height, tol, aov_names=(), pictures=True):
+        from . import imageio
+
+        self.folder = Path(folder)
+        self.heat = Heatmap(width, height, tol)
+        self.writers = {}
+        try:
+            self.writers["diff.png"] = imageio.PngWriter(self.folder / "diff.png",
+                                                         self.heat.shape[1], self.heat.shape[0])
+            if pictures:
+                self.writers["render.png"] = imageio.PngWriter(self.folder / "render.png",
+                                                               width, height)
+                self.writers["reference.png"] = imageio.PngWriter(
+                    self.folder / "reference.png", width, height)
+                self.writers["reference.exr"] = imageio.ExrWriter(
+                    self.folder / "reference.exr", width, height, aov_names)
+        except BaseException:
+            self.abort()
+            raise
+
+    def add(self, render, evaluation, judgement):
+        """The next band: the render's rows, their evaluation and its judgement."""
+        w = self.writers
+        w["diff.png"].write(self.heat.rows(judgement))
+        if "render.png" in w:
+            w["render.png"].write(render)
+            w["reference.png"].write(evaluation.image)
+            w["reference.exr"].write(evaluation.image, evaluation_aovs(evaluation))
+
+    def finish(self, doc, images=None):
+        """Close the images (keeping the pictures when ``images``, default: when the render
+        failed) and write ``report.json``; returns the written paths."""
+        if images is None:
+            images = not doc.get("passed", False)
+        written = []
+        try:
+            self.writers["diff.png"].write(self.heat.tail())
+            for name in ("diff.png", "render.png", "reference.png", "reference.exr"):
+                writer = self.writers.pop(name, None)
+                if writer is None:
+                    continue
+                if name == "diff.png" or images:
+                    writer.close()
+                    written.append(self.folder / name)
+                else:
+                    writer.abort()
+        except BaseException:
+            self.abort()
+            raise
+        path = self.folder / "report.json"
+        tmp = path.with_name(".report.json.partial")
+        with open(tmp, "w", encoding="utf-8") as f:
+            json.dump({**doc, "files": [p.name for p in written] + ["report.json"]}, f,
+                      indent=1, allow_nan=False)
+        tmp.replace(path)
+        written.append(path)
+        return written
+
+    def abort(self):
+        """Give up: the images not yet in place are removed."""
+        for writer in self.writers.values():
+            writer.abort()
+        self.writers = {}
 
 
 def evaluation_aovs(evaluation):

@@ -19,6 +19,7 @@ import math
 import os
 import threading
 import time
+from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 
@@ -26,10 +27,11 @@ import numpy as np
 
 from . import accel, lighting, raster, shading, transform
 
-#: Bytes of memory one image pixel costs: the outputs (image and three terms, float64; ids;
-#: masks) are ~120 B/pixel, everything else is bounded by a strip (raster.STRIP_PIXELS) per
-#: thread. Measured (benchmarks/bench_evaluator.py, peak RSS): 1920×1080 with 100k triangles
-#: 398 MB, 3840×2160 with 1M triangles 1345 MB; see docs/performance.md.
+#: Bytes of memory one image pixel costs when the whole image is held (:func:`evaluate`, and
+#: every anti-aliased evaluation): the outputs (image and three terms, float64; ids; masks) are
+#: ~120 B/pixel. Evaluated band by band (:func:`bands`) a pixel costs nothing that stays:
+#: everything else is bounded by a strip (raster.STRIP_PIXELS) per thread. Measured
+#: (benchmarks/bench_evaluator.py, benchmarks/memory_peak.py, peak RSS): docs/performance.md.
 BYTES_PER_PIXEL = 160
 
 #: Fixed overhead: the interpreter with numpy, and per worker thread one strip's temporaries.
@@ -138,6 +140,7 @@ class Evaluation:
     timings: dict = field(default_factory=dict)
     evaluations: dict = field(default_factory=dict)
     context: tuple = field(default=None, repr=False, compare=False)
+    row0: int = 0
 
     def float32_ranges(self, pixels):
         """RANGE candidates at flat image ``pixels``: every triangle candidate there (the
@@ -163,10 +166,12 @@ class Evaluation:
         tri = np.concatenate([tri_img[own], cand.triangle[at]])
         if not len(pix):
             return Candidates.empty()
-        bary, position = raster.hits_at(scene.camera, geom.soup, tri, pix, (0.5, 0.5))
+        base = self.row0 * np.asarray(self.triangle).shape[1]   # the image's flat indices
+        bary, position = raster.hits_at(scene.camera, geom.soup, tri, pix + base, (0.5, 0.5))
         got = shading.shade_hits(scene, geom, tri, bary, position, lights, variants=False)
-        rows = _rows(pix, got.terms, tri, RANGE)
+        rows = _rows(pix + base, got.terms, tri, RANGE)
         _add_range(scene, geom, lights, rows, position, (0.5, 0.5))
+        rows.pixel = rows.pixel - base
         return rows
 
 
@@ -180,13 +185,16 @@ def sample_offsets(aa_samples):
     return [grid[first]] + grid[:first] + grid[first + 1:]
 
 
-def estimate_bytes(scene):
-    """Estimated peak memory (bytes) of :func:`evaluate` for this scene."""
+def estimate_bytes(scene, whole=False):
+    """Estimated peak memory (bytes) of evaluating this scene: band by band (:func:`bands`,
+    what the command line does), or with ``whole`` the whole image at once (:func:`evaluate`).
+    Anti-aliased, both hold the whole image."""
     w, h = transform.image_size(scene.camera)
     tris = sum(len(ob.triangles) for ob in scene.objects)
     # per triangle: world/camera corners, coefficients, normals (~ 1 kB with temporaries);
     # anti-aliased, the four terms' sums and envelopes (16 more (H, W, 3) float64 arrays)
-    per_pixel = BYTES_PER_PIXEL + (16 * 24 if scene.render.aa_samples > 1 else 0)
+    aa = scene.render.aa_samples > 1
+    per_pixel = (BYTES_PER_PIXEL if whole or aa else 0) + (16 * 24 if aa else 0)
     # each busy thread holds one strip's temporaries; an image smaller than a strip, less
     rows = max(1, raster.STRIP_PIXELS // max(w, 1))
     busy = min(threads(), -(-h // rows))
@@ -194,29 +202,21 @@ def estimate_bytes(scene):
     return int(BYTES_FIXED + busy * per_thread + w * h * per_pixel + tris * 1024)
 
 
-def available_bytes():
-    """MemAvailable from /proc/meminfo in bytes, or None where that file does not exist."""
-    try:
-        with open("/proc/meminfo", encoding="ascii") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        return None
-    return None
+def check_memory(scene, whole=False):
+    """Raise :class:`ResolutionTooLarge` before allocating anything if the evaluation (band by
+    band, or with ``whole`` the whole image) would need more than ``limits.MEMORY_CAP``."""
+    from . import limits
 
-
-def check_memory(scene):
-    """Raise :class:`ResolutionTooLarge` before allocating anything if the evaluation would not
-    fit in the available memory."""
-    need = estimate_bytes(scene)
-    have = available_bytes()
-    if have is not None and need > have:
+    need = estimate_bytes(scene, whole)
+    if need > limits.MEMORY_CAP:
         w, h = transform.image_size(scene.camera)
+        tris = sum(len(ob.triangles) for ob in scene.objects)
         raise ResolutionTooLarge(
-            f"resolution {w}x{h} ({w * h / 1e6:.1f} Mpixel) needs about {need / 2**30:.1f} GiB "
-            f"to evaluate, but only {have / 2**30:.1f} GiB is available (MemAvailable): lower "
-            f"camera.resolution_percentage or the resolution")
+            f"resolution {w}x{h} ({w * h / 1e6:.1f} Mpixel, {tris} triangles, "
+            f"{scene.render.aa_samples} sample{'s' * (scene.render.aa_samples != 1)}) needs "
+            f"about {need / 2**30:.1f} GiB to evaluate, more than the "
+            f"{limits.MEMORY_CAP / 2**30:g} GiB {limits.CAP_SCOPE}: lower "
+            f"camera.resolution_percentage, the resolution, the samples or the triangles")
 
 
 @dataclass
@@ -247,21 +247,53 @@ def threads():
     return max(1, min(os.cpu_count() or 1, 8))
 
 
-def _sample_pass(scene, geom, lights, offset, progress=None, workers=None):
-    """Rasterise and shade one sample offset, with every candidate a correct renderer may show
-    there (the nearest hit's tie variants, the band triangles, what lies behind open edges,
-    depth ties), strip by strip: memory stays bounded by a strip, and strips run in parallel
-    on ``workers`` threads (default :func:`threads`)."""
-    w, h = transform.image_size(scene.camera)
+@dataclass
+class _Strip:
+    """One strip of one sample pass: image rows r0 … r1 − 1, flat (n, ...) arrays of its own
+    pixels; its candidates' ``pixel`` are flat indices of the whole image."""
+
+    r0: int
+    r1: int
+    terms: lighting.Terms          # (n, 3) each, zero where nothing is hit
+    total: np.ndarray              # (n, 3), background where nothing is hit
+    triangle: np.ndarray           # (r1 − r0, W) int64, −1 for none
+    object: np.ndarray             # (r1 − r0, W) int64, −1 for none
+    ties: np.ndarray               # (n,) bool, the nearest hit is a terminator tie
+    candidates: Candidates
+    counts: dict
+    raster_seconds: float
+    shading_seconds: float
+
+
+def _in_order(work, items, workers):
+    """``work(*item)`` for every item, yielded in order, on ``workers`` threads with at most
+    ``workers`` results waiting: memory holds a few strips, never the image."""
+    if workers <= 1 or len(items) <= 1:
+        for item in items:
+            yield work(*item)
+        return
+    with ThreadPoolExecutor(max_workers=min(workers, len(items))) as pool:
+        pending = deque(pool.submit(work, *item) for item in items[:workers])
+        queued = iter(items[workers:])
+        while pending:
+            result = pending.popleft().result()
+            item = next(queued, None)
+            if item is not None:
+                pending.append(pool.submit(work, *item))
+            yield result
+
+
+def _pass_strips(scene, geom, lights, offset, progress=None, workers=None):
+    """Rasterise and shade one sample offset strip by strip (:class:`_Strip`, top to bottom),
+    with every candidate a correct renderer may show there (the nearest hit's tie variants,
+    the band triangles, what lies behind open edges, depth ties): memory stays bounded by a
+    few strips, and strips run in parallel on ``workers`` threads (default :func:`threads`).
+    Yields the set-up's seconds first, then the strips."""
     workers = threads() if workers is None else workers
     t0 = time.perf_counter()
     v = raster.view(scene.camera, geom.soup, offset, workers)
-    t_view = time.perf_counter() - t0
-    terms = lighting.Terms(*(np.zeros((h * w, 3)) for _ in range(3)))
-    total = np.zeros((h * w, 3))
-    triangle = np.full((h, w), -1, dtype=np.int64)
-    obj = np.full((h, w), -1, dtype=np.int64)
-    ties = np.zeros(h * w, dtype=bool)
+    yield time.perf_counter() - t0
+    w = v.width
     rows = raster.strips(v)
     lock = threading.Lock()
     done = [0]
@@ -270,48 +302,67 @@ def _sample_pass(scene, geom, lights, offset, progress=None, workers=None):
         t0 = time.perf_counter()
         rast = raster.rasterize_rows(v, r0, r1)
         t1 = time.perf_counter()
-        parts, counts = _shade_strip(scene, geom, lights, rast, r0 * w, terms, total, ties)
-        triangle[r0:r1], obj[r0:r1] = rast.triangle, rast.object
+        terms, total, ties, parts, counts = _shade_strip(scene, geom, lights, rast, r0 * w)
         if progress is not None:
             with lock:
                 done[0] += 1
                 progress(done[0], len(rows))
-        return parts, counts, t1 - t0, time.perf_counter() - t1
+        return _Strip(r0, r1, terms, total, rast.triangle, rast.object, ties,
+                      Candidates.concat(parts), counts, t1 - t0, time.perf_counter() - t1)
 
-    if workers > 1 and len(rows) > 1:
-        with ThreadPoolExecutor(max_workers=min(workers, len(rows))) as pool:
-            results = list(pool.map(lambda r: strip(*r), rows))
-    else:
-        results = [strip(*r) for r in rows]
+    yield from _in_order(strip, rows, workers)
+
+
+def _sample_pass(scene, geom, lights, offset, progress=None, workers=None):
+    """One sample pass as whole-image arrays (:class:`_Pass`): :func:`_pass_strips` put
+    together (the anti-aliased evaluation's windows need the whole pass)."""
+    w, h = transform.image_size(scene.camera)
+    terms = lighting.Terms(*(np.zeros((h * w, 3)) for _ in range(3)))
+    total = np.zeros((h * w, 3))
+    triangle = np.full((h, w), -1, dtype=np.int64)
+    obj = np.full((h, w), -1, dtype=np.int64)
+    ties = np.zeros(h * w, dtype=bool)
     counts = {"triangles": 0, "corners": 0, "pixels": 0}
-    parts = []
-    for p, c, _, _ in results:
-        parts += p
+    parts, t_raster, t_shading = [], 0.0, 0.0
+    stream = _pass_strips(scene, geom, lights, offset, progress, workers)
+    t_raster = next(stream)
+    for s in stream:
+        a, b = s.r0 * w, s.r1 * w
+        for name in ("ambient", "diffuse", "specular"):
+            getattr(terms, name)[a:b] = getattr(s.terms, name)
+        total[a:b], ties[a:b] = s.total, s.ties
+        triangle[s.r0:s.r1], obj[s.r0:s.r1] = s.triangle, s.object
+        parts.append(s.candidates)
         for k in counts:
-            counts[k] += c[k]
+            counts[k] += s.counts[k]
+        t_raster += s.raster_seconds
+        t_shading += s.shading_seconds
     return _Pass(terms, total, triangle, obj, ties, Candidates.concat(parts), counts,
-                 t_view + sum(r[2] for r in results), sum(r[3] for r in results))
+                 t_raster, t_shading)
 
 
-def _shade_strip(scene, geom, lights, rast, base, terms, total, ties):
-    """Shade one strip's raster (its pixels start at flat index ``base``) into the pass's
-    arrays; returns (candidate parts, counts)."""
+def _shade_strip(scene, geom, lights, rast, base):
+    """Shade one strip's raster (its pixels start at flat image index ``base``): (terms,
+    total, ties) of its own pixels, (candidate parts, counts)."""
     tri_img = rast.triangle.reshape(-1)
     covered = rast.hit_pixel
     tri = tri_img[covered]
     got = shading.shade_hits(scene, geom, tri, rast.hit_barycentric, rast.hit_position, lights)
     n = len(tri_img)
-    at = covered + base
-    total[base:base + n] = scene.render.background
+    terms = lighting.Terms(*(np.zeros((n, 3)) for _ in range(3)))
+    total = np.empty((n, 3))
+    ties = np.zeros(n, dtype=bool)
+    total[:] = scene.render.background
     if accel.enabled():
-        accel.scatter(at, got.terms, terms, total)
+        accel.scatter(covered, got.terms, terms, total)
     else:
         for name in ("ambient", "diffuse", "specular"):
-            getattr(terms, name)[base:base + n][covered] = getattr(got.terms, name)
+            getattr(terms, name)[covered] = getattr(got.terms, name)
         colour = np.add(got.terms.ambient, got.terms.diffuse)
         colour += got.terms.specular
-        total[base:base + n][covered] = colour
-    ties[at] = got.ties
+        total[covered] = colour
+    ties[covered] = got.ties
+    at = covered + base
     parts = [_rows(at[got.variant_of], got.variants, tri[got.variant_of], TIE)]
     extra = rast.extra
     hit = np.flatnonzero(extra.triangle >= 0)
@@ -328,7 +379,7 @@ def _shade_strip(scene, geom, lights, rast, base, terms, total, ties):
         parts.append(Candidates(extra.pixel[miss], np.broadcast_to(
             scene.render.background, (len(miss), 3)).copy(), zero, zero.copy(), zero.copy(),
             np.full(len(miss), -1, np.int64), np.full(len(miss), BEHIND, np.int8)))
-    return parts, got.counts
+    return terms, total, ties, parts, got.counts
 
 
 def _rows(pixel, terms, triangle, kind):
@@ -374,7 +425,8 @@ def _add_range(scene, geom, lights, rows, position, offset):
 AA_FOOTPRINT = {"cycles": 2.25, "eevee": 1.5, "evaluator": 0.5}
 
 def evaluate(scene, progress=None):
-    """Evaluate a :class:`blender_phong.scene.Scene`.
+    """Evaluate a :class:`blender_phong.scene.Scene`: the whole image at once (:func:`bands`
+    put together, the same bit for bit).
 
     progress : optional callable(done, total), called as work completes (units are arbitrary)
     returns : :class:`Evaluation`
@@ -386,8 +438,66 @@ def evaluate(scene, progress=None):
     filter footprint (``AA_FOOTPRINT``), widened by half a grid step of the local gradient.
     A renderer's filtered pixel is a weighted mean of its samples' colours with non-negative
     weights, so it lies inside; docs/verdict.md says what this can and cannot catch.
+
+    Its outputs hold ~120 bytes per pixel (float64 images): a whole 100-megapixel image is
+    12 GB, so :func:`check_memory` bounds it by ``limits.MEMORY_CAP``; the command line
+    works band by band instead (``blender_phong.stream``).
     """
-    check_memory(scene)
+    check_memory(scene, whole=True)
+    t_start = time.perf_counter()
+    w, h = transform.image_size(scene.camera)
+    parts = []
+    one = None
+    for band in bands(scene, progress, checked=True):
+        if band.row0 == 0 and len(band.image) == h:   # one band: the image itself
+            one = band
+            continue
+        if one is None:
+            one = _empty_evaluation(scene, h, w, band)
+        r0, r1 = band.row0, band.row0 + len(band.image)
+        for name in ("image", "ambient", "diffuse", "specular", "coverage", "edge",
+                     "triangle", "object", "ambiguous"):
+            getattr(one, name)[r0:r1] = getattr(band, name)
+        c = band.candidates
+        c.pixel = c.pixel + r0 * w
+        parts.append(c)
+        for k, v in band.timings.items():
+            one.timings[k] = one.timings.get(k, 0.0) + v
+        for k, v in band.evaluations.items():
+            one.evaluations[k] = one.evaluations.get(k, 0) + v
+    if parts:
+        one.candidates = Candidates.concat(parts)
+        one.row0 = 0
+    one.timings["total"] = time.perf_counter() - t_start
+    return one
+
+
+def _empty_evaluation(scene, h, w, band):
+    """An :class:`Evaluation` of ``h`` × ``w`` pixels for :func:`evaluate` to fill band by
+    band (its names, offsets and context from ``band``)."""
+    return Evaluation(image=np.zeros((h, w, 3)), ambient=np.zeros((h, w, 3)),
+                      diffuse=np.zeros((h, w, 3)), specular=np.zeros((h, w, 3)),
+                      coverage=np.zeros((h, w), bool), edge=np.zeros((h, w), bool),
+                      triangle=np.full((h, w), -1, np.int64),
+                      object=np.full((h, w), -1, np.int64), ambiguous=np.zeros((h, w), bool),
+                      object_names=band.object_names, offsets=band.offsets,
+                      timings={}, evaluations={}, context=band.context)
+
+
+def bands(scene, progress=None, checked=False):
+    """The evaluation of ``scene`` band by band, top to bottom: an :class:`Evaluation` of image
+    rows ``row0`` … ``row0 + len(image) − 1`` each, its candidates' ``pixel`` flat indices
+    within the band. Memory holds a few bands (``raster.STRIP_PIXELS`` pixels each, per
+    thread) and the scene's per-triangle set-up, never the image.
+
+    Anti-aliased (``render.aa_samples`` > 1) there is one band, the whole image: its filter
+    envelopes are windows over whole sample passes, so its memory grows with the pixels
+    (:func:`estimate_bytes`, bounded by ``limits.MEMORY_CAP``).
+
+    progress : optional callable(done, total); checked : the memory check is done already
+    """
+    if not checked:
+        check_memory(scene)
     w, h = transform.image_size(scene.camera)
     accel.prepare(w * h * scene.render.aa_samples, sum(len(ob.triangles) for ob in scene.objects))
     t_start = time.perf_counter()
@@ -396,31 +506,37 @@ def evaluate(scene, progress=None):
     lights = lighting.pack_lights(scene.lights)
     timings["prepare"] = time.perf_counter() - t_start
     if scene.render.aa_samples > 1:
-        return _supersampled(scene, geom, lights, timings, t_start, progress)
+        yield _supersampled(scene, geom, lights, timings, t_start, progress)
+        return
 
     def strip_progress(done, total):
         if progress is not None and total:
             progress(int(100 * done / total), 100)
 
-    one = _sample_pass(scene, geom, lights, (0.5, 0.5), strip_progress)
-    timings["raster"] += one.raster_seconds
-    timings["shading"] += one.shading_seconds
-    counts = dict(one.counts, candidates=len(one.candidates))
-    edge = np.zeros(h * w, dtype=bool)
-    edge[one.candidates.pixel] = True
+    stream = _pass_strips(scene, geom, lights, (0.5, 0.5), strip_progress)
+    timings["raster"] += next(stream)
+    names = tuple(ob.name for ob in scene.objects)
+    for s in stream:
+        n = s.r1 - s.r0
+        shape = (n, w, 3)
+        cand = s.candidates
+        cand.pixel = cand.pixel - s.r0 * w
+        edge = np.zeros(n * w, dtype=bool)
+        edge[cand.pixel] = True
+        timings["raster"] += s.raster_seconds
+        timings["shading"] += s.shading_seconds
+        yield Evaluation(image=s.total.reshape(shape), ambient=s.terms.ambient.reshape(shape),
+                         diffuse=s.terms.diffuse.reshape(shape),
+                         specular=s.terms.specular.reshape(shape),
+                         coverage=s.triangle >= 0, edge=edge.reshape(n, w),
+                         triangle=s.triangle, object=s.object,
+                         ambiguous=s.ties.reshape(n, w), candidates=cand,
+                         object_names=names, offsets=geom.soup.offsets, timings=timings,
+                         evaluations=dict(s.counts, candidates=len(cand)),
+                         context=(scene, geom, lights), row0=s.r0)
+        timings = {"raster": 0.0, "shading": 0.0}
     if progress is not None:
         progress(100, 100)
-    timings["total"] = time.perf_counter() - t_start
-    shape = (h, w, 3)
-    return Evaluation(image=one.total.reshape(shape), ambient=one.terms.ambient.reshape(shape),
-                      diffuse=one.terms.diffuse.reshape(shape),
-                      specular=one.terms.specular.reshape(shape),
-                      coverage=one.coverage, edge=edge.reshape(h, w),
-                      triangle=one.triangle, object=one.object,
-                      ambiguous=one.ties.reshape(h, w), candidates=one.candidates,
-                      object_names=tuple(ob.name for ob in scene.objects),
-                      offsets=geom.soup.offsets, timings=timings, evaluations=counts,
-                      context=(scene, geom, lights))
 
 
 def expanded_camera(camera, margin):

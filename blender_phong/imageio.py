@@ -10,7 +10,9 @@ says otherwise. Every failure to read or write a file raises :class:`ImageError`
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -111,85 +113,159 @@ MAX_CHANNELS = 1024
 
 
 def _rgb_of(arr, channels, path, layer):
+    return arr[..., _rgb_index(channels, path, layer)]
+
+
+def _rgb_index(channels, path, layer):
+    """The positions of R, G, B among a layer's ``channels`` (a grey image's one channel
+    three times), or ImageError saying why the layer is not a colour image."""
     if all(c in channels for c in "RGB"):
-        return arr[..., [channels.index(c) for c in "RGB"]]
+        return [channels.index(c) for c in "RGB"]
     name = f"layer {layer!r}" if layer else "the image"
     if len(channels) == 1 and channels[0].upper() in _NOT_COLOUR:
         raise ImageError(f"{path}: {name} holds {_NOT_COLOUR[channels[0].upper()]} (channel "
                          f"{channels[0]}), not a colour render: give the render with its R, G, "
                          f"B channels")
     if len(channels) == 1:  # a grey image (Y): the same value in R, G and B
-        return np.repeat(arr, 3, axis=2)
+        return [0, 0, 0]
     raise ImageError(f"{path}: {name} has channels {', '.join(channels)}, expected R, G, B")
 
 
+#: Bytes of pixels :meth:`ImageFile.rows` reads from a file at a time (a band's rows may lie
+#: in a data window far wider than the image).
+READ_BYTES = 64 * 2**20
+
+
+class ImageFile:
+    """An image file open for reading band by band: its headers checked (sizes, channels)
+    before any pixel is read, then :meth:`rows` reads display rows y0 … y1 − 1 of every
+    channel of every subimage, grouped into layers. Memory holds one band, whatever the
+    image's size. Blender 4.5 writes a multilayer EXR as one part with all passes; 5.x writes
+    one part per pass: both are read.
+
+    size : (width, height) of the display window
+    channels : layer → channel suffixes in the order :meth:`rows` gives them
+    srgb : whether the values are display-encoded sRGB (decoded to linear by :meth:`rows`)
+    """
+
+    def __init__(self, path):
+        oiio = _oiio()
+        self.path = path = Path(path)
+        if not path.exists():
+            raise ImageError(f"{path}: no such image file")
+        if path.is_dir():
+            raise ImageError(f"{path}: is a folder, expected an image file")
+        self._inp = inp = oiio.ImageInput.open(str(path))
+        if inp is None:
+            reason = _clean(_error(oiio)) or "unknown format"
+            raise ImageError(f"{path}: cannot read as an image ({reason})")
+        try:
+            self.size, self.need = _check_header(inp, path)
+            self._parts, columns, self.srgb = [], {}, False
+            subimage = 0
+            while inp.seek_subimage(subimage, 0):
+                spec = inp.spec()
+                colorspace = spec.get_string_attribute("oiio:ColorSpace", "").lower()
+                # 8/16-bit files are display-encoded (PNG's default is sRGB); compare in linear
+                srgb = spec.format.basetype in (oiio.UINT8, oiio.UINT16) and \
+                    "linear" not in colorspace
+                self.srgb |= srgb
+                self._parts.append((subimage, spec.y, spec.width, spec.height,
+                                    spec.x - spec.full_x, spec.y - spec.full_y, srgb))
+                for c, name in enumerate(spec.channelnames):
+                    layer, _, suffix = name.rpartition(".")
+                    columns.setdefault(layer, []).append((suffix, subimage, c))
+                subimage += 1
+            # seek_subimage past the last one leaves an error message behind: retrieve it so
+            # OpenImageIO does not print it at exit.
+            _error(inp)
+        except UnicodeDecodeError:  # a channel name or attribute of a corrupt header
+            self.close()
+            raise ImageError(f"{path}: its header holds names that are not text: the file is "
+                             f"corrupt") from None
+        except BaseException:
+            self.close()
+            raise
+        if not columns:
+            self.close()
+            raise ImageError(f"{path}: the image has no channels")
+        rank = {s: i for i, s in enumerate(_CHANNEL_ORDER)}
+        self._columns = {layer: sorted(cols, key=lambda sc: rank.get(sc[0].upper(), len(rank)))
+                         for layer, cols in columns.items()}
+        self.channels = {layer: tuple(s for s, _, _ in cols)
+                         for layer, cols in self._columns.items()}
+
+    def rows(self, y0, y1, layers=None):
+        """Display rows y0 … y1 − 1 (top first) of ``layers`` (default: all): layer →
+        (y1 − y0, W, C) float32; outside a subimage's data window, zeros (border renders).
+        The file is read :data:`READ_BYTES` at a time, the channels of ``layers`` only."""
+        oiio = _oiio()
+        layers = list(self._columns) if layers is None else list(layers)
+        wanted = {}
+        for layer in layers:
+            for _, sub, c in self._columns[layer]:
+                wanted.setdefault(sub, set()).add(c)
+        w, n = self.size[0], y1 - y0
+        bands = {}
+        for subimage, y, width, height, dx, dy, srgb in self._parts:
+            if subimage not in wanted:
+                continue
+            chans = sorted(wanted[subimage])
+            c0, c1 = chans[0], chans[-1] + 1
+            pick = [c - c0 for c in chans]
+            out = np.zeros((n, w, len(chans)), dtype=np.float32)
+            i0, i1 = max(y0 - dy, 0), min(y1 - dy, height)    # data rows in the band
+            xs, xe = max(dx, 0), min(dx + width, w)
+            step = max(1, READ_BYTES // (4 * width * (c1 - c0)))
+            for a in range(i0, i1 if xe > xs else i0, step):
+                b = min(a + step, i1)
+                pixels = self._inp.read_scanlines(subimage, 0, y + a, y + b, 0, c0, c1,
+                                                  oiio.FLOAT)
+                err = _error(self._inp)
+                if pixels is None or err:
+                    raise ImageError(f"{self.path}: the image data is truncated or corrupt "
+                                     f"({_clean(err) or 'read failed'})")
+                pixels = np.asarray(pixels, dtype=np.float32).reshape(b - a, width, c1 - c0)
+                out[a + dy - y0:b + dy - y0, xs:xe] = pixels[:, xs - dx:xe - dx][..., pick]
+            if srgb:
+                out = srgb_decode(out)
+            bands[subimage] = (out, {c: k for k, c in enumerate(chans)})
+        return {layer: np.ascontiguousarray(np.stack(
+            [bands[sub][0][..., bands[sub][1][c]] for _, sub, c in self._columns[layer]],
+            axis=2)) for layer in layers}
+
+    def close(self):
+        if self._inp is not None:
+            self._inp.close()
+            self._inp = None
+            _error(_oiio())
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
 def read_layers(path):
-    """Every channel of every subimage of ``path``, grouped into layers.
+    """Every channel of every subimage of ``path``, grouped into layers, the whole image
+    (within ``limits.MEMORY_CAP``).
 
     Returns (layers, channels, srgb): layer → (H, W, C) float32, layer → channel suffixes, and
-    whether the values were display-encoded sRGB (decoded to linear here). Blender 4.5 writes a
-    multilayer EXR as one part with all passes; 5.x writes one part per pass: both are read.
+    whether the values were display-encoded sRGB (decoded to linear here).
     """
-    oiio = _oiio()
-    path = Path(path)
-    if not path.exists():
-        raise ImageError(f"{path}: no such image file")
-    if path.is_dir():
-        raise ImageError(f"{path}: is a folder, expected an image file")
-    inp = oiio.ImageInput.open(str(path))
-    if inp is None:
-        reason = _clean(_error(oiio)) or "unknown format"
-        raise ImageError(f"{path}: cannot read as an image ({reason})")
-    columns = {}  # layer → list of (suffix, (H, W) array)
-    size = None
-    srgb = False
-    try:
-        size = _check_header(inp, path)
-        subimage = 0
-        while inp.seek_subimage(subimage, 0):
-            spec = inp.spec()
-            pixels = inp.read_image(subimage, 0, 0, spec.nchannels, oiio.FLOAT)
-            err = _error(inp)
-            if pixels is None or err:
-                raise ImageError(f"{path}: the image data is truncated or corrupt "
-                                 f"({_clean(err) or 'read failed'})")
-            pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width,
-                                                                  spec.nchannels)
-            pixels = _place_in_display_window(pixels, spec, size)
-            colorspace = spec.get_string_attribute("oiio:ColorSpace", "").lower()
-            if spec.format.basetype in (oiio.UINT8, oiio.UINT16) and "linear" not in colorspace:
-                # 8/16-bit files are display-encoded (PNG's default is sRGB); compare in linear.
-                pixels = srgb_decode(pixels)
-                srgb = True
-            for c, name in enumerate(spec.channelnames):
-                layer, _, suffix = name.rpartition(".")
-                columns.setdefault(layer, []).append((suffix, pixels[..., c]))
-            subimage += 1
-        # seek_subimage past the last one leaves an error message behind: retrieve it so
-        # OpenImageIO does not print it at exit.
-        _error(inp)
-    except UnicodeDecodeError:  # a channel name or attribute of a corrupt header
-        raise ImageError(f"{path}: its header holds names that are not text: the file is "
-                         f"corrupt") from None
-    finally:
-        inp.close()
-        _error(oiio)
-    if not columns:
-        raise ImageError(f"{path}: the image has no channels")
-    layers, channels = {}, {}
-    for layer, cols in columns.items():
-        rank = {s: i for i, s in enumerate(_CHANNEL_ORDER)}
-        cols = sorted(cols, key=lambda sc: rank.get(sc[0].upper(), len(rank)))
-        channels[layer] = tuple(s for s, _ in cols)
-        layers[layer] = np.ascontiguousarray(np.stack([a for _, a in cols], axis=2))
-    return layers, channels, srgb
+    with ImageFile(path) as f:
+        if (msg := limits.memory_refusal(f"{path}: reading its {f.size[0]}x{f.size[1]} pixels",
+                                         f.need)) is not None:
+            raise ImageError(msg)
+        return f.rows(0, f.size[1]), f.channels, f.srgb
 
 
 def _check_header(inp, path):
-    """The display size of an image from its headers, before any pixel is read: every
-    subimage's display window the same size, each window at most :data:`limits.MAX_SIDE`
-    pixels a side, and all the float32 pixels (data windows and the display windows they are
-    placed in) within the memory available. Raises ImageError naming the file."""
+    """(display size, bytes to read the whole image) of an image from its headers, before any
+    pixel is read: every subimage's display window the same size, each window at most
+    :data:`limits.MAX_SIDE` pixels a side, at most :data:`MAX_CHANNELS` channels. Raises
+    ImageError naming the file."""
     size, need, channels, subimage = None, 0, 0, 0
     while inp.seek_subimage(subimage, 0):
         spec = inp.spec()
@@ -212,24 +288,7 @@ def _check_header(inp, path):
     _error(inp)  # the seek past the last subimage leaves a message: clear it
     if size is None:
         raise ImageError(f"{path}: the image has no subimage")
-    if (msg := limits.memory_refusal(f"{path}: reading its {size[0]}x{size[1]} pixels",
-                                     need)) is not None:
-        raise ImageError(msg)
-    return size
-
-
-def _place_in_display_window(pixels, spec, size):
-    """EXR data windows may be smaller than the image (border renders): pad with zeros."""
-    w, h = size
-    x0, y0 = spec.x - spec.full_x, spec.y - spec.full_y
-    if (x0, y0, spec.width, spec.height) == (0, 0, w, h):
-        return pixels
-    out = np.zeros((h, w, pixels.shape[2]), dtype=np.float32)
-    xs, ys = max(x0, 0), max(y0, 0)
-    xe, ye = min(x0 + spec.width, w), min(y0 + spec.height, h)
-    if xe > xs and ye > ys:
-        out[ys:ye, xs:xe] = pixels[ys - y0:ye - y0, xs - x0:xe - x0]
-    return out
+    return size, need
 
 
 def find_combined(layers, channels, path="image"):
@@ -277,6 +336,32 @@ def read_render(path):
     return image
 
 
+class RenderFile(ImageFile):
+    """A render open for reading band by band (:meth:`band`), its combined layer and the
+    study's AOVs found and checked from the headers by :func:`read_render`'s rules; memory
+    holds one band."""
+
+    def __init__(self, path):
+        super().__init__(path)
+        try:
+            self.combined = find_combined(self.channels, self.channels, self.path)
+            self.aov_layers = _find_aovs(self.channels, self.combined)
+            self._rgb = {layer: _rgb_index(self.channels[layer], self.path, layer)
+                         for layer in (self.combined, *self.aov_layers.values())}
+        except BaseException:
+            self.close()
+            raise
+        self.srgb_decoded = self.srgb
+
+    def band(self, y0, y1):
+        """(rgb, aovs) of display rows y0 … y1 − 1: (y1 − y0, W, 3) float32 linear RGB of the
+        combined layer, and AOV name → (y1 − y0, W, 3) of those present."""
+        layers = self.rows(y0, y1, {self.combined, *self.aov_layers.values()})
+        rgb = layers[self.combined][..., self._rgb[self.combined]]
+        return rgb, {name: layers[layer][..., self._rgb[layer]]
+                     for name, layer in self.aov_layers.items()}
+
+
 def header_attributes(path):
     """The metadata of ``path``'s first subimage, {attribute name: value} (e.g. the
     ``cycles.*`` stamps Blender writes into an EXR); {} when the file cannot be opened."""
@@ -319,22 +404,8 @@ def write_exr(path, image, aovs=None):
         ``name.B`` (read back by :func:`read_render` as ``aovs[name]``).
     """
     image = _as_hwc(image, "image", path)
-    h, w = image.shape[:2]
-    names = ["R", "G", "B"]
-    planes = [image]
-    for name, arr in (aovs or {}).items():
-        arr = _as_hwc(arr, f"AOV {name!r}", path)
-        if arr.shape[:2] != (h, w):
-            raise ImageError(f"{path}: AOV {name!r} is {arr.shape[1]}x{arr.shape[0]}, "
-                             f"the image {w}x{h}")
-        names += [f"{name}.R", f"{name}.G", f"{name}.B"]
-        planes.append(arr)
-    data = np.ascontiguousarray(np.concatenate(planes, axis=2), dtype=np.float32)
-    oiio = _oiio()
-    spec = oiio.ImageSpec(w, h, len(names), oiio.FLOAT)
-    spec.channelnames = tuple(names)
-    spec.attribute("compression", "zip")
-    _write(path, spec, data)
+    with ExrWriter(path, image.shape[1], image.shape[0], tuple(aovs or ())) as out:
+        out.write(image, aovs)
 
 
 def write_png(path, image, *, encode=True):
@@ -343,18 +414,9 @@ def write_png(path, image, *, encode=True):
     image : (H, W, 3|4) float linear values, sRGB-encoded for viewing when ``encode`` (clipped to
         [0, 1]); or (H, W, 3|4) uint8 display values written as they are (heat-maps).
     """
-    arr = np.asarray(image)
-    if arr.ndim != 3 or arr.shape[2] not in (3, 4):
-        raise ImageError(f"{path}: expected an (H, W, 3) image, got shape {arr.shape}")
-    if arr.dtype != np.uint8:
-        if encode:
-            arr = srgb_encode(arr)
-        arr = np.round(np.clip(np.nan_to_num(arr, nan=0.0), 0.0, 1.0) * 255).astype(np.uint8)
-    oiio = _oiio()
-    h, w, c = arr.shape
-    spec = oiio.ImageSpec(w, h, c, oiio.UINT8)
-    spec.attribute("oiio:ColorSpace", "sRGB")
-    _write(path, spec, np.ascontiguousarray(arr))
+    arr = _as_png_band(image, path)
+    with PngWriter(path, arr.shape[1], arr.shape[0], arr.shape[2]) as out:
+        out.write(arr, encode=encode)
 
 
 def _as_hwc(arr, what, path):
@@ -364,33 +426,164 @@ def _as_hwc(arr, what, path):
     return arr
 
 
-def _write(path, spec, data):
-    """Write through a temporary file beside ``path`` so a failed write never leaves a
-    half-written image where a good one was."""
-    oiio = _oiio()
-    path = Path(path)
+def _as_png_band(arr, path):
+    arr = np.asarray(arr)
+    if arr.ndim != 3 or arr.shape[2] not in (3, 4):
+        raise ImageError(f"{path}: expected an (H, W, 3) image, got shape {arr.shape}")
+    return arr
+
+
+@contextlib.contextmanager
+def _quiet_stderr():
+    """File descriptor 2 to /dev/null for a while (C libraries write there directly)."""
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ImageError(f"{path}: cannot create the folder {path.parent} "
-                         f"({exc.strerror or exc})") from None
-    if not os.access(path.parent, os.W_OK):
-        raise ImageError(f"{path}: the folder {path.parent} is not writable")
-    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
-    out = oiio.ImageOutput.create(str(tmp))
-    if out is None:
-        raise ImageError(f"{path}: cannot write this format ({_clean(_error(oiio))})")
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):
+        yield
+        return
     try:
-        ok = out.open(str(tmp), spec) and out.write_image(data)
-        err = _error(out)
-        ok = out.close() and ok
-        if not ok or err:
-            reason = _clean(err or _error(out)) or "write failed"
-            raise ImageError(f"{path}: cannot write ({reason})")
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise ImageError(f"{path}: cannot write ({exc.strerror or exc})") from None
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+        yield
     finally:
-        _error(oiio)
-        if tmp.exists():
-            tmp.unlink()
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+class BandWriter:
+    """An image file written band by band, top to bottom (OpenImageIO scanlines), so memory
+    holds one band whatever the image's size. It is written to a temporary file beside
+    ``path`` and moved into place by :meth:`close` once complete, so a failed or interrupted
+    write never leaves a half-written image where a good one was (nor anything at all: leaving
+    the ``with`` block by an exception removes it)."""
+
+    def __init__(self, path, spec):
+        oiio = _oiio()
+        self.path = path = Path(path)
+        self.width, self.height = spec.width, spec.height
+        self.y = 0
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ImageError(f"{path}: cannot create the folder {path.parent} "
+                             f"({exc.strerror or exc})") from None
+        if not os.access(path.parent, os.W_OK):
+            raise ImageError(f"{path}: the folder {path.parent} is not writable")
+        self._tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
+        self._out = oiio.ImageOutput.create(str(self._tmp))
+        if self._out is None:
+            raise ImageError(f"{path}: cannot write this format ({_clean(_error(oiio))})")
+        try:
+            if not self._out.open(str(self._tmp), spec):
+                self._fail()
+        except BaseException:
+            self.abort()
+            raise
+
+    def _fail(self, reason=None):
+        reason = _clean(reason or _error(self._out)) or "write failed"
+        raise ImageError(f"{self.path}: cannot write ({reason})")
+
+    def _write(self, data):
+        """Write the next rows, ``data`` (n, W, C) of the file's pixel type."""
+        n = data.shape[0]
+        if data.shape[1] != self.width or self.y + n > self.height:
+            raise ImageError(f"{self.path}: a band of {data.shape[1]}x{n} pixels does not fit "
+                             f"rows {self.y}… of the {self.width}x{self.height} image")
+        try:
+            ok = self._out.write_scanlines(self.y, self.y + n, 0, np.ascontiguousarray(data))
+            err = _error(self._out)
+            if not ok or err:
+                self._fail(err)
+        except BaseException:
+            self.abort()
+            raise
+        self.y += n
+
+    def close(self):
+        """Finish the file and move it into place (every row must have been written)."""
+        if self._out is None:
+            return
+        try:
+            if self.y != self.height:
+                raise ImageError(f"{self.path}: only {self.y} of {self.height} rows written")
+            ok = self._out.close()
+            err = _error(self._out)
+            self._out = None
+            if not ok or err:
+                raise ImageError(f"{self.path}: cannot write ({_clean(err) or 'write failed'})")
+            os.replace(self._tmp, self.path)
+        except OSError as exc:
+            raise ImageError(f"{self.path}: cannot write ({exc.strerror or exc})") from None
+        finally:
+            self.abort()
+
+    def abort(self):
+        """Give up: nothing is left behind (the temporary file removed)."""
+        if self._out is not None:
+            # closing a file with rows missing makes libpng complain on stderr (the command
+            # line's one line is the error): the file is removed anyway
+            with _quiet_stderr():
+                self._out.close()
+            self._out = None
+        _error(_oiio())
+        if self._tmp.exists():
+            self._tmp.unlink()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, value, tb):
+        if kind is None:
+            self.close()
+        else:
+            self.abort()
+
+
+class ExrWriter(BandWriter):
+    """A linear float32 EXR (zip) of RGB and the AOVs ``aov_names`` (channels ``name.R``,
+    ``name.G``, ``name.B``), written band by band: :meth:`write` (image, aovs) per band."""
+
+    def __init__(self, path, width, height, aov_names=()):
+        oiio = _oiio()
+        self.aov_names = tuple(aov_names)
+        names = ["R", "G", "B"] + [f"{a}.{c}" for a in self.aov_names for c in "RGB"]
+        spec = oiio.ImageSpec(int(width), int(height), len(names), oiio.FLOAT)
+        spec.channelnames = tuple(names)
+        spec.attribute("compression", "zip")
+        super().__init__(path, spec)
+
+    def write(self, image, aovs=None):
+        """The next rows: ``image`` (n, W, 3) and ``aovs`` name → (n, W, 3), any float dtype
+        (stored as float32)."""
+        image = _as_hwc(image, "image", self.path)
+        h, w = image.shape[:2]
+        planes = [image]
+        for name in self.aov_names:
+            arr = _as_hwc((aovs or {})[name], f"AOV {name!r}", self.path)
+            if arr.shape[:2] != (h, w):
+                raise ImageError(f"{self.path}: AOV {name!r} is {arr.shape[1]}x{arr.shape[0]}, "
+                                 f"the image {w}x{h}")
+            planes.append(arr)
+        self._write(np.concatenate(planes, axis=2, dtype=np.float32))
+
+
+class PngWriter(BandWriter):
+    """An 8-bit sRGB PNG of ``channels`` (3 or 4) written band by band: :meth:`write`."""
+
+    def __init__(self, path, width, height, channels=3):
+        oiio = _oiio()
+        spec = oiio.ImageSpec(int(width), int(height), int(channels), oiio.UINT8)
+        spec.attribute("oiio:ColorSpace", "sRGB")
+        super().__init__(path, spec)
+
+    def write(self, image, *, encode=True):
+        """The next rows: float linear values, sRGB-encoded for viewing when ``encode``
+        (clipped to [0, 1]), or uint8 display values written as they are."""
+        arr = _as_png_band(image, self.path)
+        if arr.dtype != np.uint8:
+            if encode:
+                arr = srgb_encode(arr)
+            arr = np.round(np.clip(np.nan_to_num(arr, nan=0.0), 0.0, 1.0) * 255).astype(np.uint8)
+        self._write(arr)

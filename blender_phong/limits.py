@@ -5,14 +5,17 @@ allocation, a file written), so a refusal is one line naming the field, the valu
 bound (docs/bad-input.md lists them with their messages and tests):
 
 - image size: at most :data:`MAX_SIDE` pixels a side, at least :data:`MIN_RENDER_SIDE` for a
-  Blender render, and the memory the evaluation needs must be available;
+  Blender render;
+- memory: one fixed cap, :data:`MEMORY_CAP`, on what one evaluation, one Verify or compare,
+  and one read of an image or NPZ may need (estimated before anything is allocated), never
+  the memory that happens to be free;
 - anti-aliasing samples: a square number (the evaluator supersamples a √N × √N grid) up to
   :data:`MAX_SAMPLES`;
 - values that keep the formula finite: :func:`formula_bound` ≤ :data:`FORMULA_MAX` (float64, the
   evaluator) or the render's own float format (:data:`RENDER_FORMULA_MAX`), and world
   coordinates up to :data:`MAX_COORDINATE`;
 - memory read from headers before allocating (NPZ members, EXR windows): at most
-  :func:`memory_refusal`'s bound.
+  :data:`MEMORY_CAP` (:func:`memory_refusal`).
 """
 
 from __future__ import annotations
@@ -22,12 +25,27 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .evaluate import available_bytes, estimate_bytes
+from .evaluate import estimate_bytes
 
 #: Blender's largest render size, pixels a side (``RenderSettings.resolution_x`` hard maximum);
 #: it silently clamps anything larger, so the study refuses it instead. The evaluator takes the
 #: same bound for scene files, which also keeps every pixel count well inside int64.
 MAX_SIDE = 65536
+
+#: The most memory one evaluation, one Verify or compare (the evaluation, the render's rows,
+#: the verdict and the report's images, band by band), and one read of an image or NPZ may
+#: need: a fixed bound, the same on every machine and at every moment, so no input can make
+#: a process (a test, Blender's own behind the Verify button, a user's shell beside their other
+#: work) grow past it. The command line evaluates, judges and writes band by band, so its
+#: memory does not grow with the image (docs/performance.md: 10000 x 10000 in about what
+#: 1920 x 1080 needs); what still grows is the per-triangle set-up (~1 kB a triangle), an
+#: anti-aliased evaluation (whole sample passes, ~540 B a pixel) and a whole-image read.
+#: 4 GiB holds the largest study measured (3840 x 2160 with a million triangles: 1.5 GB) with
+#: room for three times its triangles, and fits beside Blender on an 8 GB machine.
+MEMORY_CAP = 4 * 2**30
+
+#: What :data:`MEMORY_CAP` bounds, for the messages that name it.
+CAP_SCOPE = "one evaluation, Verify or file read may use (blender_phong.limits.MEMORY_CAP)"
 
 #: Blender's smallest render size, pixels a side (the same property's hard minimum): it silently
 #: raises anything smaller.
@@ -207,23 +225,20 @@ def side_refusal(name, n, minimum=1):
     return None
 
 
-def memory_refusal(what, need, have=None):
-    """Why ``need`` bytes for ``what`` cannot be allocated, or None.
-
-    have : the bytes available (default: MemAvailable); with no way to know, nothing is refused.
-    """
-    have = available_bytes() if have is None else have
-    if have is None or need <= have:
-        return None
-    return (f"{what} needs {need / 2**30:.3g} GiB, but only {have / 2**30:.3g} GiB is available "
-            f"(MemAvailable)")
-
-
-def evaluation_refusal(width, height, triangles, samples=1, have=None):
-    """Why evaluating a ``width`` × ``height`` image of ``triangles`` triangles with ``samples``
-    anti-aliasing samples would not fit in the memory available (``evaluate.estimate_bytes``,
-    checked before rendering so that a render is never made that cannot be verified), or
+def memory_refusal(what, need, cap=None):
+    """Why ``need`` bytes for ``what`` are more than :data:`MEMORY_CAP` (or ``cap``), or
     None."""
+    cap = MEMORY_CAP if cap is None else cap
+    if need <= cap:
+        return None
+    return f"{what} needs {need / 2**30:.3g} GiB, more than the {cap / 2**30:g} GiB {CAP_SCOPE}"
+
+
+def evaluation_refusal(width, height, triangles, samples=1, cap=None):
+    """Why verifying a ``width`` × ``height`` image of ``triangles`` triangles with ``samples``
+    anti-aliasing samples would need more than :data:`MEMORY_CAP` (``evaluate.estimate_bytes``
+    of the band-by-band evaluation Verify makes, checked before rendering so that a render is
+    never made that cannot be verified), or None."""
     # the shape of a scene, as estimate_bytes reads it (tests/test_scene.py checks that the two
     # agree on a real scene)
     shape = SimpleNamespace(camera=SimpleNamespace(resolution_x=width, resolution_y=height,
@@ -232,7 +247,7 @@ def evaluation_refusal(width, height, triangles, samples=1, have=None):
                             render=SimpleNamespace(aa_samples=samples))
     shown = f", {triangles} triangles" if triangles else ""
     return memory_refusal(f"evaluating {width}x{height} pixels ({width * height / 1e6:.1f} "
-                          f"Mpixel{shown})", estimate_bytes(shape), have)
+                          f"Mpixel{shown})", estimate_bytes(shape), cap)
 
 
 def is_singular(linear):

@@ -143,20 +143,23 @@ def valid(tmp_path_factory):
             "aovs": {k: v.astype(np.float32) for k, v in compare.evaluation_aovs(ev).items()}}
 
 
-#: The memory the property tests let an input ask for: so that a valid but large request
-#: (a 4000² image is one) is refused quickly rather than evaluated for minutes, whatever the
-#: machine has. The refusals it exercises are the same as with the real MemAvailable.
+#: The memory cap the property tests give an input, counted as if the whole image were held
+#: (``estimate_bytes(..., whole=True)``): so that a valid but large request (a 4000² image,
+#: a resolution_percentage of 65536) is refused quickly rather than evaluated band by band
+#: for minutes. The refusal it exercises is the real one (``limits.MEMORY_CAP``'s check).
 BUDGET = 2 * 2**30
 
 
 @pytest.fixture
 def workdir(monkeypatch):
     """A function that gives each example a fresh copy of the valid study (and removes it);
-    the memory available is :data:`BUDGET`."""
+    the memory cap is :data:`BUDGET` for the whole image."""
     from blender_phong import evaluate, limits
 
-    monkeypatch.setattr(evaluate, "available_bytes", lambda: BUDGET)
-    monkeypatch.setattr(limits, "available_bytes", lambda: BUDGET)
+    whole = evaluate.estimate_bytes
+    monkeypatch.setattr(limits, "MEMORY_CAP", BUDGET)
+    monkeypatch.setattr(evaluate, "estimate_bytes", lambda scene, _=False: whole(scene, True))
+    monkeypatch.setattr(limits, "estimate_bytes", lambda scene, _=False: whole(scene, True))
     made = []
 
     def fresh(valid):

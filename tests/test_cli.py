@@ -248,14 +248,14 @@ def test_read_only_output_folder(capsys, study, tmp_path):
 
 
 def test_memory_refusal(capsys, tmp_path):
-    from blender_phong.evaluate import available_bytes
-
-    if available_bytes() is None:
-        pytest.skip("no /proc/meminfo: the evaluator cannot know the available memory")
-    # Blender's largest render (65536² = 4.3 Gpixel) needs about 2.5 TB to evaluate
-    study_scene(width=65536, height=65536).save(tmp_path / "scene.json")
+    # Blender's largest render (65536² = 4.3 Gpixel) anti-aliased holds whole sample passes:
+    # about 2.3 TB, far past the fixed cap (limits.MEMORY_CAP), whatever the machine has free
+    scene = study_scene(width=65536, height=65536)
+    scene.render.aa_samples = 4
+    scene.save(tmp_path / "scene.json")
     assert_bad_input(run(capsys, "evaluate", tmp_path / "scene.json", "-o",
-                         tmp_path / "r.exr"), "65536x65536", "GiB")
+                         tmp_path / "r.exr"), "65536x65536", "4 samples", "GiB",
+                     "more than the 4 GiB", "MEMORY_CAP")
     assert not (tmp_path / "r.exr").exists()
 
 
@@ -464,15 +464,11 @@ def test_render_request_is_refused_before_blender_starts(capsys, tmp_path, monke
 
 def test_a_render_too_large_to_verify_is_refused_before_blender_starts(capsys, tmp_path,
                                                                         monkeypatch):
-    from blender_phong.evaluate import available_bytes
-
-    if available_bytes() is None:
-        pytest.skip("no /proc/meminfo: the evaluator cannot know the available memory")
     monkeypatch.setenv("PHONG_STUDY_BPY_PYTHON", str(tmp_path / "no-python"))
-    # 50000² = 2.5 Gpixel: about 1.4 TB to evaluate at 600 B a pixel
+    # 50000² = 2.5 Gpixel anti-aliased: about 1.3 TB to verify at 540 B a pixel
     assert_bad_input(run(capsys, "render", "--demo", "sphere", "--resolution", "50000", "50000",
-                         "-o", tmp_path / "o"), "--resolution 50000 50000", "GiB",
-                     "could not be verified")
+                         "--samples", "4", "-o", tmp_path / "o"), "--resolution 50000 50000",
+                     "GiB", "MEMORY_CAP", "could not be verified")
     assert not (tmp_path / "o").exists()
 
 
@@ -525,19 +521,27 @@ def test_every_file_a_report_writes_is_guarded(capsys, study, tmp_path):
 
 
 def test_a_failed_command_leaves_no_folder_it_made(capsys, study, tmp_path, monkeypatch):
-    from blender_phong import evaluate
+    from blender_phong import evaluate, raster
 
-    def out_of_memory(scene, progress=None):
-        raise MemoryError("out of memory while shading")
+    bands = evaluate.bands
+    monkeypatch.setattr(raster, "STRIP_PIXELS", 32 * 4)   # bands of 4 rows
 
-    monkeypatch.setattr(evaluate, "evaluate", out_of_memory)
+    def failing_after_a_band(error):
+        def fail(scene, progress=None, checked=False):
+            stream = bands(scene, progress, checked)
+            yield next(stream)                  # one band is written, then it fails
+            raise error
+        return fail
+
+    monkeypatch.setattr(evaluate, "bands", failing_after_a_band(
+        MemoryError("out of memory while shading")))
     target = tmp_path / "new" / "deeper" / "ref.exr"
     assert_bad_input(run(capsys, "evaluate", study / "scene.json", "-o", target),
                      "out of memory while shading")
     assert not (tmp_path / "new").exists()
-    # an interrupted compare removes its new report folder the same way
-    monkeypatch.setattr(evaluate, "evaluate", lambda *a, **k: (_ for _ in ()).throw(
-        KeyboardInterrupt))
+    # an interrupted compare removes its new report folder (its half-written pictures in
+    # it) the same way
+    monkeypatch.setattr(evaluate, "bands", failing_after_a_band(KeyboardInterrupt()))
     code, _, err = run(capsys, "compare", study / "render.exr", study / "scene.json",
                        "--report", tmp_path / "rep" / "x")
     assert code == 130 and err.strip() == "blender-phong: interrupted"

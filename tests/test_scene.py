@@ -430,5 +430,5 @@ def test_the_memory_check_before_a_render_is_the_evaluators_own_estimate(aa):
     need = estimate_bytes(scene)
     w, h = scene.camera.size
     tris = sum(len(ob.triangles) for ob in scene.objects)
-    assert limits.evaluation_refusal(w, h, tris, aa, have=need) is None
-    assert "needs" in limits.evaluation_refusal(w, h, tris, aa, have=need - 1)
+    assert limits.evaluation_refusal(w, h, tris, aa, cap=need) is None
+    assert "needs" in limits.evaluation_refusal(w, h, tris, aa, cap=need - 1)

@@ -364,23 +364,24 @@ def test_scene_files_from_another_render(blends, tmp_path):
 
 
 def test_a_resolution_too_large_for_memory_is_refused_before_allocating(blends, tmp_path):
-    from blender_phong.evaluate import BYTES_PER_PIXEL, available_bytes
+    from blender_phong.evaluate import BYTES_PER_PIXEL
+    from blender_phong.limits import MEMORY_CAP
 
-    have = available_bytes()
-    if have is None:
-        pytest.skip("no /proc/meminfo: the evaluator cannot know the available memory")
     out, _, _ = render_ok(blends, tmp_path, "good")
-    # A side whose square needs 4x the available memory: the process could never allocate it.
-    side = math.isqrt(4 * have // BYTES_PER_PIXEL) + 1
+    # Anti-aliased, the evaluation holds whole sample passes (BYTES_PER_PIXEL and 16 float64
+    # RGB arrays a pixel): a side whose square needs 4x the fixed cap is refused, whatever
+    # the machine has free.
+    side = math.isqrt(4 * MEMORY_CAP // (BYTES_PER_PIXEL + 16 * 24)) + 1
     doc = json.loads((out / "scene.json").read_text())
     doc["camera"]["resolution_x"] = doc["camera"]["resolution_y"] = side
+    doc["render"]["aa_samples"] = 4
     (out / "scene.json").write_text(json.dumps(doc))
     code, _, err = cli("evaluate", out / "scene.json", "-o", tmp_path / "ref.exr", timeout=120)
-    assert_one_error_line(code, err, f"{side}x{side}", "needs about", "GiB", "available")
+    assert_one_error_line(code, err, f"{side}x{side}", "needs about", "GiB", "MEMORY_CAP")
     assert not (tmp_path / "ref.exr").exists()
     # verify refuses on loading the scene, before it reads render.exr
     code, _, err = cli("verify", out, timeout=120)
-    assert_one_error_line(code, err, f"{side}x{side}", "needs about", "GiB", "available")
+    assert_one_error_line(code, err, f"{side}x{side}", "needs about", "GiB", "MEMORY_CAP")
 
 
 # --- no stray files: refused, failed and interrupted renders leave nothing behind --------------
