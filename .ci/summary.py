@@ -2,7 +2,8 @@
 
 usage: python3 .ci/summary.py [--require-blender] [--real-blender=NAME] NAME=PATH [...]
 
-Prints one line per run and a closing ``total: N passed, N failed, N skipped`` line. Exits 1
+Prints one line per run (with the peak resident memory of its pytest process and of the
+largest child it waited for) and a closing ``total: N passed, N failed, N skipped`` line. Exits 1
 when any run failed, errored, stopped early (no JSON), ran no test, or, with
 ``--require-blender``, ran no Blender test: a bpy-wheel test, or for the run named by
 ``--real-blender=NAME`` (the real-Blender tier), a real-Blender test. Standard library only: it
@@ -38,9 +39,13 @@ def main(argv: list[str]) -> int:
             totals[key] += run[key]
         ran = (f"{run.get('real_blender_ran', 0)} real-Blender tests ran" if name in real
                else f"{run['blender_ran']} Blender tests ran")
+        memory = ""
+        if "peak_rss_mb" in run:
+            memory = (f", peak memory {run['peak_rss_mb']} MB (largest child "
+                      f"{run.get('peak_rss_children_mb', 0)} MB)")
         print(f"{name}: {run['environment']}: {run['passed']} passed, {run['failed']} failed, "
               f"{run['skipped']} skipped, {run['errors']} errors, "
-              f"{ran} (pytest exit {run['exitstatus']})")
+              f"{ran} (pytest exit {run['exitstatus']}){memory}")
         if run["failed"] or run["errors"] or run["exitstatus"] not in (0, 5):
             problems.append(f"{name} failed (pytest exit {run['exitstatus']})")
         if run["passed"] + run["failed"] == 0:

@@ -40,7 +40,7 @@ BYTES_PER_THREAD = 200 * 2**20
 
 
 class ResolutionTooLarge(MemoryError):
-    """The requested image would not fit in the memory available; the message says how much."""
+    """The evaluation would need more than ``limits.MEMORY_CAP``; the message says how much."""
 
 
 #: Candidate kinds (``Candidates.kind``): the raster's (BAND, BEHIND, DEPTH) and these.

@@ -3,7 +3,9 @@
 ``--blender=auto`` (default) skips ``@pytest.mark.blender`` tests when this Python has no bpy,
 ``require`` makes a missing bpy a usage error (``make test`` and CI use it, so a broken venv can
 never pass by skipping), ``off`` skips them always. ``--summary-json PATH`` writes the counts for
-``.ci/summary.py`` to add up over both venvs.
+``.ci/summary.py`` to add up over both venvs, with the peak memory of this pytest process and
+of its children. Every property test (``@given``) runs under a memory limit of its own
+(``tests/memory_limit.py``), so a runaway allocation fails that test instead of the run.
 """
 
 from __future__ import annotations
@@ -13,11 +15,16 @@ import json
 import os
 import platform
 import re
+import resource
 from pathlib import Path
 
 import pytest
+from memory_limit import limited
 
 from blender_phong.blender_runner import BlenderNotFound, bpy_python
+
+#: pytester: tests/test_memory_limit.py runs a whole session of this conftest.
+pytest_plugins = ("pytester",)
 
 #: What `_bpy_description` found, computed once per session.
 BPY = pytest.StashKey["str | None"]()
@@ -83,6 +90,25 @@ _HYPOTHESIS = {"tests": 0, "examples": 0}
 _CASES = re.compile(r"(\d+) passing, (\d+) failing, and (\d+) invalid test cases")
 
 
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_call(item):
+    # a property test draws inputs no one chose: it may not grow the process without bound
+    if getattr(getattr(item, "obj", None), "is_hypothesis_test", False):
+        with limited():
+            yield
+    else:
+        yield
+
+
+def peak_memory() -> dict:
+    """Peak resident memory (MB) of this process and of its waited-for children so far
+    (``ru_maxrss``: the largest single child, not a sum)."""
+    mb = 1024.0  # ru_maxrss is in kB on Linux
+    return {"peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / mb),
+            "peak_rss_children_mb":
+                round(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / mb)}
+
+
 def pytest_runtest_teardown(item):
     text = getattr(item, "hypothesis_statistics", None)
     if text:
@@ -113,6 +139,7 @@ def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Co
         "real_blender_ran": ran("real_blender"),
         "hypothesis_tests": _HYPOTHESIS["tests"],
         "hypothesis_examples": _HYPOTHESIS["examples"],
+        **peak_memory(),
     }
     bpy = config.stash[BPY] or "no bpy"
     head = f"Python {platform.python_version()}, {bpy}"
@@ -123,7 +150,8 @@ def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Co
         f"phong-study: {head}: {counts['passed']} passed, {counts['failed']} failed, "
         f"{counts['skipped']} skipped, {counts['errors']} errors "
         f"({blender_ran} Blender tests ran, {counts['real_blender_ran']} real-Blender tests ran, "
-        f"exit status {int(exitstatus)})")
+        f"exit status {int(exitstatus)}); peak memory {counts['peak_rss_mb']} MB, largest "
+        f"child {counts['peak_rss_children_mb']} MB")
     if _HYPOTHESIS["tests"]:
         terminalreporter.write_line(
             f"phong-study: hypothesis ran {_HYPOTHESIS['examples']} examples over "

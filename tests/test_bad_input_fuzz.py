@@ -5,7 +5,9 @@ cut or flipped), through ``blender-phong``. For every example:
 - exit 0 (or 1 where the answer is a verdict: compare) with a finite image, or exit 2 with one
   stderr line ``blender-phong: error: ...`` and no traceback (an unexpected exception would fail
   the test: the CLI runs in this process, its error handling included);
-- within a time bound (:data:`TIME_BOUND`, a bound against hangs, not a speed claim);
+- within a time bound (:data:`TIME_BOUND`, a bound against hangs, not a speed claim) and a
+  memory limit (tests/memory_limit.py: an allocation the bounds let through fails the example
+  instead of growing the process until the OOM killer ends the run);
 - no file that existed changes, and every new file is inside the output the arguments name.
 
 Each example runs in a fresh copy of the inputs. The examples are counted in the test summary
@@ -98,6 +100,9 @@ def assert_outcome(code, err, seconds, allowed=(0, 2)):
     if code == 2:
         lines = err.splitlines()
         assert len(lines) == 1 and lines[0].startswith("blender-phong: error: "), err
+        # every input is refused by a bound before it allocates: an allocation that failed
+        # (under this test's memory limit, tests/memory_limit.py) is a hole in the bounds
+        assert "Unable to allocate" not in err and "MemoryError" not in err, err
 
 
 def assert_inputs_kept(root, before, outputs):
