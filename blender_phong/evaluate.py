@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import copy
 import math
-import os
 import threading
 import time
 from collections import deque
@@ -25,18 +24,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import accel, lighting, raster, shading, transform
-
-#: Bytes of memory one image pixel costs when the whole image is held (:func:`evaluate`, and
-#: every anti-aliased evaluation): the outputs (image and three terms, float64; ids; masks) are
-#: ~120 B/pixel. Evaluated band by band (:func:`bands`) a pixel costs nothing that stays:
-#: everything else is bounded by a strip (raster.STRIP_PIXELS) per thread. Measured
-#: (benchmarks/bench_evaluator.py, benchmarks/memory_peak.py, peak RSS): docs/performance.md.
-BYTES_PER_PIXEL = 160
-
-#: Fixed overhead: the interpreter with numpy, and per worker thread one strip's temporaries.
-BYTES_FIXED = 200 * 2**20
-BYTES_PER_THREAD = 200 * 2**20
+from . import accel, lighting, limits, raster, shading, transform
+from .raster import threads
 
 
 class ResolutionTooLarge(MemoryError):
@@ -185,29 +174,10 @@ def sample_offsets(aa_samples):
     return [grid[first]] + grid[:first] + grid[first + 1:]
 
 
-def estimate_bytes(scene, whole=False):
-    """Estimated peak memory (bytes) of evaluating this scene: band by band (:func:`bands`,
-    what the command line does), or with ``whole`` the whole image at once (:func:`evaluate`).
-    Anti-aliased, both hold the whole image."""
-    w, h = transform.image_size(scene.camera)
-    tris = sum(len(ob.triangles) for ob in scene.objects)
-    # per triangle: world/camera corners, coefficients, normals (~ 1 kB with temporaries);
-    # anti-aliased, the four terms' sums and envelopes (16 more (H, W, 3) float64 arrays)
-    aa = scene.render.aa_samples > 1
-    per_pixel = (BYTES_PER_PIXEL if whole or aa else 0) + (16 * 24 if aa else 0)
-    # each busy thread holds one strip's temporaries; an image smaller than a strip, less
-    rows = max(1, raster.STRIP_PIXELS // max(w, 1))
-    busy = min(threads(), -(-h // rows))
-    per_thread = BYTES_PER_THREAD * min(1.0, w * h / raster.STRIP_PIXELS)
-    return int(BYTES_FIXED + busy * per_thread + w * h * per_pixel + tris * 1024)
-
-
 def check_memory(scene, whole=False):
     """Raise :class:`ResolutionTooLarge` before allocating anything if the evaluation (band by
     band, or with ``whole`` the whole image) would need more than ``limits.MEMORY_CAP``."""
-    from . import limits
-
-    need = estimate_bytes(scene, whole)
+    need = limits.estimate_bytes(scene, whole)
     if need > limits.MEMORY_CAP:
         w, h = transform.image_size(scene.camera)
         tris = sum(len(ob.triangles) for ob in scene.objects)
@@ -236,15 +206,6 @@ class _Pass:
     @property
     def coverage(self):
         return self.triangle >= 0
-
-
-def threads():
-    """Worker threads for the strips: ``$PHONG_STUDY_THREADS``, else one per core (numpy
-    releases the GIL inside its loops, so strips run in parallel)."""
-    env = os.environ.get("PHONG_STUDY_THREADS", "")
-    if env.strip().isdigit() and int(env) >= 1:
-        return int(env)
-    return max(1, min(os.cpu_count() or 1, 8))
 
 
 @dataclass
@@ -492,7 +453,7 @@ def bands(scene, progress=None, checked=False):
 
     Anti-aliased (``render.aa_samples`` > 1) there is one band, the whole image: its filter
     envelopes are windows over whole sample passes, so its memory grows with the pixels
-    (:func:`estimate_bytes`, bounded by ``limits.MEMORY_CAP``).
+    (``limits.estimate_bytes``, bounded by ``limits.MEMORY_CAP``).
 
     progress : optional callable(done, total); checked : the memory check is done already
     """

@@ -25,8 +25,6 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .evaluate import estimate_bytes
-
 #: Blender's largest render size, pixels a side (``RenderSettings.resolution_x`` hard maximum);
 #: it silently clamps anything larger, so the study refuses it instead. The evaluator takes the
 #: same bound for scene files, which also keeps every pixel count well inside int64.
@@ -46,6 +44,38 @@ MEMORY_CAP = 4 * 2**30
 
 #: What :data:`MEMORY_CAP` bounds, for the messages that name it.
 CAP_SCOPE = "one evaluation, Verify or file read may use (blender_phong.limits.MEMORY_CAP)"
+
+#: Bytes of memory one image pixel costs when the whole image is held (``evaluate.evaluate``,
+#: and every anti-aliased evaluation): the outputs (image and three terms, float64; ids;
+#: masks) are ~120 B/pixel. Evaluated band by band (``evaluate.bands``) a pixel costs nothing
+#: that stays: everything else is bounded by a strip (``raster.STRIP_PIXELS``) per thread.
+#: Measured (benchmarks/bench_evaluator.py, benchmarks/memory_peak.py, peak RSS):
+#: docs/performance.md.
+BYTES_PER_PIXEL = 160
+
+#: Fixed overhead: the interpreter with numpy, and per worker thread one strip's temporaries.
+BYTES_FIXED = 200 * 2**20
+BYTES_PER_THREAD = 200 * 2**20
+
+
+def estimate_bytes(scene, whole=False):
+    """Estimated peak memory (bytes) of evaluating ``scene`` (its camera's resolution, objects'
+    triangles and render's aa_samples are read): band by band (``evaluate.bands``, what the
+    command line does), or with ``whole`` the whole image at once (``evaluate.evaluate``).
+    Anti-aliased, both hold the whole image."""
+    from . import raster, transform
+
+    w, h = transform.image_size(scene.camera)
+    tris = sum(len(ob.triangles) for ob in scene.objects)
+    # per triangle: world/camera corners, coefficients, normals (~ 1 kB with temporaries);
+    # anti-aliased, the four terms' sums and envelopes (16 more (H, W, 3) float64 arrays)
+    aa = scene.render.aa_samples > 1
+    per_pixel = (BYTES_PER_PIXEL if whole or aa else 0) + (16 * 24 if aa else 0)
+    # each busy thread holds one strip's temporaries; an image smaller than a strip, less
+    rows = max(1, raster.STRIP_PIXELS // max(w, 1))
+    busy = min(raster.threads(), -(-h // rows))
+    per_thread = BYTES_PER_THREAD * min(1.0, w * h / raster.STRIP_PIXELS)
+    return int(BYTES_FIXED + busy * per_thread + w * h * per_pixel + tris * 1024)
 
 #: Blender's smallest render size, pixels a side (the same property's hard minimum): it silently
 #: raises anything smaller.
@@ -236,7 +266,7 @@ def memory_refusal(what, need, cap=None):
 
 def evaluation_refusal(width, height, triangles, samples=1, cap=None):
     """Why verifying a ``width`` × ``height`` image of ``triangles`` triangles with ``samples``
-    anti-aliasing samples would need more than :data:`MEMORY_CAP` (``evaluate.estimate_bytes``
+    anti-aliasing samples would need more than :data:`MEMORY_CAP` (:func:`estimate_bytes`
     of the band-by-band evaluation Verify makes, checked before rendering so that a render is
     never made that cannot be verified), or None."""
     # the shape of a scene, as estimate_bytes reads it (tests/test_scene.py checks that the two

@@ -27,6 +27,7 @@ Output images are stored top row first: window row j is image row ``height − 1
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -655,6 +656,15 @@ def view(camera, tris, offset=(0.5, 0.5), workers=1):
                 ok, ids, i0[ids],
                 i1[ids], j0[ids], j1[ids], uncertainty, widest, open_edges(tris, coef, ok),
                 depth_tie, key_lo, key_hi)
+
+
+def threads():
+    """Worker threads for the strips and the per-triangle set-up: ``$PHONG_STUDY_THREADS``,
+    else one per core (numpy releases the GIL inside its loops, so strips run in parallel)."""
+    env = os.environ.get("PHONG_STUDY_THREADS", "")
+    if env.strip().isdigit() and int(env) >= 1:
+        return int(env)
+    return max(1, min(os.cpu_count() or 1, 8))
 
 
 def strips(view, pixels=None):

@@ -159,11 +159,10 @@ BUDGET = 2 * 2**30
 def workdir(monkeypatch):
     """A function that gives each example a fresh copy of the valid study (and removes it);
     the memory cap is :data:`BUDGET` for the whole image."""
-    from blender_phong import evaluate, limits
+    from blender_phong import limits
 
-    whole = evaluate.estimate_bytes
+    whole = limits.estimate_bytes
     monkeypatch.setattr(limits, "MEMORY_CAP", BUDGET)
-    monkeypatch.setattr(evaluate, "estimate_bytes", lambda scene, _=False: whole(scene, True))
     monkeypatch.setattr(limits, "estimate_bytes", lambda scene, _=False: whole(scene, True))
     made = []
 

@@ -169,7 +169,7 @@ def test_a_render_read_band_by_band_is_the_render(tmp_path, monkeypatch, origin)
 
 def test_band_by_band_the_estimate_does_not_grow_with_the_image():
     big, small = demo.build("modes", (10000, 10000)), demo.build("modes", (1920, 1080))
-    assert evaluate.estimate_bytes(big) == evaluate.estimate_bytes(small) < limits.MEMORY_CAP
+    assert limits.estimate_bytes(big) == limits.estimate_bytes(small) < limits.MEMORY_CAP
     assert limits.evaluation_refusal(65536, 65536, 1_000_000) is None
     # the whole image at once is another matter: 100 Mpixel of float64 outputs
     with pytest.raises(evaluate.ResolutionTooLarge, match="MEMORY_CAP"):

@@ -423,7 +423,7 @@ def test_the_memory_check_before_a_render_is_the_evaluators_own_estimate(aa):
     # limits.evaluation_refusal (used before Blender renders) must refuse exactly where
     # evaluate.check_memory (used before evaluating) would: the same estimate.
     from blender_phong import limits
-    from blender_phong.evaluate import estimate_bytes
+    from blender_phong.limits import estimate_bytes
 
     scene = small_scene()
     scene.render = RenderInfo(engine="cycles", aa_samples=aa)

@@ -364,8 +364,7 @@ def test_scene_files_from_another_render(blends, tmp_path):
 
 
 def test_a_resolution_too_large_for_memory_is_refused_before_allocating(blends, tmp_path):
-    from blender_phong.evaluate import BYTES_PER_PIXEL
-    from blender_phong.limits import MEMORY_CAP
+    from blender_phong.limits import BYTES_PER_PIXEL, MEMORY_CAP
 
     out, _, _ = render_ok(blends, tmp_path, "good")
     # Anti-aliased, the evaluation holds whole sample passes (BYTES_PER_PIXEL and 16 float64
