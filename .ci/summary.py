@@ -41,7 +41,8 @@ def main(argv: list[str]) -> int:
                else f"{run['blender_ran']} Blender tests ran")
         memory = ""
         if "peak_rss_mb" in run:
-            memory = (f", peak memory {run['peak_rss_mb']} MB (largest child "
+            where = f" in {run['peak_rss_test']}" if run.get("peak_rss_test") else ""
+            memory = (f", peak memory {run['peak_rss_mb']} MB{where} (largest child "
                       f"{run.get('peak_rss_children_mb', 0)} MB)")
         print(f"{name}: {run['environment']}: {run['passed']} passed, {run['failed']} failed, "
               f"{run['skipped']} skipped, {run['errors']} errors, "

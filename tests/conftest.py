@@ -90,6 +90,10 @@ _HYPOTHESIS = {"tests": 0, "examples": 0}
 _CASES = re.compile(r"(\d+) passing, (\d+) failing, and (\d+) invalid test cases")
 
 
+#: The test during which this process's peak memory was last raised, and that peak (kB).
+_PEAK = {"test": None, "kb": 0}
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_call(item):
     # a property test draws inputs no one chose: it may not grow the process without bound
@@ -98,15 +102,24 @@ def pytest_runtest_call(item):
             yield
     else:
         yield
+    kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    if kb > _PEAK["kb"]:
+        _PEAK.update(test=item.nodeid, kb=kb)
 
 
 def peak_memory() -> dict:
-    """Peak resident memory (MB) of this process and of its waited-for children so far
-    (``ru_maxrss``: the largest single child, not a sum)."""
+    """Peak resident memory (MB) of this process, the test during which it was reached, and
+    the peak of its waited-for children so far (``ru_maxrss``: the largest single child, not a
+    sum; a forked child's count starts from its parent's size at the fork)."""
     mb = 1024.0  # ru_maxrss is in kB on Linux
     return {"peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / mb),
+            "peak_rss_test": _PEAK["test"],
             "peak_rss_children_mb":
                 round(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / mb)}
+
+
+def _reached_in(test: str | None) -> str:
+    return f" (reached in {test})" if test else ""
 
 
 def pytest_runtest_teardown(item):
@@ -150,8 +163,9 @@ def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Co
         f"phong-study: {head}: {counts['passed']} passed, {counts['failed']} failed, "
         f"{counts['skipped']} skipped, {counts['errors']} errors "
         f"({blender_ran} Blender tests ran, {counts['real_blender_ran']} real-Blender tests ran, "
-        f"exit status {int(exitstatus)}); peak memory {counts['peak_rss_mb']} MB, largest "
-        f"child {counts['peak_rss_children_mb']} MB")
+        f"exit status {int(exitstatus)}); peak memory {counts['peak_rss_mb']} MB"
+        f"{_reached_in(counts['peak_rss_test'])}, largest child "
+        f"{counts['peak_rss_children_mb']} MB")
     if _HYPOTHESIS["tests"]:
         terminalreporter.write_line(
             f"phong-study: hypothesis ran {_HYPOTHESIS['examples']} examples over "

@@ -122,10 +122,15 @@ def assert_inputs_kept(root, before, outputs):
 
 
 def assert_finite_image(path, size=None):
-    image = imageio.read_render(path)
-    assert np.all(np.isfinite(image.rgb))
+    # band by band, as the command line reads a render: an accepted 10-megapixel image would
+    # need a few GB read whole
+    with imageio.RenderFile(path) as image:
+        w, h = image.size
+        for y0 in range(0, h, 64):
+            rgb, _ = image.band(y0, min(y0 + 64, h))
+            assert np.all(np.isfinite(rgb))
     if size is not None:
-        assert image.size == tuple(size)
+        assert (w, h) == tuple(size)
 
 
 # --- the valid inputs ---------------------------------------------------------------------------
