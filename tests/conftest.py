@@ -3,7 +3,9 @@
 ``--blender=auto`` (default) skips ``@pytest.mark.blender`` tests when this Python has no bpy,
 ``require`` makes a missing bpy a usage error (``make test`` and CI use it, so a broken venv can
 never pass by skipping), ``off`` skips them always. ``--summary-json PATH`` writes the counts for
-``.ci/summary.py`` to add up over both venvs.
+``.ci/summary.py`` to add up over both venvs, with the peak memory of this pytest process and
+of its children. Every property test (``@given``) runs under a memory limit of its own
+(``tests/memory_limit.py``), so a runaway allocation fails that test instead of the run.
 """
 
 from __future__ import annotations
@@ -13,11 +15,16 @@ import json
 import os
 import platform
 import re
+import resource
 from pathlib import Path
 
 import pytest
+from memory_limit import limited
 
 from blender_phong.blender_runner import BlenderNotFound, bpy_python
+
+#: pytester: tests/test_memory_limit.py runs a whole session of this conftest.
+pytest_plugins = ("pytester",)
 
 #: What `_bpy_description` found, computed once per session.
 BPY = pytest.StashKey["str | None"]()
@@ -83,6 +90,38 @@ _HYPOTHESIS = {"tests": 0, "examples": 0}
 _CASES = re.compile(r"(\d+) passing, (\d+) failing, and (\d+) invalid test cases")
 
 
+#: The test during which this process's peak memory was last raised, and that peak (kB).
+_PEAK = {"test": None, "kb": 0}
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_call(item):
+    # a property test draws inputs no one chose: it may not grow the process without bound
+    if getattr(getattr(item, "obj", None), "is_hypothesis_test", False):
+        with limited():
+            yield
+    else:
+        yield
+    kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    if kb > _PEAK["kb"]:
+        _PEAK.update(test=item.nodeid, kb=kb)
+
+
+def peak_memory() -> dict:
+    """Peak resident memory (MB) of this process, the test during which it was reached, and
+    the peak of its waited-for children so far (``ru_maxrss``: the largest single child, not a
+    sum; a forked child's count starts from its parent's size at the fork)."""
+    mb = 1024.0  # ru_maxrss is in kB on Linux
+    return {"peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / mb),
+            "peak_rss_test": _PEAK["test"],
+            "peak_rss_children_mb":
+                round(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / mb)}
+
+
+def _reached_in(test: str | None) -> str:
+    return f" (reached in {test})" if test else ""
+
+
 def pytest_runtest_teardown(item):
     text = getattr(item, "hypothesis_statistics", None)
     if text:
@@ -113,6 +152,7 @@ def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Co
         "real_blender_ran": ran("real_blender"),
         "hypothesis_tests": _HYPOTHESIS["tests"],
         "hypothesis_examples": _HYPOTHESIS["examples"],
+        **peak_memory(),
     }
     bpy = config.stash[BPY] or "no bpy"
     head = f"Python {platform.python_version()}, {bpy}"
@@ -123,7 +163,9 @@ def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Co
         f"phong-study: {head}: {counts['passed']} passed, {counts['failed']} failed, "
         f"{counts['skipped']} skipped, {counts['errors']} errors "
         f"({blender_ran} Blender tests ran, {counts['real_blender_ran']} real-Blender tests ran, "
-        f"exit status {int(exitstatus)})")
+        f"exit status {int(exitstatus)}); peak memory {counts['peak_rss_mb']} MB"
+        f"{_reached_in(counts['peak_rss_test'])}, largest child "
+        f"{counts['peak_rss_children_mb']} MB")
     if _HYPOTHESIS["tests"]:
         terminalreporter.write_line(
             f"phong-study: hypothesis ran {_HYPOTHESIS['examples']} examples over "

@@ -6,7 +6,9 @@ cut or flipped), through ``blender-phong``. For every example:
 - exit 0 (or 1 where the answer is a verdict: compare) with a finite image, or exit 2 with one
   stderr line ``blender-phong: error: ...`` and no traceback (an unexpected exception would fail
   the test: the CLI runs in this process, its error handling included);
-- within a time bound (:data:`TIME_BOUND`, a bound against hangs, not a speed claim);
+- within a time bound (:data:`TIME_BOUND`, a bound against hangs, not a speed claim) and a
+  memory limit (tests/memory_limit.py: an allocation the bounds let through fails the example
+  instead of growing the process until the OOM killer ends the run);
 - no file that existed changes, and every new file is inside the output the arguments name.
 
 Each example runs in a fresh copy of the inputs. The examples are counted in the test summary
@@ -100,6 +102,9 @@ def assert_outcome(code, err, seconds, allowed=(0, 2)):
         lines = err.splitlines()
         assert len(lines) == 1 and lines[0].startswith("blender-phong: error: "), err
         assert "internal error" not in err, err  # a bug (exit 2 too) is not bad input
+        # every input is refused by a bound before it allocates: an allocation that failed
+        # (under this test's memory limit, tests/memory_limit.py) is a hole in the bounds
+        assert "Unable to allocate" not in err and "MemoryError" not in err, err
 
 
 def assert_inputs_kept(root, before, outputs):
@@ -119,10 +124,15 @@ def assert_inputs_kept(root, before, outputs):
 
 
 def assert_finite_image(path, size=None):
-    image = imageio.read_render(path)
-    assert np.all(np.isfinite(image.rgb))
+    # band by band, as the command line reads a render: an accepted 10-megapixel image would
+    # need a few GB read whole
+    with imageio.RenderFile(path) as image:
+        w, h = image.size
+        for y0 in range(0, h, 64):
+            rgb, _ = image.band(y0, min(y0 + 64, h))
+            assert np.all(np.isfinite(rgb))
     if size is not None:
-        assert image.size == tuple(size)
+        assert (w, h) == tuple(size)
 
 
 # --- the valid inputs ---------------------------------------------------------------------------
@@ -145,20 +155,22 @@ def valid(tmp_path_factory):
             "aovs": {k: v.astype(np.float32) for k, v in compare.evaluation_aovs(ev).items()}}
 
 
-#: The memory the property tests let an input ask for: so that a valid but large request
-#: (a 4000² image is one) is refused quickly rather than evaluated for minutes, whatever the
-#: machine has. The refusals it exercises are the same as with the real MemAvailable.
+#: The memory cap the property tests give an input, counted as if the whole image were held
+#: (``estimate_bytes(..., whole=True)``): so that a valid but large request (a 4000² image,
+#: a resolution_percentage of 65536) is refused quickly rather than evaluated band by band
+#: for minutes. The refusal it exercises is the real one (``limits.MEMORY_CAP``'s check).
 BUDGET = 2 * 2**30
 
 
 @pytest.fixture
 def workdir(monkeypatch):
     """A function that gives each example a fresh copy of the valid study (and removes it);
-    the memory available is :data:`BUDGET`."""
-    from blender_phong import evaluate, limits
+    the memory cap is :data:`BUDGET` for the whole image."""
+    from blender_phong import limits
 
-    monkeypatch.setattr(evaluate, "available_bytes", lambda: BUDGET)
-    monkeypatch.setattr(limits, "available_bytes", lambda: BUDGET)
+    whole = limits.estimate_bytes
+    monkeypatch.setattr(limits, "MEMORY_CAP", BUDGET)
+    monkeypatch.setattr(limits, "estimate_bytes", lambda scene, _=False: whole(scene, True))
     made = []
 
     def fresh(valid):
