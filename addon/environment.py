@@ -1,5 +1,6 @@
 """What the running Blender offers the study: OSL, an OpenImageIO to read renders with, and a
-Python for the evaluator. One place, so the panels, the operators and Verify agree.
+Python for the evaluator (and the compiled kernels' cache). One place, so the panels, the
+operators and Verify agree.
 
 Blenders come three ways, and each is handled by what it actually offers, not by its name:
 - blender.org builds bundle Python, numpy and OpenImageIO inside Blender's folder, with OSL;
@@ -89,3 +90,23 @@ def imageio():
         raise RuntimeError(problem)
     from blender_phong import imageio as module
     return module
+
+
+def evaluator_env():
+    """Variables Verify's evaluator child needs besides this process's environment.
+
+    The platform zips carry numba's and llvmlite's wheels (tools/build_extension.py), which
+    Blender unpacks beside ``blender_phong``, so the child finds them on the path it already
+    gets. numba caches its compiled kernels; ``NUMBA_CACHE_DIR`` puts that cache in this
+    extension's own user folder (``bpy.utils.extension_path_user``) rather than beside the
+    installed wheels, so compiling (about 5 s) happens once per machine and version, and the
+    cache lives where Blender keeps an extension's data. An existing ``$NUMBA_CACHE_DIR`` is
+    kept; bpy-as-a-module (no extension) gets nothing."""
+    package = __package__ or ""
+    if not package.startswith("bl_ext.") or os.environ.get("NUMBA_CACHE_DIR"):
+        return {}
+    try:
+        folder = bpy.utils.extension_path_user(package, path="numba-cache", create=True)
+    except (ValueError, OSError):
+        return {}
+    return {"NUMBA_CACHE_DIR": folder}

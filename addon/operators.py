@@ -411,7 +411,9 @@ class PHONG_OT_verify(_SteppedOperator, Operator):
         settings.summary = result.summary
         settings.last_mode = f"{_modes_label(materials)}, {settings.engine.title()}"
         level = "INFO" if result.passed else "WARNING"
-        self.report({level}, f"Verify {result.summary} (render {seconds:.2f} s)")
+        path = result.raw.get("evaluator")
+        self.report({level}, f"Verify {result.summary} (render {seconds:.2f} s"
+                    + (f", evaluator: {path})" if path else ")"))
         return {"FINISHED"}
 
 

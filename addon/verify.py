@@ -71,7 +71,8 @@ def child_env():
     """This environment plus the folder holding ``blender_phong`` on PYTHONPATH.
 
     Inside Blender, ``blender_phong`` comes from the extension's wheel folder, which a fresh
-    Python does not search by itself.
+    Python does not search by itself; numba and llvmlite, where the platform's zip carries
+    them, sit in the same folder (and their cache: ``environment.evaluator_env``).
     """
     import importlib.util
     env = dict(os.environ)
@@ -81,6 +82,7 @@ def child_env():
         paths = [root] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]
         env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(paths))
     env.setdefault("PYTHONNOUSERSITE", "1")
+    env.update(environment.evaluator_env())
     return env
 
 

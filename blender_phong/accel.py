@@ -73,6 +73,8 @@ def _load():
             from . import _kernels as kernels
         except ImportError as exc:        # numba not installed: the numpy path
             _kernels, _reason = False, f"numba not installed: {exc.name or exc}"
+        except OSError as exc:            # llvmlite's library does not load on this system
+            _kernels, _reason = False, f"numba does not load here: {exc}"
         else:
             _kernels = kernels
     return _kernels or None

@@ -420,8 +420,11 @@ def cmd_verify(args):
                    [render_path, out_dir / "render.json", *scene.files])
     report_dir = out_folder(report, "report folder")
     ev = _evaluate(scene, args)
+    from .accel import status  # which path evaluated: the report says (docs/performance.md)
+
     return _compare_and_report(args, render, scene, ev, render_path, scene_path, report_dir,
-                               extra={"render_info": _render_info(out_dir / "render.json")})
+                               extra={"render_info": _render_info(out_dir / "render.json"),
+                                      "evaluator": status()})
 
 
 def _render_info(path):

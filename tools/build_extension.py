@@ -1,11 +1,22 @@
-"""Build the installable Blender extension: ``dist/phong_study-<version>.zip``.
+"""Build the installable Blender extension: ``dist/phong_study-<version>.zip`` and, per platform,
+``dist/phong_study-<version>-<platform>.zip`` with the evaluator's compiled kernels.
 
     python -m tools.build_extension [--output-dir dist] [--no-validate]
+        [--platform linux-x64 ... | --platform all] [--python 3.14 ...]
 
 What goes in:
 - the add-on folder ``addon/`` at the zip's root (``blender_manifest.toml`` next to
   ``__init__.py``), without caches;
-- ``wheels/blender_phong-<version>-py3-none-any.whl``, the pure evaluator, built here.
+- ``wheels/blender_phong-<version>-py3-none-any.whl``, the pure evaluator, built here;
+- with ``--platform``: one zip per platform (as ``blender --command extension build
+  --split-platforms`` makes them: ``platforms = [that one]`` in its manifest), which also carries
+  numba's and llvmlite's wheels for that platform and each Python in ``PYTHONS`` (the Pythons
+  Blender runs: 3.11 in 4.5 and 5.0, 3.13 in 5.1 and later, 3.14 in distributions' builds).
+  Blender's installer unpacks only the wheels of the running Python and platform, and Verify's
+  evaluator child then finds numba beside ``blender_phong`` (``addon/verify.py``). The wheels
+  come from PyPI through ``pip download`` into a cache outside the repository
+  (``$PHONG_STUDY_WHEEL_CACHE``, default ``~/.cache/phong-study/extension-wheels``), downloaded
+  once per machine; a build that cannot reach PyPI stops with one line saying so.
 
 Why build the wheel by hand rather than with pip: the project's pyproject also packages the
 add-on as ``phong_study`` (for the bpy wheel), which must not travel twice. And the wheel carries
@@ -26,6 +37,8 @@ import hashlib
 import importlib.util
 import io
 import os
+import re
+import shutil
 import subprocess
 import sys
 import tomllib
@@ -41,6 +54,22 @@ CORE_NAME = "blender_phong"
 _DATE_TIME = (1980, 1, 1, 0, 0, 0)
 _SKIP_DIRS = {"__pycache__", ".pytest_cache", ".ruff_cache"}
 _SKIP_SUFFIXES = {".pyc", ".pyo"}
+
+#: The compiled kernels' packages, pinned to the versions tests/test_accel.py checks.
+ACCEL_PACKAGES = ("numba==0.68.1", "llvmlite==0.50.0")
+#: The Pythons of the Blenders the extension supports (blender_version_min 4.5).
+PYTHONS = ("3.11", "3.13", "3.14")
+#: Blender's platform names (the manifest's ``platforms``): the pip platform tag whose wheels
+#: run there, and the Pythons of PYTHONS that PyPI has numba and llvmlite wheels for (none for
+#: Windows on Arm's 3.11, none at all for Intel Macs: those Blenders run the portable zip's
+#: numpy path, as every platform not listed here does).
+PLATFORMS = {
+    "linux-x64": ("manylinux_2_28_x86_64", PYTHONS),
+    "linux-arm64": ("manylinux_2_28_aarch64", PYTHONS),
+    "windows-x64": ("win_amd64", PYTHONS),
+    "windows-arm64": ("win_arm64", ("3.13", "3.14")),
+    "macos-arm64": ("macosx_14_0_arm64", PYTHONS),
+}
 
 
 class BuildError(Exception):
@@ -61,7 +90,8 @@ def _files(folder: Path) -> list[Path]:
 
 def _write(zf: zipfile.ZipFile, arcname: str, data: bytes) -> None:
     info = zipfile.ZipInfo(arcname, date_time=_DATE_TIME)
-    info.compress_type = zipfile.ZIP_DEFLATED
+    # Wheels are zips already: deflating them again gains nothing and costs seconds.
+    info.compress_type = zipfile.ZIP_STORED if arcname.endswith(".whl") else zipfile.ZIP_DEFLATED
     info.external_attr = 0o644 << 16
     zf.writestr(info, data)
 
@@ -121,8 +151,87 @@ def read_manifest() -> dict:
         raise BuildError(f"cannot read {path}: {exc}") from exc
 
 
-def build_extension(output_dir: Path) -> Path:
-    """Write the extension zip into ``output_dir`` and return its path."""
+def wheel_cache() -> Path:
+    """Where downloaded wheels are kept between builds (outside the repository)."""
+    override = os.environ.get("PHONG_STUDY_WHEEL_CACHE")
+    return Path(override) if override else Path.home() / ".cache" / "phong-study" / \
+        "extension-wheels"
+
+
+def accel_wheels(platform: str, python: str) -> list[Path]:
+    """numba's and llvmlite's wheels (``ACCEL_PACKAGES``) for Blender platform ``platform`` and
+    Python ``python`` ("3.14"): from the cache, else downloaded from PyPI into it."""
+    folder = wheel_cache() / platform / python
+    names = [spec.split("==")[0] for spec in ACCEL_PACKAGES]
+
+    def cached() -> list[Path] | None:
+        found = [sorted(folder.glob(f"{spec.replace('==', '-')}-*.whl")) for spec in
+                 ACCEL_PACKAGES]
+        return [hits[0] for hits in found] if all(len(hits) == 1 for hits in found) else None
+
+    wheels = cached()
+    if wheels is None:
+        partial = folder.with_name(folder.name + ".partial")
+        shutil.rmtree(partial, ignore_errors=True)
+        partial.mkdir(parents=True)
+        proc = subprocess.run(
+            [sys.executable, "-m", "pip", "download", "--quiet", "--no-deps",
+             "--disable-pip-version-check", "--only-binary=:all:", "--implementation", "cp",
+             "--platform", PLATFORMS[platform][0], "--python-version", python, "--dest",
+             str(partial), *ACCEL_PACKAGES], capture_output=True, text=True)
+        if proc.returncode != 0:
+            shutil.rmtree(partial, ignore_errors=True)
+            lines = [s for s in (proc.stderr + proc.stdout).strip().splitlines() if s.strip()]
+            raise BuildError(f"cannot download {' and '.join(ACCEL_PACKAGES)} for {platform}, "
+                             f"Python {python} from PyPI ({lines[-1] if lines else 'pip failed'})"
+                             ": check the network, or build the portable zip only "
+                             "(no --platform)")
+        shutil.rmtree(folder, ignore_errors=True)
+        partial.rename(folder)  # complete, so a cut download is never taken for a cached one
+        wheels = cached()
+        if wheels is None:
+            raise BuildError(f"pip downloaded {sorted(p.name for p in folder.iterdir())} into "
+                             f"{folder}, not one wheel each of {', '.join(names)}")
+    return wheels
+
+
+def platform_manifest(text: str, platform: str, wheels: list[str]) -> str:
+    """``blender_manifest.toml``'s text for one platform's zip: its ``wheels`` list replaced by
+    ``wheels`` (paths inside the zip) and ``platforms = [platform]`` after it."""
+    listed = "".join(f'  "./{w}",\n' for w in wheels)
+    out, n = re.subn(r"(?m)^wheels = \[\n(?:  \"[^\"]*\",\n)*\]\n",
+                     lambda _: f"wheels = [\n{listed}]\n\nplatforms = [\"{platform}\"]\n", text)
+    if n != 1:
+        raise BuildError("blender_manifest.toml's wheels list is not in the form "
+                         "'wheels = [\\n  \"./wheels/...\",\\n]': the build cannot extend it")
+    return out
+
+
+def _write_zip(target: Path, manifest_text: str | None, wheels: list[tuple[str, bytes]]) -> None:
+    with zipfile.ZipFile(target, "w") as zf:
+        for path in _files(ADDON_DIR):
+            rel = path.relative_to(ADDON_DIR).as_posix()
+            if rel.startswith("wheels/"):
+                continue  # only the wheels of this build travel
+            data = path.read_bytes()
+            if rel == "blender_manifest.toml" and manifest_text is not None:
+                data = manifest_text.encode()
+            _write(zf, rel, data)
+        for arcname, data in wheels:
+            _write(zf, arcname, data)
+
+
+def build_extension(output_dir: Path, platforms: list[str] | tuple[str, ...] = (),
+                    pythons: list[str] | tuple[str, ...] = PYTHONS) -> Path:
+    """Write the portable extension zip into ``output_dir`` and, for each of ``platforms``
+    (Blender's names, keys of ``PLATFORMS``), the zip with the compiled kernels for
+    ``pythons``. Returns the last zip written (the portable one when ``platforms`` is empty)."""
+    return build_extensions(output_dir, platforms, pythons)[-1]
+
+
+def build_extensions(output_dir: Path, platforms: list[str] | tuple[str, ...] = (),
+                     pythons: list[str] | tuple[str, ...] = PYTHONS) -> list[Path]:
+    """:func:`build_extension`, returning every zip written: the portable one first."""
     manifest = read_manifest()
     version = core_version()
     wheel_arc = f"wheels/{wheel_name(version)}"
@@ -130,17 +239,30 @@ def build_extension(output_dir: Path) -> Path:
     if listed != [wheel_arc]:
         raise BuildError(f"blender_manifest.toml lists wheels {listed}, but the build makes "
                          f"['{wheel_arc}']: set wheels = [\"./{wheel_arc}\"]")
+    if "platforms" in manifest:
+        raise BuildError("blender_manifest.toml sets platforms: the portable zip runs "
+                         "anywhere, and each --platform zip gets its own")
+    for name in platforms:
+        if name not in PLATFORMS:
+            raise BuildError(f"unknown platform {name!r}: one of {', '.join(PLATFORMS)}")
+    for python in pythons:
+        if python not in PYTHONS:
+            raise BuildError(f"unsupported Python {python!r}: one of {', '.join(PYTHONS)}")
     wheel = build_core_wheel(version)
     output_dir.mkdir(parents=True, exist_ok=True)
-    target = output_dir / f"{manifest['id']}-{manifest['version']}.zip"
-    with zipfile.ZipFile(target, "w") as zf:
-        for path in _files(ADDON_DIR):
-            rel = path.relative_to(ADDON_DIR).as_posix()
-            if rel.startswith("wheels/"):
-                continue  # only the wheel built just now travels
-            _write(zf, rel, path.read_bytes())
-        _write(zf, wheel_arc, wheel)
-    return target
+    base = f"{manifest['id']}-{manifest['version']}"
+    targets = [output_dir / f"{base}.zip"]
+    _write_zip(targets[0], None, [(wheel_arc, wheel)])
+    text = (ADDON_DIR / "blender_manifest.toml").read_text()
+    for name in platforms:
+        extra = [path for python in pythons if python in PLATFORMS[name][1]
+                 for path in accel_wheels(name, python)]
+        arcs = [wheel_arc] + [f"wheels/{p.name}" for p in extra]
+        target = output_dir / f"{base}-{name.replace('-', '_')}.zip"
+        _write_zip(target, platform_manifest(text, name, arcs),
+                   [(wheel_arc, wheel)] + [(f"wheels/{p.name}", p.read_bytes()) for p in extra])
+        targets.append(target)
+    return targets
 
 
 def blender_ext_script() -> Path | None:
@@ -177,15 +299,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--output-dir", type=Path, default=ROOT / "dist")
     parser.add_argument("--no-validate", action="store_true",
                         help="skip Blender's manifest and package validator")
+    parser.add_argument("--platform", action="append", default=[],
+                        choices=[*PLATFORMS, "all"],
+                        help="also build this platform's zip with the compiled kernels "
+                             "(repeatable; 'all' for every platform)")
+    parser.add_argument("--python", action="append", choices=PYTHONS,
+                        help="the platform zips carry kernels for this Python (repeatable; "
+                             f"default: {', '.join(PYTHONS)})")
     args = parser.parse_args(argv)
+    platforms = list(PLATFORMS) if "all" in args.platform else list(dict.fromkeys(args.platform))
     try:
-        target = build_extension(args.output_dir)
+        targets = build_extensions(args.output_dir, platforms, tuple(args.python or PYTHONS))
         if not args.no_validate:
-            validate(target)
+            for target in targets:
+                validate(target)
     except BuildError as exc:
         print(f"build_extension: {exc}", file=sys.stderr)
         return 2
-    print(target)
+    for target in targets:
+        print(target)
     return 0
 
 

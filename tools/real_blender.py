@@ -157,15 +157,28 @@ class RealBlender:
                 "*/scripts/addons_core/bl_pkg/cli/blender_ext.py"))
         return hits[-1] if hits else None
 
-    def install_extension(self) -> tuple[Path, dict, subprocess.CompletedProcess]:
+    def python_version(self) -> str:
+        """The running Blender's Python, "3.14" (asked of Blender itself)."""
+        proc = self.run([self.blender, "--background", "--factory-startup", "--python-expr",
+                         "import sys; print('PHONG_PY %d.%d' % sys.version_info[:2])"],
+                        timeout=300)
+        found = [line.split()[1] for line in proc.stdout.splitlines()
+                 if line.startswith("PHONG_PY ")]
+        if not found:
+            raise RealBlenderError(f"could not ask Blender for its Python: {proc.stderr[-500:]}")
+        return found[0]
+
+    def install_extension(self, build_args: tuple[str, ...] = (), user: str = "user"
+                          ) -> tuple[Path, dict, subprocess.CompletedProcess]:
         """Build the extension zip as a user does (``python -m tools.build_extension``, checked
         by this Blender's own validator when it has one) and install it with ``blender
         --command extension install-file -r user_default --enable`` into a fresh user folder
-        (``work/user``). Returns (zip path, the environment that selects that user folder,
-        the installer's CompletedProcess)."""
+        (``work/<user>``). ``build_args`` go to the build (``--platform linux-x64 --python
+        3.14``: the zip with the compiled kernels, the last one it prints). Returns (zip path,
+        the environment that selects that user folder, the installer's CompletedProcess)."""
         env = dict(os.environ)
         validator = self.validator()
-        build_args = ["--no-validate"] if validator is None else []
+        build_args = [*build_args, *(["--no-validate"] if validator is None else [])]
         if validator is not None:
             env["BLENDER_EXT_PY"] = str(validator)
         build = subprocess.run([sys.executable, "-m", "tools.build_extension", "--output-dir",
@@ -174,7 +187,7 @@ class RealBlender:
         if build.returncode != 0:
             raise RealBlenderError(f"building the extension failed: {build.stderr.strip()}")
         zip_path = Path(build.stdout.strip().splitlines()[-1])
-        user = self.work / "user"
+        user = self.work / user
         user.mkdir(exist_ok=True)
         blender_env = {"BLENDER_USER_RESOURCES": self.path(user)}
         install = self.run([self.blender, "--command", "extension", "install-file", "-r",

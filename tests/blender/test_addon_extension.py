@@ -87,3 +87,92 @@ def test_installs_enables_and_disables_in_blender(tmp_path):
     assert result["enabled"] and result["props"]
     assert len(result["wheel"]) == 1  # Blender unpacked the bundled blender_phong wheel
     assert result["gone"]
+
+
+def _blender_ext():
+    """Blender's own extension tool (bl_pkg's blender_ext.py) as a module: its wheel-platform
+    and wheel-Python rules, the ones ``blender --command extension build --split-platforms``
+    applies, are an independent check on the pip tags the build downloads by."""
+    import importlib.util
+
+    from tools import build_extension
+
+    path = build_extension.blender_ext_script()
+    spec = importlib.util.spec_from_file_location("_phong_blender_ext", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def platform_zips(tmp_path_factory):
+    """Every platform zip (wheels from the cache in ~/.cache/phong-study, downloaded from PyPI
+    the first time on a machine), each checked by Blender's validator inside the build."""
+    out = tmp_path_factory.mktemp("platform-zips")
+    proc = subprocess.run([sys.executable, "-m", "tools.build_extension", "--output-dir",
+                           str(out), "--platform", "all"], cwd=ROOT, capture_output=True,
+                          text=True, timeout=3600)
+    assert proc.returncode == 0, proc.stderr
+    return [Path(p) for p in proc.stdout.split()]
+
+
+@pytest.mark.blender
+def test_each_platform_zip_carries_the_kernels_for_its_platform_and_pythons(platform_zips):
+    from tools import build_extension as be
+
+    ext = _blender_ext()
+    portable, *zips = platform_zips
+    assert portable.name == "phong_study-0.1.0.zip"
+    assert [z.name for z in zips] == [f"phong_study-0.1.0-{p.replace('-', '_')}.zip"
+                                      for p in be.PLATFORMS]
+    for platform, zip_path in zip(be.PLATFORMS, zips):
+        with zipfile.ZipFile(zip_path) as zf:
+            manifest = tomllib.loads(zf.read("blender_manifest.toml").decode())
+            wheels = sorted(n for n in zf.namelist() if n.endswith(".whl"))
+        assert manifest["platforms"] == [platform]
+        assert sorted(w.removeprefix("./") for w in manifest["wheels"]) == wheels
+        pythons = be.PLATFORMS[platform][1]
+        assert len(wheels) == 1 + 2 * len(pythons), (platform, wheels)
+        found = set()
+        for wheel in wheels:
+            name = wheel.removeprefix("wheels/")
+            if name.startswith("blender_phong-"):
+                continue
+            # Blender's own rules: this wheel is installed on this platform, and on no other
+            assert ext.blender_platform_compatible_with_wheel_platform_from_filepath(
+                platform, name), (platform, name)
+            assert not any(ext.blender_platform_compatible_with_wheel_platform_from_filepath(
+                other, name) for other in be.PLATFORMS if other != platform), name
+            (version,) = ext.python_versions_from_wheel(name)
+            found.add((name.split("-")[0], ".".join(map(str, version))))
+        assert found == {(pkg, py) for pkg in ("numba", "llvmlite") for py in pythons}
+    # The portable zip stays small and claims no platform: it runs the numpy path anywhere.
+    with zipfile.ZipFile(portable) as zf:
+        assert "platforms" not in tomllib.loads(zf.read("blender_manifest.toml").decode())
+        assert [n for n in zf.namelist() if n.endswith(".whl")] == [
+            "wheels/blender_phong-0.1.0-py3-none-any.whl"]
+
+
+@pytest.mark.blender
+def test_platform_zips_pass_blenders_validator(platform_zips):
+    from tools import build_extension as be
+
+    for zip_path in platform_zips:
+        assert "Success" in be.validate(zip_path), zip_path
+
+
+def test_a_build_without_pypi_stops_with_one_line(tmp_path):
+    env = dict(os.environ, PHONG_STUDY_WHEEL_CACHE=str(tmp_path / "empty-cache"),
+               PIP_INDEX_URL="http://127.0.0.1:9/simple", PIP_RETRIES="0", PIP_TIMEOUT="2",
+               PIP_NO_CACHE_DIR="1", PIP_FIND_LINKS="")
+    proc = subprocess.run([sys.executable, "-m", "tools.build_extension", "--output-dir",
+                           str(tmp_path / "dist"), "--platform", "linux-x64", "--python",
+                           "3.14", "--no-validate"], cwd=ROOT, capture_output=True, text=True,
+                          env=env, timeout=600)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("build_extension: cannot download numba==0.68.1 and "
+                               "llvmlite==0.50.0 for linux-x64, Python 3.14 from PyPI"), lines
+    assert "check the network" in lines[0]
+    assert list((tmp_path / "empty-cache" / "linux-x64").iterdir()) == []  # nothing half-kept
