@@ -71,8 +71,11 @@ def _load():
     if _kernels is None:
         try:
             from . import _kernels as kernels
-        except ImportError as exc:        # numba not installed: the numpy path
-            _kernels, _reason = False, f"numba not installed: {exc.name or exc}"
+        except ImportError as exc:        # the numpy path
+            if exc.name in ("numba", "llvmlite"):
+                _kernels, _reason = False, f"numba not installed: {exc.name}"
+            else:   # numba is there but refuses this numpy, or lacks one of its own parts
+                _kernels, _reason = False, f"numba does not import here: {exc}"
         except OSError as exc:            # llvmlite's library does not load on this system
             _kernels, _reason = False, f"numba does not load here: {exc}"
         else:

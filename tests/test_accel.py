@@ -176,3 +176,27 @@ def test_the_switch_and_the_report():
     assert run("auto", 0, accel.AUTO_WORK // accel.TRIANGLE_WORK).startswith("True numba ")
     assert run("numba", 1, 1).startswith("True numba ")
     assert run("numpy", 1920 * 1080, 100_000) == "False numpy ($PHONG_STUDY_ACCEL=numpy) False"
+
+
+@pytest.mark.parametrize("raise_, reason", [
+    # numba refusing the numpy it finds (a Blender bundling a numpy newer than numba supports)
+    ('ImportError("Numba needs NumPy 2.5 or less. Got NumPy 2.6.")',
+     "numpy (numba does not import here: Numba needs NumPy 2.5 or less. Got NumPy 2.6.)"),
+    # llvmlite's shared library not loading (an older system library than its wheel needs)
+    ('OSError("libllvmlite.so: cannot open shared object file")',
+     "numpy (numba does not load here: libllvmlite.so: cannot open shared object file)"),
+])
+def test_a_numba_that_does_not_load_falls_back_to_numpy_and_says_why(tmp_path, raise_, reason):
+    """Inside Blender the kernels come from the extension's platform zip: where they cannot
+    load, the evaluation still runs (the numpy path) and the report says why, never a
+    traceback. A stand-in numba package first on the path raises as the real one would."""
+    (tmp_path / "numba").mkdir()
+    (tmp_path / "numba" / "__init__.py").write_text(f"raise {raise_}\n")
+    code = ("from blender_phong import accel, demo, evaluate\n"
+            "ev = evaluate.evaluate(demo.build('ellipsoid', (32, 24)))\n"
+            "print(accel.enabled(), bool(ev.coverage.any()), accel.status())")
+    env = dict(os.environ, PHONG_STUDY_ACCEL="numba",
+               PYTHONPATH=os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == f"False True {reason}"
