@@ -1,11 +1,14 @@
 """Export a study scene for the evaluator: scene.json + scene.npz (docs/scene-format.md).
 
-Everything is read from the *evaluated* depsgraph — modifiers applied (the "Phong Study"
-modifier's triangulation included), world matrices after constraints and parenting — so the
-evaluator sees the triangles the renderer drew. (That is the viewport depsgraph, the one Python
-can evaluate: ``preflight`` refuses modifiers that render differently from the viewport.) Loop
-triangles give Blender's triangulation and corner order; ``mesh.corner_normals`` (Blender 4.1+)
-gives split/sharp/custom normals exactly.
+Everything is read from the *render* depsgraph, inside ``visibility.probe`` (the depsgraph
+Blender hands a render engine for the view layer that renders): the mesh instances the camera
+sees (``visibility.collect``), each at its own world matrix, with the mesh as the render
+evaluates it — modifiers at their render settings (the "Phong Study" modifier's triangulation
+included), geometry nodes with Is Viewport false, Simplify's render values — so the evaluator
+sees the triangles the renderer drew. A holdout is exported with the all-zero material
+:data:`HOLDOUT`: Blender draws it as a hole of colour 0 that hides what is behind it, which is
+what the formula gives with k_a = k_d = k_s = 0. Loop triangles give Blender's triangulation and
+corner order; ``mesh.corner_normals`` (Blender 4.1+) gives split/sharp/custom normals exactly.
 """
 
 import bpy
@@ -13,8 +16,11 @@ import numpy as np
 
 from blender_phong.scene import Camera, Light, Material, MeshObject, RenderInfo, Scene
 
+from . import render_settings, visibility
 from .livelinks import study_lights
-from .preflight import renders
+
+#: The material of a holdout in the scene file: the formula gives 0 there, as Blender's hole.
+HOLDOUT = "Holdout (hole in the render)"
 
 
 class ExportError(ValueError):
@@ -26,11 +32,13 @@ def _matrix(m):
 
 
 def _camera(scene, depsgraph):
-    cam = scene.camera  # preflight refused a missing or panoramic camera
+    cam = scene.camera.evaluated_get(depsgraph)  # preflight refused a missing or panoramic one
     data = cam.data
     r = scene.render
+    border = render_settings.border_pixels(r)
     return Camera(
-        matrix_world=_matrix(cam.evaluated_get(depsgraph).matrix_world),
+        border=border, crop_to_border=border is not None and r.use_crop_to_border,
+        matrix_world=_matrix(cam.matrix_world),
         type=data.type, lens=data.lens, sensor_width=data.sensor_width,
         sensor_height=data.sensor_height, sensor_fit=data.sensor_fit,
         shift_x=data.shift_x, shift_y=data.shift_y, ortho_scale=data.ortho_scale,
@@ -80,15 +88,17 @@ def _cycles_uses_face_normals(mesh):
     return bpy.app.version < (5, 0, 0) and not mesh.has_custom_normals
 
 
-def _mesh_arrays(ob, depsgraph):
-    """(positions (n,3), triangles (m,3), corner_normals (m,3,3), material_index (m,)) of the
-    evaluated mesh, in object space.
+def read_mesh(ob_eval):
+    """(positions (n,3), triangles (m,3), corner_normals (m,3,3), material_index (m,), slot
+    materials) of an evaluated mesh object, in object space: ``visibility.collect``'s
+    ``read_mesh``, called while the render depsgraph holds it.
 
     The corner normals are the normals Cycles shades with: ``mesh.corner_normals``, except on
     the triangles of flat faces where Cycles uses the triangle's own Ng
     (:func:`_cycles_uses_face_normals`); there the triangle's normalised (p1 − p0) × (p2 − p0)
     is written to its three corners."""
-    ob_eval = ob.evaluated_get(depsgraph)
+    slots = [None if s.material is None else s.material.original
+             for s in ob_eval.material_slots]
     mesh = ob_eval.to_mesh()
     try:
         mesh.calc_loop_triangles()
@@ -122,35 +132,48 @@ def _mesh_arrays(ob, depsgraph):
         ok = length > 0.0   # a zero-area triangle covers no pixel: keep its corner normals
         rows = np.nonzero(flat)[0][ok]
         normals[rows] = (ng[ok] / length[ok, None])[:, None, :]
-    return positions, triangles, normals, mat_index.astype(np.int64)
+    return positions, triangles, normals, mat_index.astype(np.int64), slots
 
 
-def scene_for_evaluator(depsgraph, scene, engine="cycles", aa_samples=1):
-    """The evaluator's :class:`blender_phong.scene.Scene` for ``scene`` as evaluated now."""
+def _holdout_material():
+    zero = np.zeros(3)
+    return Material(name=HOLDOUT, ambient=zero, diffuse=zero, specular=zero.copy(),
+                    exponent=1.0, specular_model="phong", shading="flat", flat_at="centroid")
+
+
+def scene_for_evaluator(depsgraph, scene, engine="cycles", aa_samples=1, seen=None):
+    """The evaluator's :class:`blender_phong.scene.Scene` of the render ``depsgraph`` (inside
+    ``visibility.probe``); ``seen``: its ``visibility.collect`` with ``read_mesh``, made here
+    when not given."""
+    if seen is None:
+        seen = visibility.collect(depsgraph, scene, engine.upper(), read_mesh=read_mesh)
     materials, mat_ids, objects = [], {}, []
-    for ob in sorted(scene.objects, key=lambda o: o.name):
-        if ob.type != "MESH" or not renders(ob):
-            continue
-        slots = []
-        for i, slot in enumerate(ob.material_slots):
-            mat = slot.material
-            if mat is None or not mat.phong_study.is_study:
-                raise ExportError(
-                    f"object '{ob.name}' slot {i + 1} holds "
-                    f"{'no material' if mat is None else repr(mat.name)}, not a study "
-                    "material: apply the Phong Study to it or hide it from renders")
-            if mat.name not in mat_ids:
-                mat_ids[mat.name] = len(materials)
-                materials.append(_material(mat))
-            slots.append(mat_ids[mat.name])
-        if not slots:
-            raise ExportError(f"object '{ob.name}' has no material slot: apply the Phong Study "
-                              "to it or hide it from renders")
-        positions, triangles, normals, mat_index = _mesh_arrays(ob, depsgraph)
+
+    def material_id(key, make):
+        if key not in mat_ids:
+            mat_ids[key] = len(materials)
+            materials.append(make())
+        return mat_ids[key]
+
+    for d in sorted(seen.meshes, key=lambda d: d.name):
+        positions, triangles, normals, mat_index, slot_materials = d.mesh
+        if d.holdout:
+            slots = [material_id(HOLDOUT, _holdout_material)]
+        else:
+            slots = []
+            for i, mat in enumerate(slot_materials):
+                if mat is None or not mat.phong_study.is_study:
+                    raise ExportError(
+                        f"object '{d.name}' slot {i + 1} holds "
+                        f"{'no material' if mat is None else repr(mat.name)}, not a study "
+                        "material: apply the Phong Study to it or hide it from renders")
+                slots.append(material_id(mat.name, lambda mat=mat: _material(mat)))
+            if not slots:
+                raise ExportError(f"object '{d.name}' has no material slot: apply the Phong "
+                                  "Study to it or hide it from renders")
         # Blender draws an index past the last slot with the last slot's material.
         mat_index = np.clip(mat_index, 0, len(slots) - 1)
-        objects.append(MeshObject(name=ob.name,
-                                  matrix_world=_matrix(ob.evaluated_get(depsgraph).matrix_world),
+        objects.append(MeshObject(name=d.name, matrix_world=np.array(d.matrix_world),
                                   positions=positions, triangles=triangles,
                                   corner_normals=normals, material_index=mat_index,
                                   materials=slots))
@@ -161,6 +184,15 @@ def scene_for_evaluator(depsgraph, scene, engine="cycles", aa_samples=1):
                                    background=np.zeros(3)))
 
 
-def export_scene(depsgraph, scene, json_path, engine="cycles", aa_samples=1):
-    """Write ``json_path`` (scene.json) and the NPZ beside it. Returns the json path."""
-    return scene_for_evaluator(depsgraph, scene, engine, aa_samples).save(json_path)
+def render_scene(scene, engine="cycles", aa_samples=1, layer=None):
+    """The evaluator's scene for a final render of ``scene`` as it is set up now (its view
+    layer ``layer``, default ``visibility.render_layer``), read from the render depsgraph."""
+    return visibility.probe(
+        scene, lambda depsgraph: scene_for_evaluator(depsgraph, scene, engine, aa_samples),
+        layer)
+
+
+def export_scene(scene, json_path, engine="cycles", aa_samples=1, layer=None):
+    """Write ``json_path`` (scene.json) and the NPZ beside it for a final render of ``scene``
+    (:func:`render_scene`). Returns the json path."""
+    return render_scene(scene, engine, aa_samples, layer).save(json_path)

@@ -144,6 +144,7 @@ def run(argv):
     # The study goes on every mesh visible in renders; everything that can be refused is
     # refused before it is applied, and once more with the study materials it made (whose k_d
     # came from the user's base colours) before anything is rendered or written.
+    realized = realize_instances(scene)
     objects = preflight.rendered_meshes(scene)
     checks = {"backend": backend, "samples": args.samples}
     warnings = preflight.preflight(scene, objects, engine, **checks).check()
@@ -152,6 +153,9 @@ def run(argv):
     materials = preflight.study_materials(objects)
     for warning in warnings:
         print(f"warning: {warning}", file=sys.stderr)
+    if realized:
+        print(f"Phong Study: made {realized} instance(s) real in this copy of the file (the "
+              "study lights each object where it stands)", flush=True)
     source = f"demo '{args.demo}'" if args.demo else os.path.basename(args.blend)
     width, height = (scene.render.resolution_x * scene.render.resolution_percentage // 100,
                      scene.render.resolution_y * scene.render.resolution_percentage // 100)
@@ -167,6 +171,38 @@ def run(argv):
     print(f"scene files: {result['scene']} (+ .npz); the {len(result['settings'])} render "
           f"settings changed for the study, and why: {result['info']}")
     return 0
+
+
+def realize_instances(scene):
+    """Make every instance the render shows real (Object › Apply › Make Instances Real), in
+    this throw-away copy of the file: the study's modifier lights each object where it stands,
+    so each instance needs an object of its own. Returns how many instances were made real;
+    instances left (an instancer Blender cannot make real) are refused by preflight."""
+    from . import preflight, visibility
+
+    seen = preflight.shown(scene)
+    parents = sorted({d.parent for d in seen.meshes + seen.others if d.is_instance},
+                     key=lambda ob: ob.name)
+    count = sum(1 for d in seen.meshes + seen.others if d.is_instance)
+    if not parents:
+        return 0
+    layer = scene.view_layers[seen.view_layer]
+    with bpy.context.temp_override(scene=scene, view_layer=layer,
+                                   selected_editable_objects=parents,
+                                   selected_objects=parents, active_object=parents[0],
+                                   object=parents[0]):
+        bpy.ops.object.duplicates_make_real()
+    # Blender leaves a geometry-nodes instancer as it was (its copies are made, its instances
+    # stay): where it draws nothing of its own, it stops rendering, so the copies stand in
+    # for it; one that also draws faces of its own keeps its instances and is refused.
+    faces = visibility.probe(scene, lambda depsgraph: visibility.collect(
+        depsgraph, scene, read_mesh=lambda ob: len(ob.data.polygons)))
+    own = {d.object: d.mesh for d in faces.meshes if not d.is_instance}
+    still = {d.parent for d in faces.meshes + faces.others if d.is_instance}
+    for ob in still:
+        if not own.get(ob):
+            ob.hide_render = True
+    return count
 
 
 def render_into(scene, out_dir, engine, samples):

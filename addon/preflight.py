@@ -21,7 +21,7 @@ import numpy as np
 
 from blender_phong import limits, variants
 
-from . import environment
+from . import environment, render_settings, visibility
 from .livelinks import study_lights, unsupported_lights
 
 #: Object types Blender can turn into a mesh; refused with the menu path to convert them.
@@ -68,22 +68,32 @@ def study_materials(objects):
 
 
 def renders(ob):
-    """Whether ``ob`` is visible in renders: its own flag and every collection it is in."""
+    """Whether ``ob`` is visible in renders by its own flag and its collections' (a quick test
+    for the UI; what a render shows is :func:`visibility.shown`'s answer)."""
     return not ob.hide_render and not any(c.hide_render for c in ob.users_collection)
 
 
-def study_objects(scene):
-    """The scene's mesh objects visible in renders that show a study material, in name order."""
-    return [ob for ob in rendered_meshes(scene)
+def shown(scene, engine=None):
+    """What a study render of ``scene`` shows (:func:`visibility.shown`), or an empty answer
+    when the scene has no camera to render with (refused by name: :func:`_camera_checks`)."""
+    if scene.camera is None:
+        return visibility.Shown(view_layer=visibility.render_layer(scene).name)
+    return visibility.shown(scene, engine=engine)
+
+
+def study_objects(scene, seen=None):
+    """The mesh objects the render shows that show a study material, in name order."""
+    return [ob for ob in rendered_meshes(scene, seen)
             if any(s.material is not None and s.material.phong_study.is_study
                    for s in ob.material_slots)]
 
 
-def rendered_meshes(scene):
-    """The scene's mesh objects visible in renders, in name order: what a study render shows,
-    and what the headless entry applies the study to."""
-    return sorted((ob for ob in scene.objects if ob.type == "MESH" and renders(ob)),
-                  key=lambda ob: ob.name)
+def rendered_meshes(scene, seen=None):
+    """The mesh objects a render of ``scene`` shows as themselves (not holdouts), in name order:
+    what a study render shows, and what the headless entry applies the study to.
+
+    seen : a :func:`shown` answer to reuse (default: asked now)."""
+    return (seen if seen is not None else shown(scene)).objects()
 
 
 def linked_library(id_block):
@@ -126,7 +136,7 @@ def output_folder(scene):
 
 # --- the one check ----------------------------------------------------------------------------
 
-def preflight(scene, objects, engine, backend=None, samples=None, verify=False):
+def preflight(scene, objects, engine, backend=None, samples=None, verify=False, seen=None):
     """Every refusal and warning for a study call on ``scene``.
 
     objects : the mesh objects the call is about to give the study or render: the selection for
@@ -140,6 +150,7 @@ def preflight(scene, objects, engine, backend=None, samples=None, verify=False):
         headless entry's ``--backend``); None: each material keeps its own.
     samples : the anti-aliasing samples of the render (default: the scene's AA Samples).
     verify : the render is verified, with the scene's tolerance.
+    seen : what the render shows (:func:`shown`), when the caller has asked already.
     Returns a :class:`Preflight`.
     """
     found = Preflight()
@@ -149,8 +160,11 @@ def preflight(scene, objects, engine, backend=None, samples=None, verify=False):
     else:
         engine = engine.upper()
         _camera_checks(scene, found)
+        if seen is None:
+            seen = shown(scene, engine)
         _light_checks(scene, found)
-        _object_checks(scene, objects, engine, backend, found)
+        _object_checks(scene, objects, engine, backend, seen, found)
+        found.refusals += render_settings.refusals(scene, engine)
         _settings_checks(scene, objects, engine,
                          scene.phong_study.aa_samples if samples is None else samples,
                          verify, found)
@@ -207,13 +221,13 @@ def _light_checks(scene, found):
                               "is black (the formula sums over lights, ambient included)")
 
 
-def _object_checks(scene, objects, engine, backend, found):
+def _object_checks(scene, objects, engine, backend, seen, found):
     refuse = found.refusals.append
-    meshes = rendered_meshes(scene)
-    if not meshes:
-        refuse(f"Scene {quoted(scene.name)} has no mesh object visible in renders: add one, or "
-               "enable one in renders")
-    elif not objects:
+    meshes = seen.objects()
+    if not meshes and scene.camera is not None:
+        refuse(f"Scene {quoted(scene.name)} has no mesh object visible in renders (view layer "
+               f"{quoted(seen.view_layer)}): add one, or enable one in renders")
+    elif meshes and not objects:
         refuse(f"No object in scene {quoted(scene.name)} shows a Phong Study material: select mesh "
                "objects and click Apply Study first")
     found.refusals += [msg for ob in objects if (msg := object_refusal(ob)) is not None]
@@ -227,9 +241,14 @@ def _object_checks(scene, objects, engine, backend, found):
                    "again so every slot shows a study material")
         elif (msg := geometry_error(ob)) is not None:
             refuse(msg)
-    if (msg := drawn_non_mesh_error(scene)) is not None:
+    for ob in sorted({d.object for d in seen.meshes if d.holdout and not d.is_instance},
+                     key=lambda o: o.name):
+        if (msg := geometry_error(ob)) is not None:
+            refuse(msg)
+    if (msg := drawn_non_mesh_error(seen)) is not None:
         refuse(msg)
-    found.refusals += instance_errors(scene)
+    found.refusals += instance_errors(seen)
+    found.refusals += shadow_catcher_errors(seen)
     for material in study_materials(objects):
         if (backend or material.phong_study.backend) == "OSL":
             if not variants.renders_in("osl", engine):
@@ -320,8 +339,9 @@ def light_value_error(ob):
 
 
 def geometry_error(ob):
-    """Why mesh ``ob``'s geometry cannot be studied (a zero scale, a vertex at NaN or inf, a
-    modifier that renders differently from the viewport), or None."""
+    """Why mesh ``ob``'s geometry cannot be studied (a zero scale, a vertex at NaN or inf), or
+    None. (Modifiers that render differently from the viewport are followed: the export reads
+    the render depsgraph's mesh.)"""
     if limits.is_singular(_linear(ob.matrix_world)):
         return (f"Mesh {quoted(ob.name)} has a zero scale: its normals cannot be transformed, so "
                 "give it a non-zero scale or disable it in renders")
@@ -333,48 +353,43 @@ def geometry_error(ob):
         at = tuple(float(x) for x in co.reshape(-1, 3)[bad])
         return (f"Mesh {quoted(ob.name)} has vertex {bad} at {at}: move "
                 "it to a finite position (or delete it) in Edit Mode")
-    for mod in ob.modifiers:
-        if mod.show_render != mod.show_viewport:
-            return (f"Mesh {quoted(ob.name)}: modifier {quoted(mod.name)} is enabled differently "
-                    "for viewport and render; enable or disable it for both so the evaluator sees "
-                    "the render's triangles")
-        levels = getattr(mod, "levels", None)
-        render_levels = getattr(mod, "render_levels", None)
-        if levels is not None and render_levels is not None and levels != render_levels:
-            return (f"Mesh {quoted(ob.name)}: modifier {quoted(mod.name)} has {levels} viewport "
-                    f"and {render_levels} render levels; set them equal so the evaluator sees the "
-                    "render's triangles")
     return None
 
 
-#: Object types whose instances draw something (instanced lights, cameras and empties do not
-#: change an emission-only study render).
-_DRAWN_TYPES = {"MESH", "CURVE", "SURFACE", "FONT", "META", "CURVES", "POINTCLOUD", "VOLUME",
-                "GPENCIL", "GREASEPENCIL"}
+def instance_errors(seen, most=SHOWN_REFUSALS):
+    """One refusal per instancer whose mesh instances the camera sees (a collection instance,
+    geometry-nodes instances, particles, instanced vertices or faces).
 
-
-def instance_errors(scene, most=SHOWN_REFUSALS):
-    """One refusal per object visible in renders that instances drawn geometry (a collection
-    instance, particles, instanced vertices or faces, geometry-nodes instances): the instances
-    render with their own materials and are missing from the evaluator's scene."""
-    depsgraph = bpy.context.evaluated_depsgraph_get()
+    The study's "Phong Study" modifier lights an object where the object stands (its Self Object
+    transform), so an instance drawn elsewhere would show the colours of the original's place.
+    ``blender-phong render`` makes the instances real on its own copy of the file first
+    (``headless``), so it follows them; in Blender they are made real by the user."""
     found = {}
-    for inst in depsgraph.object_instances:
-        if not inst.is_instance or inst.object.type not in _DRAWN_TYPES:
+    for d in seen.meshes + seen.others:
+        if not d.is_instance or d.parent.name in found:
             continue
-        parent = inst.parent.original if inst.parent is not None else None
-        if parent is None or not renders(parent) or parent.name in found:
-            continue
+        parent = d.parent
         what = (f"collection {quoted(parent.instance_collection.name)}"
                 if parent.instance_type == "COLLECTION" and parent.instance_collection
-                else f"{_a(inst.object.type.lower())} ({quoted(inst.object.original.name)})")
-        found[parent.name] = (f"{quoted(parent.name)} instances {what} in renders, which the study "
-                              "cannot reproduce: make the instances real (Object › Apply › Make "
-                              f"Instances Real) and apply the study to them, or disable "
-                              f"{quoted(parent.name)} in renders")
+                else f"{quoted(d.object.name)}")
+        found[parent.name] = (f"{quoted(parent.name)} instances {what} in renders: the study "
+                              "lights each object where it stands, so it cannot light "
+                              "instances: make them real (Object › Apply › Make Instances "
+                              f"Real) and apply the study to them, or disable "
+                              f"{quoted(parent.name)} in renders (blender-phong render does "
+                              "this on its own copy of the file)")
         if len(found) >= most:
             break
     return [found[name] for name in sorted(found)]
+
+
+def shadow_catcher_errors(seen):
+    """Shadow catchers the camera sees: Cycles draws them as the shadows cast on them, which
+    an emission-only study has no counterpart for."""
+    names = sorted({d.object.name for d in seen.shadow_catchers})
+    return [f"{quoted(name)} is a shadow catcher: the study has no shadows to catch, so turn "
+            "it off (Object Properties › Visibility › Shadow Catcher) or disable it in renders"
+            for name in names]
 
 
 def _mixes_materials(ob):
@@ -430,39 +445,24 @@ def material_value_error(material):
     return None
 
 
-def _faces_drawn(ob, depsgraph):
-    """How many faces ``ob`` (a curve, surface, text or metaball) renders as, through its
-    evaluated mesh: a bare path or an empty text draws nothing and may stay."""
-    evaluated = ob.evaluated_get(depsgraph)
-    mesh = evaluated.to_mesh()
-    try:
-        return 0 if mesh is None else len(mesh.polygons)
-    finally:
-        evaluated.to_mesh_clear()
-
-
-def drawn_non_mesh_error(scene):
-    """Why a non-mesh object visible in renders makes the study render wrong, or None.
+def drawn_non_mesh_error(seen):
+    """Why a non-mesh object the render shows makes the study render wrong, or None.
 
     Empties, cameras and lights draw nothing. A curve, surface, text or metaball that evaluates
     to faces, hair curves, point clouds, volumes and grease pencil would appear in the render
     with the user's own material and be missing from the evaluator's scene.
     """
-    depsgraph = None
-    for ob in sorted(scene.objects, key=lambda o: o.name):
-        if not renders(ob):
-            continue
+    for d in sorted(seen.others, key=lambda d: d.name):
+        ob = d.object
         if ob.type in _DRAWN_NON_MESH:
             kind = _DRAWN_NON_MESH[ob.type]
         elif ob.type in CONVERTIBLE:
-            if depsgraph is None:
-                depsgraph = bpy.context.evaluated_depsgraph_get()
-            if _faces_drawn(ob, depsgraph) == 0:
+            if not seen.faces.get(ob.name):
                 continue
             kind = CONVERTIBLE[ob.type]
         else:
             continue
-        return (f"{quoted(ob.name)} is a {kind} object that renders, but the study shades meshes "
+        return (f"{quoted(d.name)} is a {kind} object that renders, but the study shades meshes "
                 "only: convert it with Object › Convert › Mesh and apply the study, or "
                 "disable it in renders")
     return None

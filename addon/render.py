@@ -18,7 +18,7 @@ import time
 
 import bpy
 
-from . import export, render_settings
+from . import export, render_settings, visibility
 
 #: Prefix of the folder inside an output folder that a render is written to before its files
 #: move into place (``blender-phong render`` removes one that a killed child left).
@@ -51,14 +51,16 @@ def render_study(scene, out_dir, engine="CYCLES", aa_samples=1, restore=False):
         report = render_settings.configure_study_render(scene, engine, aa_samples, undo=undo)
         # As plain values now: what the study created (its black world) is gone after restore.
         settings = [[name, _jsonable(value), why] for name, value, why in report]
+        layer = visibility.render_layer(scene)
+        # The scene files first, from the depsgraph Blender evaluates for this very render
+        # (the settings above included): what the render shows is what they describe.
+        t0 = time.perf_counter()
+        export.export_scene(scene, json_path, engine.lower(), aa_samples, layer)
+        export_seconds = time.perf_counter() - t0
         scene.render.filepath = exr_path
         t0 = time.perf_counter()
         bpy.ops.render.render(write_still=True, scene=scene.name)
         render_seconds = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        depsgraph = bpy.context.evaluated_depsgraph_get()
-        export.export_scene(depsgraph, scene, json_path, engine.lower(), aa_samples)
-        export_seconds = time.perf_counter() - t0
     finally:
         scene.render.filepath = old_path
         if restore:
@@ -71,6 +73,7 @@ def render_study(scene, out_dir, engine="CYCLES", aa_samples=1, restore=False):
         "aa_samples": int(aa_samples),
         "resolution": [scene.render.resolution_x * scene.render.resolution_percentage // 100,
                        scene.render.resolution_y * scene.render.resolution_percentage // 100],
+        "view_layer": layer.name,
         "render_seconds": render_seconds,
         "export_seconds": export_seconds,
         "render": RENDER_NAME,

@@ -76,11 +76,13 @@ def _black_world(scene, rec):
 
 def _color_management(scene, rec):
     why = "no tone mapping: EXR is linear anyway, and previews then show the formula's values"
-    rec.set(scene.view_settings, "view_transform", "Standard", "view_transform", why)
-    rec.set(scene.view_settings, "look", "None", "look", why)
-    rec.set(scene.view_settings, "exposure", 0.0, "exposure", why)
-    rec.set(scene.view_settings, "gamma", 1.0, "gamma", why)
-    rec.set(scene.view_settings, "use_curve_mapping", False, "use_curve_mapping", why)
+    vs = scene.view_settings
+    rec.set(vs, "view_transform", "Standard", "view_settings.view_transform", why)
+    rec.set(vs, "look", "None", "view_settings.look", why)
+    rec.set(vs, "exposure", 0.0, "view_settings.exposure", why)
+    rec.set(vs, "gamma", 1.0, "view_settings.gamma", why)
+    rec.set(vs, "use_curve_mapping", False, "view_settings.use_curve_mapping", why)
+    rec.set(vs, "use_white_balance", False, "view_settings.use_white_balance", why)
 
 
 def _output(scene, rec):
@@ -105,12 +107,40 @@ def _output(scene, rec):
             "the formula has no time: one instant")
     rec.set(scene.render, "dither_intensity", 0.0, "render.dither_intensity",
             "no noise added to the output")
+    rec.set(im, "color_management", "FOLLOW_SCENE", "image_settings.color_management",
+            "the scene's linear colour space: an override would convert the EXR's values")
+    rec.set(scene.render, "use_freestyle", False, "render.use_freestyle",
+            "Freestyle draws lines over the render, which the formula has not")
+    rec.set(scene.render, "use_stamp", False, "render.use_stamp",
+            "stamp burns text into the image (the metadata fields stay as they are)")
+    rec.set(scene.render, "use_multiview", False, "render.use_multiview",
+            "stereo renders two views; the study judges one camera's")
+    rec.note("render.filepath", "render.exr in the output folder",
+             "the study's own file (put back after the render)")
+
+
+def _view_layers(scene, rec):
+    """What a view layer can put in place of the study: its material or world override, its
+    surfaces off, its denoiser (Cycles); on every layer, like the AOVs."""
+    for layer in scene.view_layers:
+        at = f"view_layers[{layer.name!r}]"
+        if layer.material_override is not None:
+            rec.set(layer, "material_override", None, f"{at}.material_override",
+                    "the study materials are what renders")
+        if getattr(layer, "world_override", None) is not None:
+            rec.set(layer, "world_override", None, f"{at}.world_override",
+                    "the study's black world")
+        rec.set(layer, "use_solid", True, f"{at}.use_solid", "surfaces render")
+        cycles = getattr(layer, "cycles", None)
+        if cycles is not None:
+            rec.set(cycles, "use_denoising", False, f"{at}.cycles.use_denoising",
+                    "the denoiser smears a 1-sample image")
 
 
 def _aovs(scene, rec):
     """Register the shader AOVs every study material writes, on every view layer."""
     for layer in scene.view_layers:
-        rec.set(layer, "use_pass_combined", True, f"{layer.name}.use_pass_combined",
+        rec.set(layer, "use_pass_combined", True, f"view_layers[{layer.name!r}].use_pass_combined",
                 "Combined is the formula's sum")
         names = {a.name for a in layer.aovs}
         for term in TERMS:
@@ -120,7 +150,7 @@ def _aovs(scene, rec):
             aov.name = term
             aov.type = "COLOR"
             rec.added(lambda layer=layer, term=term: _remove_aov(layer, term))
-            rec.note(f"{layer.name}.aovs[{term!r}]", "COLOR",
+            rec.note(f"view_layers[{layer.name!r}].aovs[{term!r}]", "COLOR",
                      f"the study shaders write the {term} term to this AOV")
 
 
@@ -171,6 +201,25 @@ def _cycles(scene, aa_samples, rec):
     rec.set(cy, "use_light_tree", False, "cycles.use_light_tree",
             "lights are read by the formula, not sampled")
     rec.set(cy, "use_guiding", False, "cycles.use_guiding", "no path guiding: no paths")
+    rec.set(cy, "use_layer_samples", "IGNORE", "cycles.use_layer_samples",
+            "a view layer's own samples would override the study's")
+    rec.set(cy, "use_pixel_jitter", False, "cycles.use_pixel_jitter",
+            "no jitter: the sample stays at the pixel centre")
+    rec.set(cy, "use_sample_subset", False, "cycles.use_sample_subset",
+            "a subset would render other samples than asked for")
+    rec.set(cy, "sample_offset", 0, "cycles.sample_offset", "samples from the first")
+    rec.set(cy, "time_limit", 0.0, "cycles.time_limit",
+            "a time limit could stop before the samples asked for")
+    for attr in ("ao_bounces", "ao_bounces_render", "min_light_bounces",
+                 "min_transparent_bounces"):
+        rec.set(cy, attr, 0, f"cycles.{attr}", "local illumination only")
+    rec.set(cy, "use_fast_gi", False, "cycles.use_fast_gi", "no global illumination")
+    rec.set(cy, "use_camera_cull", False, "cycles.use_camera_cull",
+            "no culling: the render holds every object the export does")
+    rec.set(cy, "use_distance_cull", False, "cycles.use_distance_cull", "no culling")
+    rec.set(cy, "feature_set", "SUPPORTED", "cycles.feature_set",
+            "experimental adaptive subdivision would dice meshes at render time, past the "
+            "exported triangles")
 
 
 def _eevee(scene, aa_samples, rec):
@@ -195,6 +244,8 @@ def _eevee(scene, aa_samples, rec):
     rec.set(ee, "clamp_surface_indirect", 0.0, "eevee.clamp_surface_indirect", "no clamping")
     rec.set(scene.render, "use_high_quality_normals", True, "render.use_high_quality_normals",
             "10-bit normals would move n·L by ~1e-3, over half the 2e-3 tolerance")
+    rec.set(ee, "time_limit", 0.0, "eevee.time_limit",
+            "a time limit could stop before the samples asked for")
 
 
 def configure_study_render(scene, engine="CYCLES", aa_samples=1, undo=None):
@@ -221,10 +272,62 @@ def configure_study_render(scene, engine="CYCLES", aa_samples=1, undo=None):
     _color_management(scene, rec)
     _output(scene, rec)
     _camera_dof(scene, rec)
+    _view_layers(scene, rec)
     _aovs(scene, rec)
+    _layer_choice(scene, rec)
     if undo is not None:
         undo.extend(rec.undo)
     return rec.report
+
+
+def _layer_choice(scene, rec):
+    from .visibility import render_layer
+
+    used = [layer.name for layer in scene.view_layers if layer.use]
+    layer = render_layer(scene)
+    if scene.render.use_single_layer:
+        why = "Render Single Layer: the active view layer, as F12 renders it"
+    elif len(used) > 1:
+        why = (f"{len(used)} view layers render ({', '.join(map(repr, used))}); a picture of "
+               "several is the compositor's, which the study turns off, so it renders the "
+               "active one")
+    else:
+        why = "the one view layer that renders"
+    rec.note("view_layer", layer.name, why)
+    for other in scene.view_layers:
+        if other.use != (other == layer):
+            rec.set(other, "use", other == layer, f"view_layers[{other.name!r}].use",
+                    f"the study renders view layer {layer.name!r} alone ({why})")
+
+
+def border_pixels(render):
+    """(x0, y0, x1, y1): the pixels a render border renders, x from the left and y from the
+    bottom of the image, or None without a border. As Blender computes them
+    (``render_init_from_main``): the float32 product of each border fraction and the image
+    side, truncated to an integer. (The catalogue's border renders check it against Blender's
+    own output: verify fails on a border off by one pixel.)"""
+    import numpy as np
+
+    if not render.use_border:
+        return None
+    w = np.float32(render.resolution_x * render.resolution_percentage // 100)
+    h = np.float32(render.resolution_y * render.resolution_percentage // 100)
+    f = np.float32
+    return (int(f(render.border_min_x) * w), int(f(render.border_min_y) * h),
+            int(f(render.border_max_x) * w), int(f(render.border_max_y) * h))
+
+
+def refusals(scene, engine):
+    """The render settings a study can neither follow nor neutralise, each named with what to
+    do (``preflight`` adds them to its refusals)."""
+    found = []
+    border = border_pixels(scene.render)
+    if border is not None and (border[2] <= border[0] or border[3] <= border[1]):
+        found.append(f"The render border of scene '{scene.name}' covers "
+                     f"{max(border[2] - border[0], 0)}x{max(border[3] - border[1], 0)} pixels, "
+                     "so Blender would render nothing: draw a larger one (Ctrl+B in the "
+                     "camera view) or turn it off (Output Properties › Format › Render Region)")
+    return found
 
 
 def restore_settings(undo):

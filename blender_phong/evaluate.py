@@ -387,6 +387,8 @@ def evaluate(scene, progress=None):
     A renderer's filtered pixel is a weighted mean of its samples' colours with non-negative
     weights, so it lies inside; docs/verdict.md says what this can and cannot catch.
     """
+    if scene.camera.border is not None:
+        return _bordered(scene, progress)
     check_memory(scene)
     w, h = transform.image_size(scene.camera)
     accel.prepare(w * h * scene.render.aa_samples, sum(len(ob.triangles) for ob in scene.objects))
@@ -423,10 +425,12 @@ def evaluate(scene, progress=None):
                       context=(scene, geom, lights))
 
 
-def expanded_camera(camera, margin):
-    """The camera with ``margin`` more pixels on every side of its image and the same pixels
-    (size, place, aspect): image pixel (x, y) of ``camera`` is pixel (x + margin, y + margin)
-    of the result. For the samples a pixel filter takes beyond the frame."""
+def window_camera(camera, x0, y0, width, height):
+    """The camera whose image is the ``width`` × ``height`` pixels of ``camera``'s image from
+    pixel (x0, y0) (counted from the bottom-left; may reach beyond the frame), with the same
+    pixels (size, place, aspect): its pixel (x, y) is pixel (x0 + x, y0 + y) of ``camera``.
+    The view plane (``transform.viewplane``) keeps its pixel size and moves its centre by the
+    window's offset, through the fitted sensor and the shift."""
     w, h = transform.image_size(camera)
     aspx, aspy = camera.pixel_aspect_x, camera.pixel_aspect_y
     fit, sensor = camera.sensor_fit, camera.sensor_width
@@ -435,14 +439,59 @@ def expanded_camera(camera, margin):
     elif fit == "VERTICAL":
         sensor = camera.sensor_height
     ycor = aspy / aspx
-    if fit == "HORIZONTAL":
-        scale = (w + 2 * margin) / w
-    else:
-        scale = (ycor * (h + 2 * margin)) / (ycor * h)
-    return replace(camera, resolution_x=w + 2 * margin, resolution_y=h + 2 * margin,
-                   resolution_percentage=100, sensor_fit=fit, sensor_width=sensor * scale,
-                   sensor_height=sensor * scale, ortho_scale=camera.ortho_scale * scale,
-                   shift_x=camera.shift_x / scale, shift_y=camera.shift_y / scale)
+    viewfac = w if fit == "HORIZONTAL" else ycor * h
+    window = width if fit == "HORIZONTAL" else ycor * height
+    scale = window / viewfac
+    dx = camera.shift_x * viewfac + x0 + 0.5 * (width - w)
+    dy = camera.shift_y * viewfac + ycor * (y0 + 0.5 * (height - h))
+    return replace(camera, resolution_x=width, resolution_y=height, resolution_percentage=100,
+                   sensor_fit=fit, sensor_width=sensor * scale, sensor_height=sensor * scale,
+                   ortho_scale=camera.ortho_scale * scale, shift_x=dx / window,
+                   shift_y=dy / window, border=None, crop_to_border=False)
+
+
+def expanded_camera(camera, margin):
+    """The camera with ``margin`` more pixels on every side of its image and the same pixels
+    (size, place, aspect): image pixel (x, y) of ``camera`` is pixel (x + margin, y + margin)
+    of the result. For the samples a pixel filter takes beyond the frame."""
+    w, h = transform.image_size(camera)
+    return window_camera(camera, -margin, -margin, w + 2 * margin, h + 2 * margin)
+
+
+def _bordered(scene, progress):
+    """:func:`evaluate` of a scene rendered with a render border (``camera.border``).
+
+    Cropped, the image is the border's pixels, evaluated through the camera of that window
+    (:func:`window_camera`). Not cropped, it is the full frame with every pixel outside the
+    border 0 and no other candidate: Blender renders only the border and leaves the rest
+    empty (the EXR's data window is the border; ``imageio`` pads it with zeros)."""
+    camera = scene.camera
+    x0, y0, x1, y1 = camera.border
+    inner = copy.copy(scene)
+    if camera.crop_to_border:
+        inner.camera = window_camera(camera, x0, y0, x1 - x0, y1 - y0)
+        return evaluate(inner, progress)
+    inner.camera = replace(camera, border=None, crop_to_border=False)
+    ev = evaluate(inner, progress)
+    h, w = ev.triangle.shape
+    inside = np.zeros((h, w), dtype=bool)
+    inside[h - y1:h - y0, x0:x1] = True  # rows run down from the top, the border up
+    outside = ~inside
+    for name in TERM_NAMES:
+        getattr(ev, name)[outside] = 0.0
+    ev.coverage = ev.coverage & inside
+    ev.edge = ev.edge & inside
+    if ev.ambiguous is not None:
+        ev.ambiguous = ev.ambiguous & inside
+    ev.triangle[outside] = -1
+    ev.object[outside] = -1
+    cand = ev.candidates
+    keep = inside.reshape(-1)[cand.pixel]
+    ev.candidates = Candidates(*(getattr(cand, f)[keep] for f in ("pixel",) + TERM_NAMES
+                                 + ("triangle", "kind")),
+                               low={k: v[keep] for k, v in cand.low.items()},
+                               high={k: v[keep] for k, v in cand.high.items()})
+    return ev
 
 
 def _supersampled(scene, geom, lights, timings, t_start, progress):

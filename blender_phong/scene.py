@@ -180,6 +180,12 @@ class Camera:
     resolution_percentage: int = 100
     pixel_aspect_x: float = 1.0
     pixel_aspect_y: float = 1.0
+    #: Blender's render border (``use_border``) in pixels of the full image, (x0, y0, x1, y1)
+    #: with x0 <= x < x1 from the left and y0 <= y < y1 from the bottom, or None
+    border: tuple = None
+    #: with a border: the image is the border's pixels alone (``use_crop_to_border``); without
+    #: crop it is the full image, 0 outside the border
+    crop_to_border: bool = False
 
     def __post_init__(self):
         p = "camera"
@@ -225,13 +231,34 @@ class Camera:
             raise SceneError(f"{p}.resolution_percentage: {self.resolution_percentage}% of "
                              f"{self.resolution_x}x{self.resolution_y} is {w}x{h}, more than "
                              f"{limits.MAX_SIDE} pixels a side (Blender's largest render)")
+        self._check_border(w, h)
         _world_bound(f"{p}.matrix_world (position)", self.matrix_world[:3, 3])
         if (msg := limits.projection_refusal(self)) is not None:
             raise SceneError(f"{p}: {msg}")
 
+    def _check_border(self, w, h):
+        if not isinstance(self.crop_to_border, (bool, np.bool_)):
+            raise SceneError(f"camera.crop_to_border: expected true or false, got "
+                             f"{self.crop_to_border!r}")
+        self.crop_to_border = bool(self.crop_to_border)
+        if self.border is None:
+            return
+        if not isinstance(self.border, (list, tuple)) or len(self.border) != 4:
+            raise SceneError(f"camera.border: expected [x0, y0, x1, y1] in pixels or null, got "
+                             f"{self.border!r}")
+        x0, y0, x1, y1 = (_integer(v, f"camera.border[{i}]", minimum=0)
+                          for i, v in enumerate(self.border))
+        if not (x0 < x1 <= w and y0 < y1 <= h):
+            raise SceneError(f"camera.border: expected 0 <= x0 < x1 <= {w} and 0 <= y0 < y1 <= "
+                             f"{h} (the image's pixels), got {[x0, y0, x1, y1]}")
+        self.border = (x0, y0, x1, y1)
+
     @property
     def size(self):
-        """(width, height) of the rendered image in pixels."""
+        """(width, height) of the rendered image in pixels: the border's with crop."""
+        if self.border is not None and self.crop_to_border:
+            x0, y0, x1, y1 = self.border
+            return (x1 - x0, y1 - y0)
         pct = self.resolution_percentage
         return (self.resolution_x * pct // 100, self.resolution_y * pct // 100)
 
@@ -253,11 +280,14 @@ class Camera:
     def to_dict(self):
         d = {k: getattr(self, k) for k in self._KEYS}
         d["matrix_world"] = _mat_list(self.matrix_world)
+        if self.border is not None:  # files without a border stay as they were
+            d["border"] = [int(v) for v in self.border]
+            d["crop_to_border"] = self.crop_to_border
         return d
 
     @classmethod
     def from_dict(cls, d):
-        _fields(d, "camera", ("matrix_world",) + cls._KEYS)
+        _fields(d, "camera", ("matrix_world",) + cls._KEYS, ("border", "crop_to_border"))
         return cls(**d)
 
 

@@ -142,16 +142,6 @@ s = base(); bpy.data.objects["Sphere"].scale = (1.0, 0.0, 1.0); save("mesh_zero_
 s = base(); bpy.data.objects["Lamp"].scale = (0.0, 0.0, 0.0); save("light_zero_scale")
 s = base(); bpy.data.objects["Sphere"].data.vertices[3].co = (float("nan"), 0.0, 0.0)
 save("nan_vertex")
-s = base(); mod = bpy.data.objects["Sphere"].modifiers.new("Smooth", "SUBSURF")
-mod.levels, mod.render_levels = 1, 2; save("render_levels")
-s = base()
-trees = bpy.data.collections.new("Trees")
-trees.objects.link(bpy.data.objects.new("Trunk", bpy.data.meshes.new("TrunkMesh")))
-trunk = bpy.data.objects["Trunk"]
-trunk.data.from_pydata([(0, 0, 0), (1, 0, 0), (0, 1, 0)], [], [(0, 1, 2)])
-grove = bpy.data.objects.new("Grove", None)
-grove.instance_type, grove.instance_collection = "COLLECTION", trees
-s.collection.objects.link(grove); save("collection_instance")
 s = base(); lamp = bpy.data.objects["Lamp"]
 if not hasattr(bpy.types.Light, "phong_study"):
     phong_study.register()
@@ -244,9 +234,8 @@ REFUSED = {
     "mesh_zero_scale": ("Mesh 'Sphere' has a zero scale", "non-zero scale"),
     "light_zero_scale": ("Light 'Lamp' has a zero scale",),
     "nan_vertex": ("Mesh 'Sphere' has vertex 3 at (nan, 0.0, 0.0)", "finite position"),
-    "render_levels": ("Mesh 'Sphere': modifier 'Smooth' has 1 viewport and 2 render levels",),
-    "collection_instance": ("'Grove' instances collection 'Trees' in renders",
-                            "Make Instances Real", "disable 'Grove' in renders"),
+    # issue 16: modifiers' render levels and collection instances are followed now
+    # (tests/blender/test_user_scenes.py renders and verifies them)
     "attenuation_kc_zero": ("Light 'Lamp' has attenuation k_c, k_l, k_q = (0, 1, 0)",
                             "k_c > 0"),
     # colour 10 × intensity 1e38 × (k_a + k_d + k_s = 0.05 + 0.8 + 0.5)
