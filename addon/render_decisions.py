@@ -54,7 +54,8 @@ DECISIONS = {
     "render.resolution_percentage": (FOLLOW, "the image size, truncated as Blender does"),
     "render.pixel_aspect_x": (FOLLOW, "the view plane (scene.json camera)"),
     "render.pixel_aspect_y": (FOLLOW, "the view plane"),
-    "render.use_border": (FOLLOW, "the evaluator judges exactly the border's pixels (camera.border)"),
+    "render.use_border": (FOLLOW, "the evaluator judges exactly the border's pixels "
+                                  "(camera.border)"),
     "render.use_crop_to_border": (FOLLOW, "the image is the border's size (camera.crop_to_border)"),
     "render.border_*": (FOLLOW, "the border's pixels, as Blender truncates them"),
     "render.use_single_layer": (FOLLOW, "which view layer renders (visibility.render_layer)"),
@@ -327,6 +328,8 @@ DECISIONS = {
     "scene.active_clip": (NONE, "motion tracking"),
     "scene.audio_*": (NONE, "sound"),
     "scene.use_audio*": (NONE, "sound"),
+    "scene.phong_study": (FOLLOW, "the study's own settings (engine, AA samples, output "
+                                  "folder, tolerance): what the study renders with"),
     "scene.animation_data": (FOLLOW, "animation at the current frame, in the depsgraph"),
 }
 for _name in ("asset_data", "deep_hash", "id_type", "is_editable", "is_embedded_data",

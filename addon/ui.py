@@ -239,6 +239,9 @@ class PHONG_PT_viewport_render(_SidebarPanel, Panel):
         sub = layout.column()
         sub.active = not settings.use_engine_tolerance
         sub.prop(settings, "tolerance")
+        from .visibility import LAST  # the answer of the last study call (a panel cannot render)
+        if context.scene.name in LAST:
+            _wrapped_label(layout, context, LAST[context.scene.name], icon="SCENE_DATA")
         col = layout.column(align=True)
         col.operator("phong.render_study", icon="RENDER_STILL")
         col.operator("phong.render_comparison", icon="IMAGE")

@@ -218,4 +218,26 @@ def shown(scene, layer=None, engine=None):
     without one); preflight refuses a scene without one first. ``engine``: the engine the
     study renders with (default the scene's)."""
     engine = (engine or scene.render.engine).upper()
-    return probe(scene, lambda depsgraph: collect(depsgraph, scene, engine), layer)
+    found = probe(scene, lambda depsgraph: collect(depsgraph, scene, engine), layer)
+    LAST[scene.name] = summary(found)
+    return found
+
+
+#: scene name → :func:`summary` of its last :func:`shown`: what the panels show (a panel
+#: cannot render, so it shows the answer the last study call got).
+LAST = {}
+
+
+def summary(found):
+    """One line for the panel: the view layer and what it shows."""
+    meshes = found.objects()
+    holdouts = {d.object.name for d in found.meshes if d.holdout}
+    instances = sum(1 for d in found.meshes if d.is_instance)
+    parts = [f"{len(meshes)} mesh object(s)"]
+    if instances:
+        parts.append(f"{instances} instance(s)")
+    if holdouts:
+        parts.append(f"{len(holdouts)} holdout(s)")
+    if found.unseen:
+        parts.append(f"{len(found.unseen)} unseen by the camera")
+    return f"View layer '{found.view_layer}' renders " + ", ".join(parts)
