@@ -32,6 +32,8 @@ EXPECTED = {
     "shadow_catcher": ("'Floor' is a shadow catcher", "Shadow Catcher"),
     "border": None,
     "border_crop": None,
+    "empty_border": ("The render border of scene 'Scene' covers 0x17 pixels",
+                     "Render Region"),
     "freestyle": None,
     "stamp": None,
     "simplify": None,
@@ -224,6 +226,12 @@ def _build(out, names, settings):  # noqa: C901 -- one short recipe per scene
         bpy.context.scene.render.use_crop_to_border = True
 
     @recipe
+    def empty_border():
+        border()
+        r = bpy.context.scene.render
+        r.border_max_x = r.border_min_x + 0.001  # 48 px x 0.001: no pixel
+
+    @recipe
     def freestyle():
         bpy.context.scene.render.use_freestyle = True
         bpy.context.scene.render.line_thickness = 3.0
@@ -413,6 +421,10 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
-    from phong_study import headless
-    headless.finish(0)
+    # a Blender program passes the script's arguments after "--"
+    main(sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:])
+    import bpy
+
+    if not bpy.app.binary_path:  # the bpy wheel: end without its exit handlers
+        from phong_study import headless
+        headless.finish(0)
