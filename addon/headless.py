@@ -200,7 +200,8 @@ def realize_instances(scene):
     own = {d.object: d.mesh for d in faces.meshes if not d.is_instance}
     still = {d.parent for d in faces.meshes + faces.others if d.is_instance}
     for ob in still:
-        if not own.get(ob):
+        if ob.type == "MESH" and any(m.type == "NODES" for m in ob.modifiers) and \
+                not own.get(ob):
             ob.hide_render = True
     return count
 

@@ -458,7 +458,7 @@ def drawn_non_mesh_error(seen):
             kind = _DRAWN_NON_MESH[ob.type]
         elif ob.type in CONVERTIBLE:
             if not seen.faces.get(ob.name):
-                continue
+                continue  # a bare path, an empty text: draws nothing
             kind = CONVERTIBLE[ob.type]
         else:
             continue

@@ -177,11 +177,16 @@ def collect(depsgraph, scene, engine="CYCLES", read_mesh=None):
     counts = {}
     for inst in depsgraph.object_instances:
         ob = inst.object
-        kind = ob.type
-        if kind != "LIGHT" and kind not in DRAWN_TYPES:
-            continue
         original = ob.original
         parent = inst.parent.original if inst.is_instance and inst.parent is not None else None
+        # A curve, text, surface or metaball draws its evaluated surface as an instance of a
+        # mesh of its own: that is the object itself (not an instance), of its own type.
+        itself = parent is not None and parent == original and original.type != "MESH"
+        if itself:
+            parent = None
+        kind = original.type if itself else ob.type
+        if kind != "LIGHT" and kind not in DRAWN_TYPES:
+            continue
         base = parent if parent is not None else original
         index = 0
         if parent is not None:
@@ -203,13 +208,24 @@ def collect(depsgraph, scene, engine="CYCLES", read_mesh=None):
             if getattr(ob, "is_shadow_catcher", False):
                 found.shadow_catchers.append(drawn)
         else:
-            found.others.append(drawn)
-            if original.name not in found.faces:
-                mesh = ob.to_mesh() if kind in ("CURVE", "SURFACE", "FONT", "META") else None
-                found.faces[original.name] = len(mesh.polygons) if mesh is not None else None
-                if mesh is not None:
-                    ob.to_mesh_clear()
+            if not any(d.object == original and d.parent == parent for d in found.others):
+                found.others.append(drawn)
+            found.faces[original.name] = max(found.faces.get(original.name) or 0,
+                                             _faces(ob))
     return found
+
+
+def _faces(ob):
+    """Faces of an evaluated object's surface (0 where it draws none or has no mesh form)."""
+    if ob.type == "MESH":
+        return len(ob.data.polygons)
+    if ob.type not in ("CURVE", "SURFACE", "FONT", "META"):
+        return 0
+    mesh = ob.to_mesh()
+    try:
+        return 0 if mesh is None else len(mesh.polygons)
+    finally:
+        ob.to_mesh_clear()
 
 
 def shown(scene, layer=None, engine=None):
