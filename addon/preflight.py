@@ -75,8 +75,10 @@ def renders(ob):
 
 def shown(scene, engine=None):
     """What a study render of ``scene`` shows (:func:`visibility.shown`), or an empty answer
-    when the scene has no camera to render with (refused by name: :func:`_camera_checks`)."""
-    if scene.camera is None:
+    when Blender would render nothing: no camera (refused by name: :func:`_camera_checks`), or
+    a render setting refused by ``render_settings.refusals`` (an empty border: "Image too
+    small")."""
+    if scene.camera is None or render_settings.refusals(scene, engine):
         return visibility.Shown(view_layer=visibility.render_layer(scene).name)
     return visibility.shown(scene, engine=engine)
 
@@ -160,11 +162,11 @@ def preflight(scene, objects, engine, backend=None, samples=None, verify=False, 
     else:
         engine = engine.upper()
         _camera_checks(scene, found)
+        found.refusals += render_settings.refusals(scene, engine)
         if seen is None:
             seen = shown(scene, engine)
         _light_checks(scene, found)
         _object_checks(scene, objects, engine, backend, seen, found)
-        found.refusals += render_settings.refusals(scene, engine)
         _settings_checks(scene, objects, engine,
                          scene.phong_study.aa_samples if samples is None else samples,
                          verify, found)
@@ -224,7 +226,7 @@ def _light_checks(scene, found):
 def _object_checks(scene, objects, engine, backend, seen, found):
     refuse = found.refusals.append
     meshes = seen.objects()
-    if not meshes and scene.camera is not None:
+    if not meshes and scene.camera is not None and not found.refusals:
         refuse(f"Scene {quoted(scene.name)} has no mesh object visible in renders (view layer "
                f"{quoted(seen.view_layer)}): add one, or enable one in renders")
     elif meshes and not objects:
