@@ -43,10 +43,12 @@ def _prepare_render(op, context, verify=False):
     from . import preflight
     from .render import render_study
     scene = context.scene
-    objects = preflight.study_objects(scene)
+    # what the render shows, asked once (a probe render: docs/scenes.md)
+    seen = preflight.shown(scene, scene.phong_study.engine)
+    objects = preflight.study_objects(scene, seen)
     try:
         warnings = preflight.preflight(scene, objects, scene.phong_study.engine,
-                                       verify=verify).check()
+                                       verify=verify, seen=seen).check()
         base = preflight.output_folder(scene)
     except preflight.StudyError as exc:
         op.report({"ERROR"}, str(exc))
