@@ -40,6 +40,21 @@ def blends(tmp_path_factory):
     return build(tmp_path_factory.mktemp("user_scenes"))
 
 
+@pytest.fixture(scope="module")
+def rendered(blends, tmp_path_factory):
+    """name → (render's exit code, its stderr, OUT): each catalogue scene rendered once."""
+    done = {}
+    folder = tmp_path_factory.mktemp("renders")
+
+    def get(name):
+        if name not in done:
+            out = folder / name
+            code, _, err = cli("render", blends / f"{name}.blend", "-o", out)
+            done[name] = (code, err, out)
+        return done[name]
+    return get
+
+
 def cli(*argv, timeout=600):
     proc = subprocess.run([console_script(), *map(str, argv)], capture_output=True, text=True,
                           timeout=timeout)
@@ -63,13 +78,13 @@ def one_error_line(stderr):
 
 
 @pytest.mark.parametrize("name", sorted(user_scenes.EXPECTED))
-def test_each_user_scene_passes_or_is_refused_by_name(blends, tmp_path, name):
+def test_each_user_scene_passes_or_is_refused_by_name(rendered, name):
     expected = user_scenes.EXPECTED[name]
-    out = tmp_path / name
-    code, err, vcode, verdict = render_and_verify(blends / f"{name}.blend", out)
+    code, err, out = rendered(name)
     if expected is None:
         assert code == 0, err[-3000:]
-        assert vcode == 0 and verdict.startswith("PASS"), verdict
+        vcode, vout, verr = cli("verify", out)
+        assert vcode == 0 and vout.startswith("PASS"), vout + verr
     else:
         assert code == 2, err[-3000:]
         line = one_error_line(err)
@@ -87,16 +102,15 @@ def _settings(out):
             ["settings"]}
 
 
-def test_the_scene_file_is_what_the_render_shows(blends, tmp_path):
+def test_the_scene_file_is_what_the_render_shows(rendered):
     """What the scene files hold, scene by scene: the objects Blender draws for the camera."""
-    names = {}
+    names, outs = {}, {}
     for name in ("excluded_collection", "parent_disabled_for_render", "second_view_layer",
                  "camera_ray_invisible", "holdout_object", "collection_instance",
                  "gn_instances", "border_crop", "freestyle", "hidden_in_viewport"):
-        out = tmp_path / name
-        code, _, err = cli("render", blends / f"{name}.blend", "-o", out)
+        code, err, outs[name] = rendered(name)
         assert code == 0, err[-2000:]
-        names[name] = sorted(o["name"] for o in _scene(out)["objects"])
+        names[name] = sorted(o["name"] for o in _scene(outs[name])["objects"])
     # left out: excluded, in a collection whose parent is off for renders, in another layer,
     # invisible to camera rays
     for name in ("excluded_collection", "parent_disabled_for_render", "second_view_layer",
@@ -104,7 +118,7 @@ def test_the_scene_file_is_what_the_render_shows(blends, tmp_path):
         assert names[name] == ["Sphere"], (name, names[name])
     assert names["hidden_in_viewport"] == ["Box", "Crate", "Sphere"]
     # the holdout is in the scene file, with the all-zero material
-    holdout = _scene(tmp_path / "holdout_object")
+    holdout = _scene(outs["holdout_object"])
     assert sorted(o["name"] for o in holdout["objects"]) == ["Mask", "Sphere"]
     zero = [m for m in holdout["materials"] if m["name"].startswith("Holdout")]
     assert len(zero) == 1 and zero[0]["diffuse"] == [0, 0, 0] == zero[0]["ambient"]
@@ -112,27 +126,28 @@ def test_the_scene_file_is_what_the_render_shows(blends, tmp_path):
     assert len([n for n in names["collection_instance"] if n.startswith("Trunk")]) == 2
     assert len([n for n in names["gn_instances"] if n.startswith("Pebble")]) == 1 + 12
     # the border: 48 x 36 at 0.3-0.81 x 0.17-0.66 is pixels 14..38 x 6..23 (float32, truncated)
-    camera = _scene(tmp_path / "border_crop")["camera"]
+    camera = _scene(outs["border_crop"])["camera"]
     assert camera["border"] == [14, 6, 38, 23] and camera["crop_to_border"] is True
-    settings_ = _settings(tmp_path / "freestyle")
-    assert settings_["render.use_freestyle"] is False
-    assert _settings(tmp_path / "second_view_layer")["view_layer"] == "ViewLayer"
+    assert _settings(outs["freestyle"])["render.use_freestyle"] is False
+    assert _settings(outs["second_view_layer"])["view_layer"] == "ViewLayer"
 
 
-def test_wrong_renders_still_fail(blends, tmp_path):
+def test_wrong_renders_still_fail(rendered, tmp_path):
     """The verdict is as strict as before: the scene files of another scene, and a border one
     pixel off, FAIL (exit 1) with the pixels named."""
-    one, other = tmp_path / "one", tmp_path / "other"
-    for out, name in ((one, "several_collections"), (other, "excluded_collection")):
-        code, _, err = cli("render", blends / f"{name}.blend", "-o", out)
+    import shutil
+
+    copies = {}
+    for name in ("several_collections", "excluded_collection", "border"):
+        code, err, out = rendered(name)
         assert code == 0, err[-2000:]
+        copies[name] = shutil.copytree(out, tmp_path / name)
+    one, other = copies["several_collections"], copies["excluded_collection"]
     for suffix in ("json", "npz"):
         (one / f"scene.{suffix}").write_bytes((other / f"scene.{suffix}").read_bytes())
     code, stdout, _ = cli("verify", one)
     assert code == 1 and stdout.startswith("FAIL"), stdout
-    border = tmp_path / "border"
-    code, _, err = cli("render", blends / "border.blend", "-o", border)
-    assert code == 0, err[-2000:]
+    border = copies["border"]
     doc = _scene(border)
     doc["camera"]["border"][3] -= 1  # the top row of the border, where it cuts the sphere
     (border / "scene.json").write_text(json.dumps(doc))
