@@ -203,6 +203,16 @@ def realize_instances(scene):
         if ob.type == "MESH" and any(m.type == "NODES" for m in ob.modifiers) and \
                 not own.get(ob):
             ob.hide_render = True
+        # particles: their copies stand in for them where the viewport shows as many as the
+        # render (Make Instances Real reads the viewport's); the emitter then renders as it did
+        systems = [m for m in ob.modifiers if m.type == "PARTICLE_SYSTEM"]
+        if systems and all(m.particle_system.settings.display_percentage == 100
+                           and m.particle_system.settings.child_type == "NONE"
+                           for m in systems):
+            for m in systems:
+                m.show_render = False
+            if not ob.show_instancer_for_render:
+                ob.hide_render = True
     return count
 
 

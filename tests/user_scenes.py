@@ -41,6 +41,7 @@ EXPECTED = {
     "render_levels": None,
     "collection_instance": None,
     "gn_instances": None,
+    "particles": None,
     "modifiers": None,
     "custom_normals": None,
     "linked_duplicates": None,
@@ -301,6 +302,19 @@ def _build(out, names, settings):  # noqa: C901 -- one short recipe per scene
         tree.links.new(info.outputs["Geometry"], iop.inputs["Instance"])
         tree.links.new(iop.outputs[0], go.inputs[0])
         grid.modifiers.new("Scatter", "NODES").node_group = tree
+
+    @recipe
+    def particles():
+        pebble = cube("Pebble", (0.0, 3.0, 5.0), size=0.25)
+        emitter = mesh("Emitter", "plane", (0.0, -1.5, -0.9), size=2.5)
+        emitter.modifiers.new("Scatter", "PARTICLE_SYSTEM")
+        ps = emitter.particle_systems[0].settings
+        ps.count, ps.frame_start, ps.frame_end = 6, 1, 1
+        ps.physics_type = "NO"
+        ps.particle_size = 1.0
+        ps.render_type, ps.instance_object = "OBJECT", pebble
+        ps.display_percentage = 100
+        emitter.show_instancer_for_render = False
 
     @recipe
     def modifiers():

@@ -107,7 +107,8 @@ def test_the_scene_file_is_what_the_render_shows(rendered):
     names, outs = {}, {}
     for name in ("excluded_collection", "parent_disabled_for_render", "second_view_layer",
                  "camera_ray_invisible", "holdout_object", "collection_instance",
-                 "gn_instances", "border_crop", "freestyle", "hidden_in_viewport"):
+                 "gn_instances", "particles", "border_crop", "freestyle",
+                 "hidden_in_viewport"):
         code, err, outs[name] = rendered(name)
         assert code == 0, err[-2000:]
         names[name] = sorted(o["name"] for o in _scene(outs[name])["objects"])
@@ -125,6 +126,8 @@ def test_the_scene_file_is_what_the_render_shows(rendered):
     # instances made real, one object each (two collection instances; 3 x 4 grid points)
     assert len([n for n in names["collection_instance"] if n.startswith("Trunk")]) == 2
     assert len([n for n in names["gn_instances"] if n.startswith("Pebble")]) == 1 + 12
+    assert len([n for n in names["particles"] if n.startswith("Pebble")]) == 1 + 6
+    assert "Emitter" not in names["particles"]  # Show Emitter off for renders
     # the border: 48 x 36 at 0.3-0.81 x 0.17-0.66 is pixels 14..38 x 6..23 (float32, truncated)
     camera = _scene(outs["border_crop"])["camera"]
     assert camera["border"] == [14, 6, 38, 23] and camera["crop_to_border"] is True
