@@ -457,6 +457,9 @@ def bands(scene, progress=None, checked=False):
 
     progress : optional callable(done, total); checked : the memory check is done already
     """
+    if scene.camera.border is not None:
+        yield from _bordered(scene, progress, checked)
+        return
     if not checked:
         check_memory(scene)
     w, h = transform.image_size(scene.camera)
@@ -500,10 +503,12 @@ def bands(scene, progress=None, checked=False):
         progress(100, 100)
 
 
-def expanded_camera(camera, margin):
-    """The camera with ``margin`` more pixels on every side of its image and the same pixels
-    (size, place, aspect): image pixel (x, y) of ``camera`` is pixel (x + margin, y + margin)
-    of the result. For the samples a pixel filter takes beyond the frame."""
+def window_camera(camera, x0, y0, width, height):
+    """The camera whose image is the ``width`` × ``height`` pixels of ``camera``'s image from
+    pixel (x0, y0) (counted from the bottom-left; may reach beyond the frame), with the same
+    pixels (size, place, aspect): its pixel (x, y) is pixel (x0 + x, y0 + y) of ``camera``.
+    The view plane (``transform.viewplane``) keeps its pixel size and moves its centre by the
+    window's offset, through the fitted sensor and the shift."""
     w, h = transform.image_size(camera)
     aspx, aspy = camera.pixel_aspect_x, camera.pixel_aspect_y
     fit, sensor = camera.sensor_fit, camera.sensor_width
@@ -512,14 +517,63 @@ def expanded_camera(camera, margin):
     elif fit == "VERTICAL":
         sensor = camera.sensor_height
     ycor = aspy / aspx
-    if fit == "HORIZONTAL":
-        scale = (w + 2 * margin) / w
-    else:
-        scale = (ycor * (h + 2 * margin)) / (ycor * h)
-    return replace(camera, resolution_x=w + 2 * margin, resolution_y=h + 2 * margin,
-                   resolution_percentage=100, sensor_fit=fit, sensor_width=sensor * scale,
-                   sensor_height=sensor * scale, ortho_scale=camera.ortho_scale * scale,
-                   shift_x=camera.shift_x / scale, shift_y=camera.shift_y / scale)
+    viewfac = w if fit == "HORIZONTAL" else ycor * h
+    window = width if fit == "HORIZONTAL" else ycor * height
+    scale = window / viewfac
+    dx = camera.shift_x * viewfac + x0 + 0.5 * (width - w)
+    dy = camera.shift_y * viewfac + ycor * (y0 + 0.5 * (height - h))
+    return replace(camera, resolution_x=width, resolution_y=height, resolution_percentage=100,
+                   sensor_fit=fit, sensor_width=sensor * scale, sensor_height=sensor * scale,
+                   ortho_scale=camera.ortho_scale * scale, shift_x=dx / window,
+                   shift_y=dy / window, border=None, crop_to_border=False)
+
+
+def expanded_camera(camera, margin):
+    """The camera with ``margin`` more pixels on every side of its image and the same pixels
+    (size, place, aspect): image pixel (x, y) of ``camera`` is pixel (x + margin, y + margin)
+    of the result. For the samples a pixel filter takes beyond the frame."""
+    w, h = transform.image_size(camera)
+    return window_camera(camera, -margin, -margin, w + 2 * margin, h + 2 * margin)
+
+
+def _bordered(scene, progress, checked):
+    """:func:`bands` of a scene rendered with a render border (``camera.border``).
+
+    Cropped, the image is the border's pixels, evaluated through the camera of that window
+    (:func:`window_camera`). Not cropped, it is the full frame with every pixel outside the
+    border 0 and no other candidate: Blender renders only the border and leaves the rest
+    empty (the EXR's data window is the border; ``imageio`` pads it with zeros)."""
+    camera = scene.camera
+    x0, y0, x1, y1 = camera.border
+    inner = copy.copy(scene)
+    if camera.crop_to_border:
+        inner.camera = window_camera(camera, x0, y0, x1 - x0, y1 - y0)
+        yield from bands(inner, progress, checked)
+        return
+    inner.camera = replace(camera, border=None, crop_to_border=False)
+    h = transform.image_size(inner.camera)[1]
+    for ev in bands(inner, progress, checked):
+        n, w = ev.triangle.shape
+        rows = np.arange(ev.row0, ev.row0 + n)
+        inside = np.zeros((n, w), dtype=bool)
+        # rows run down from the top, the border up
+        inside[(rows >= h - y1) & (rows < h - y0), x0:x1] = True
+        outside = ~inside
+        for name in TERM_NAMES:
+            getattr(ev, name)[outside] = 0.0
+        ev.coverage = ev.coverage & inside
+        ev.edge = ev.edge & inside
+        if ev.ambiguous is not None:
+            ev.ambiguous = ev.ambiguous & inside
+        ev.triangle[outside] = -1
+        ev.object[outside] = -1
+        cand = ev.candidates
+        keep = inside.reshape(-1)[cand.pixel]
+        ev.candidates = Candidates(*(getattr(cand, f)[keep] for f in ("pixel",) + TERM_NAMES
+                                     + ("triangle", "kind")),
+                                   low={k: v[keep] for k, v in cand.low.items()},
+                                   high={k: v[keep] for k, v in cand.high.items()})
+        yield ev
 
 
 def _supersampled(scene, geom, lights, timings, t_start, progress):
