@@ -406,7 +406,7 @@ def evaluate(scene, progress=None):
     """
     check_memory(scene, whole=True)
     t_start = time.perf_counter()
-    w, h = transform.image_size(scene.camera)
+    w, h = scene.camera.size  # the border's pixels when cropped
     parts = []
     one = None
     for band in bands(scene, progress, checked=True):

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 from types import SimpleNamespace
 
-from . import compare, evaluate, imageio, transform
+from . import compare, evaluate, imageio
 
 
 def write_evaluation(scene, outputs, progress=None):
@@ -18,7 +18,7 @@ def write_evaluation(scene, outputs, progress=None):
     ``.exr`` gets linear float32 RGB with the ambient, diffuse and specular AOVs, ``.png`` an
     8-bit sRGB preview. Nothing is in place before every file is complete, and nothing is
     left when it fails. Returns the object pixels (int)."""
-    w, h = transform.image_size(scene.camera)
+    w, h = scene.camera.size  # the border's pixels when cropped
     writers = []
     try:
         for path in outputs:
@@ -55,7 +55,7 @@ def judge_render(render_path, scene, tol, report_dir=None, pictures=True, progre
     The summary has the evaluation's ``timings`` and ``evaluations`` (for the report), summed
     over the bands.
     """
-    w, h = transform.image_size(scene.camera)
+    w, h = scene.camera.size  # the border's pixels when cropped
     start = time.perf_counter()
     summary = SimpleNamespace(timings={}, evaluations={})
     with imageio.RenderFile(render_path) as render:
