@@ -10,10 +10,10 @@ import atexit
 
 import bpy
 
-from . import operators, properties, ui
+from . import livesync, operators, properties, ui
 
-# Properties first: operators and panels refer to them.
-_modules = (properties, operators, ui)
+# Properties first: operators, panels and the live-light handlers refer to them.
+_modules = (properties, operators, ui, livesync)
 
 
 def _unregister_at_exit():

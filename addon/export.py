@@ -13,7 +13,7 @@ import numpy as np
 
 from blender_phong.scene import Camera, Light, Material, MeshObject, RenderInfo, Scene
 
-from .livelinks import study_lights
+from .livelinks import study_color, study_intensity, study_lights
 from .preflight import renders
 
 
@@ -41,15 +41,17 @@ def _camera(scene, depsgraph):
 
 
 def _light(ob, depsgraph):
-    data = ob.data
-    st = getattr(data, "phong_study", None)
+    """The evaluator's light: c_l from Blender's own controls (``livelinks.study_intensity``,
+    ``study_color``: the same mapping the materials' drivers compute), attenuation from the
+    study's light settings."""
+    data = ob.evaluated_get(depsgraph).data
+    st = getattr(ob.data, "phong_study", None)
     attenuation = None
     if st is not None and st.use_attenuation and data.type != "SUN":
         attenuation = np.array(st.attenuation, dtype=np.float64)
     return Light(matrix_world=_matrix(ob.evaluated_get(depsgraph).matrix_world), type=data.type,
-                 name=ob.name, color=np.array(data.color, dtype=np.float64),
-                 intensity=st.intensity if st is not None else 1.0,
-                 attenuation=attenuation)
+                 name=ob.name, color=np.array(study_color(data), dtype=np.float64),
+                 intensity=study_intensity(data), attenuation=attenuation)
 
 
 def _material(mat):

@@ -25,6 +25,8 @@ import bpy
 from blender_phong import variants
 from blender_phong.arguments import CLIError, check_render_request
 
+from . import livelinks
+
 DEMOS = variants.RENDER_DEMOS
 
 #: The prefix of the one error line: the user typed ``blender-phong render``.
@@ -109,6 +111,8 @@ def build_demo_sphere():
     cam.location = (0.3, -7.0, 2.2)
     for ob in (point, sun, cam):
         scene.collection.objects.link(ob)
+    for light in (point, sun):  # c_l = colour: Power 4π² W, Strength π W/m²
+        livelinks.set_study_intensity(light.data, 1.0)
     _look_at(cam, (0.0, 0.0, 0.0))
     scene.camera = cam
     scene.render.resolution_x, scene.render.resolution_y = 320, 240

@@ -1,10 +1,33 @@
-"""Live links from scene data (lights) into node sockets, as drivers without Python expressions.
+"""Which lights the study uses, what c_l each gives, and the live links from them into node
+sockets: drivers Blender evaluates in C, without Python.
 
-Why drivers of type SUM with one variable: they are evaluated by Blender's C code, so a saved
-.blend keeps updating when it is opened with Python auto-execution disabled, and they were
-measured to update between two headless renders as a light moved.
+**Blender's own light controls drive the study.** c_l, the lecture's RGB light colour, is
+(docs/gui.md, "The light's c_l")
+
+    c_l = Color × Temperature colour × Power · 2^Exposure / U,  U = 4π² (point, Power in W)
+                                                                U = π   (sun, Strength in W/m²)
+
+U is chosen so that the study's diffuse term k_d c_l (n·L) is what Cycles itself shows for a
+white Lambertian surface of albedo k_d: a sun of strength S gives irradiance S (n·L) and
+radiance k_d S (n·L) / π everywhere; a point light of power P at distance d gives
+k_d P (n·L) / (4π² d²), which the study's light (it does not fall off unless its attenuation
+is on) matches at d = 1. :func:`study_intensity` is the one home of this mapping: the export
+(the scene file's ``intensity``), the drivers (their expression is built from ``U``),
+``scene_import`` (its inverse, :func:`set_study_intensity`) and preflight read it.
+
+**The drivers** are SUM drivers of one variable (transforms) or *simple expressions*
+(``driver.is_simple_expression``: products, ``pow``): Blender evaluates both natively, so a
+saved study renders the same picture in a Blender without the extension and with Python
+auto-execution off, and disabling the extension never leaves a driver reading a property
+that is gone (the study reads no property of its own at render time).
+
+**Which lights**: point and sun lights that render in the study's view layer, decided from
+the view layer's collection tree (:func:`light_renders`). The set is followed live:
+:func:`.livesync.sync_study_lights` (run by Blender's handlers) rebuilds a study material
+whose light blocks no longer match the scene's lights.
 """
 
+import math
 
 #: Light types the study materials are lit by. AREA has no single point or direction for the
 #: formula. SPOT is not built into the materials: the lecture's model has no cone, and the
@@ -12,38 +35,191 @@ measured to update between two headless renders as a light moved.
 #: counterpart in the node or OSL builders, so a study refuses spot lights by name.
 SUPPORTED_LIGHT_TYPES = ("POINT", "SUN")
 
+#: U in c_l = Color × Power · 2^Exposure / U (module docstring): Blender's light units per unit
+#: of the lecture's c_l.
+LIGHT_UNITS = {"POINT": 4.0 * math.pi ** 2, "SUN": math.pi}
+
+#: The light fields the study follows, with how (the RNA identifiers of Blender 4.5 and 5.x).
+#: The object's world matrix (location; a sun's rotation) is followed too.
+FOLLOWED_LIGHT_FIELDS = {
+    "color": "c_l's colour",
+    "energy": "c_l's scale: Power (W) / 4π² for a point light, Strength (W/m²) / π for a sun",
+    "exposure": "c_l's scale × 2^exposure, as Blender scales the power",
+    "use_temperature": "c_l's colour × the temperature colour (white when off)",
+    "temperature": "c_l's colour × the blackbody colour Blender gives (temperature_color)",
+    "type": "the light block: point (position) or sun (direction); spot and area refused",
+}
+
+#: The light fields the study does not follow, each with the reason (docs/gui.md lists them;
+#: tests/blender/test_light_fields.py checks that every field Blender offers is in one of
+#: the two tables).
+IGNORED_LIGHT_FIELDS = {
+    "shadow_soft_size": "a light's radius: the lecture's point light is a point (and the "
+                        "study casts no shadows)",
+    "use_soft_falloff": "softens a sized light near surfaces; the study's light is a point",
+    "normalize": "divides power by the light's size; the study's light has no size",
+    "angle": "a sun's angular diameter, for soft shadows; the study casts no shadows",
+    "use_shadow": "the lecture's local model casts no shadows",
+    "shadow_buffer_clip_start": "EEVEE shadow maps; the study casts no shadows",
+    "shadow_filter_radius": "EEVEE shadow filtering; the study casts no shadows",
+    "shadow_maximum_resolution": "EEVEE shadow maps; the study casts no shadows",
+    "use_absolute_resolution": "EEVEE shadow maps; the study casts no shadows",
+    "use_shadow_jitter": "EEVEE soft shadows; the study casts no shadows",
+    "shadow_jitter_overblur": "EEVEE soft shadows; the study casts no shadows",
+    "shadow_cascade_max_distance": "EEVEE sun shadow cascades; the study casts no shadows",
+    "shadow_cascade_count": "EEVEE sun shadow cascades; the study casts no shadows",
+    "shadow_cascade_exponent": "EEVEE sun shadow cascades; the study casts no shadows",
+    "shadow_cascade_fade": "EEVEE sun shadow cascades; the study casts no shadows",
+    "diffuse_factor": "Blender's per-light diffuse multiplier for its own shaders; the "
+                      "lecture's c_l is one colour for all three terms (set k_d instead)",
+    "specular_factor": "Blender's per-light specular multiplier for its own shaders; the "
+                       "lecture's c_l is one colour for all three terms (set k_s instead)",
+    "transmission_factor": "light through transmissive surfaces; the study has none",
+    "volume_factor": "light in volumes; the study has no volumes",
+    "use_custom_distance": "EEVEE's influence cut-off; the formula sums every light at any "
+                           "distance",
+    "cutoff_distance": "EEVEE's influence cut-off; the formula sums every light at any distance",
+    "use_nodes": "a light's own shader nodes (Cycles); the study's c_l is a colour",
+    "node_tree": "a light's own shader nodes (Cycles); the study's c_l is a colour",
+    "cycles.max_bounces": "indirect light; the study's render has no bounces",
+    "cycles.use_multiple_importance_sampling": "a Cycles sampling choice; the study's "
+                                               "materials are emission only, lights unsampled",
+    "cycles.is_portal": "an area-light setting; the study uses point and sun lights",
+    "cycles.is_caustics_light": "caustics; the study's render has no bounces",
+}
+
+
+# --- c_l from Blender's light controls ----------------------------------------------------------
+
+def study_intensity(light_data):
+    """c_l's scale from Blender's controls: Power (point, W) or Strength (sun, W/m²) times
+    2^Exposure, over ``LIGHT_UNITS`` (module docstring). A float, as Blender stores it."""
+    exposure = float(getattr(light_data, "exposure", 0.0))
+    return float(light_data.energy) * 2.0 ** exposure / LIGHT_UNITS[light_data.type]
+
+
+def study_color(light_data):
+    """c_l's colour: Color × the temperature colour (Blender's blackbody colour when Temperature
+    is on, white when it is off), linear RGB, as Blender lights its own shaders."""
+    temperature = getattr(light_data, "temperature_color", (1.0, 1.0, 1.0))
+    return tuple(float(c) * float(t) for c, t in zip(light_data.color, temperature))
+
+
+def set_study_intensity(light_data, intensity):
+    """Set the light's Power (Strength) so that its c_l scale is ``intensity`` at its current
+    Exposure: the inverse of :func:`study_intensity` (scene files, demos, tests)."""
+    exposure = float(getattr(light_data, "exposure", 0.0))
+    light_data.energy = float(intensity) * LIGHT_UNITS[light_data.type] / 2.0 ** exposure
+
+
+# --- which lights -------------------------------------------------------------------------------
+
+def study_view_layer(scene):
+    """The view layer a study render shows: the first one Blender renders (``use``), else the
+    first."""
+    layers = list(scene.view_layers)
+    return next((layer for layer in layers if layer.use), layers[0] if layers else None)
+
+
+def _layer_paths(layer_collection):
+    """Yield every collection reachable through included layer collections that render: a layer
+    collection excluded from the view layer, or a collection disabled for renders (Blender's
+    camera icon), hides everything below it."""
+    if layer_collection.exclude or layer_collection.collection.hide_render:
+        return
+    yield layer_collection.collection
+    for child in layer_collection.children:
+        yield from _layer_paths(child)
+
+
+def rendered_collections(scene, view_layer=None):
+    """The set of collections whose objects Blender renders in ``view_layer`` (default: the
+    study's), the scene's master collection included."""
+    view_layer = view_layer or study_view_layer(scene)
+    if view_layer is None:
+        return set()
+    return set(_layer_paths(view_layer.layer_collection))
+
+
+def light_renders(ob, collections):
+    """Whether light ``ob`` renders: not disabled for renders itself, and in at least one of
+    ``collections`` (:func:`rendered_collections`). An object in several collections renders
+    if one path to it does, as in Blender."""
+    return not ob.hide_render and any(c in collections for c in ob.users_collection)
+
 
 def _rendered_lights(scene):
-    """The scene's lights visible in renders, in a stable (name) order."""
-    return sorted((ob for ob in scene.objects if ob.type == "LIGHT" and not ob.hide_render),
+    """The scene's lights that render, in a stable (name) order."""
+    collections = rendered_collections(scene)
+    return sorted((ob for ob in scene.objects
+                   if ob.type == "LIGHT" and light_renders(ob, collections)),
                   key=lambda ob: ob.name)
 
 
 def study_lights(scene):
-    """The scene's visible lights of a supported type: the lights the formula sums over."""
+    """The scene's rendered lights of a supported type: the lights the formula sums over."""
     return [ob for ob in _rendered_lights(scene) if ob.data.type in SUPPORTED_LIGHT_TYPES]
 
 
 def unsupported_lights(scene):
-    """Visible lights the study cannot use (spot, area), for a clear message."""
+    """Rendered lights the study cannot use (spot, area), for a clear message."""
     return [ob for ob in _rendered_lights(scene) if ob.data.type not in SUPPORTED_LIGHT_TYPES]
 
 
-def _single_var_driver(owner, data_path, index, var_type, target):
-    """A SUM driver on ``owner.data_path[index]`` (``index`` −1: the whole property) with one
-    variable of ``var_type`` whose target gets the ``target`` attributes, in order (a
-    SINGLE_PROP target needs its ``id_type`` before its ``id``). Returns the variable."""
+def light_linking_error(ob):
+    """Why light ``ob``'s light linking cannot be studied, or None.
+
+    Light linking (Object › Light Linking) lights only the objects of a receiver collection.
+    The lecture's Σ over lights is the same set of lights at every point, and following
+    per-object light sets would need them in the scene format, the evaluator and both
+    backends: the study refuses a light with receivers by name. A blocker collection (shadow
+    linking) is ignored: the study casts no shadows.
+    """
+    linking = getattr(ob, "light_linking", None)
+    receivers = getattr(linking, "receiver_collection", None)
+    if receivers is None:
+        return None
+    return (f"Light '{ob.name}' lights only the collection '{receivers.name}' (Light Linking): "
+            "the study lights every object with every light, so clear its Light Linking "
+            "receiver collection (Object Properties › Shading › Light Linking) or disable the "
+            "light in renders")
+
+
+def light_signature(lights):
+    """A string naming ``lights`` (name and type, in order): what a study material's light
+    blocks were built for (``material.phong_study.light_set``)."""
+    return "|".join(f"{ob.name}:{ob.data.type}" for ob in lights)
+
+
+# --- drivers ------------------------------------------------------------------------------------
+
+def _driver(owner, data_path, index, kind, variables, expression=""):
+    """A driver on ``owner.data_path[index]`` (``index`` −1: the whole property) of type
+    ``kind`` ('SUM', or 'SCRIPTED' with a simple ``expression``) with ``variables``: a list of
+    (name, var_type, target attributes in order; a SINGLE_PROP target needs its ``id_type``
+    before its ``id``). Returns the driver."""
     fcurve = owner.driver_add(data_path, index) if index >= 0 else owner.driver_add(data_path)
     driver = fcurve.driver
-    driver.type = "SUM"
+    driver.type = kind
     while driver.variables:
         driver.variables.remove(driver.variables[0])
     # A driver fcurve may carry a default generator modifier; it is the identity, keep it.
-    var = driver.variables.new()
-    var.type = var_type
-    for key, value in target.items():
-        setattr(var.targets[0], key, value)
-    return var
+    for name, var_type, target in variables:
+        var = driver.variables.new()
+        var.name = name
+        var.type = var_type
+        for key, value in target.items():
+            setattr(var.targets[0], key, value)
+    if kind == "SCRIPTED":
+        driver.expression = expression
+        # Blender evaluates a simple expression natively (no Python, auto-execution off too);
+        # anything else would need Python, which a saved study must not.
+        assert driver.is_simple_expression, expression
+    return driver
+
+
+def _light_prop(name, light_data, path):
+    return (name, "SINGLE_PROP", {"id_type": "LIGHT", "id": light_data, "data_path": path})
 
 
 def drive_from_transform(owner, data_path, index, obj, transform_type, space="WORLD_SPACE",
@@ -52,15 +228,10 @@ def drive_from_transform(owner, data_path, index, obj, transform_type, space="WO
 
     transform_type : 'LOC_X'..'LOC_Z', 'ROT_X'..'ROT_Z' (radians), 'SCALE_X'..
     """
-    return _single_var_driver(owner, data_path, index, "TRANSFORMS",
-                              {"id": obj, "transform_type": transform_type,
-                               "transform_space": space, "rotation_mode": rotation_mode})
-
-
-def drive_from_property(owner, data_path, index, id_type, id_block, prop_path):
-    """Drive ``owner.data_path[index]`` by ``id_block.prop_path`` (e.g. a light's ``color[0]``)."""
-    return _single_var_driver(owner, data_path, index, "SINGLE_PROP",
-                              {"id_type": id_type, "id": id_block, "data_path": prop_path})
+    return _driver(owner, data_path, index, "SUM",
+                   [("var", "TRANSFORMS", {"id": obj, "transform_type": transform_type,
+                                           "transform_space": space,
+                                           "rotation_mode": rotation_mode})])
 
 
 def drive_location(owner, data_path, obj):
@@ -76,14 +247,27 @@ def drive_rotation_euler(owner, data_path, obj):
 
 
 def drive_light_color(owner, data_path, light_obj):
-    """A colour socket (3 or 4 channels) follows the light's colour (linear RGB)."""
+    """A colour socket (3 or 4 channels) follows c_l's colour, :func:`study_color`."""
+    data = light_obj.data
     for i in range(3):
-        drive_from_property(owner, data_path, i, "LIGHT", light_obj.data, f"color[{i}]")
+        _driver(owner, data_path, i, "SCRIPTED",
+                [_light_prop("color", data, f"color[{i}]"),
+                 _light_prop("temperature", data, f"temperature_color[{i}]")],
+                "color * temperature")
+
+
+def intensity_expression(light_type):
+    """The driver expression of c_l's scale, :func:`study_intensity` (variables ``energy``,
+    ``exposure``)."""
+    return f"energy * pow(2, exposure) / {LIGHT_UNITS[light_type]!r}"
 
 
 def drive_light_intensity(owner, data_path, light_obj):
-    """A float socket follows the light's study intensity (``light.phong_study.intensity``)."""
-    drive_from_property(owner, data_path, -1, "LIGHT", light_obj.data, "phong_study.intensity")
+    """A float socket follows c_l's scale, :func:`study_intensity`."""
+    data = light_obj.data
+    _driver(owner, data_path, -1, "SCRIPTED",
+            [_light_prop("energy", data, "energy"), _light_prop("exposure", data, "exposure")],
+            intensity_expression(data.type))
 
 
 def remove_drivers(id_block):
@@ -93,3 +277,18 @@ def remove_drivers(id_block):
         return
     for fcurve in list(anim.drivers):
         anim.drivers.remove(fcurve)
+
+
+def revalidate_drivers(id_block):
+    """Clear Blender's "invalid" flag on ``id_block``'s drivers, so they are evaluated again.
+
+    Blender flags a driver invalid when one evaluation fails (a target property that is gone,
+    as a study built by an older version, which read the extension's own property, met when
+    the extension was off) and skips it from then on. Returns how many were flagged."""
+    anim = getattr(id_block, "animation_data", None)
+    flagged = 0
+    for fcurve in (anim.drivers if anim is not None else ()):
+        if not fcurve.driver.is_valid:
+            fcurve.driver.is_valid = True
+            flagged += 1
+    return flagged

@@ -22,7 +22,13 @@ import numpy as np
 from blender_phong import limits, variants
 
 from . import environment
-from .livelinks import study_lights, unsupported_lights
+from .livelinks import (
+    light_linking_error,
+    study_color,
+    study_intensity,
+    study_lights,
+    unsupported_lights,
+)
 
 #: Object types Blender can turn into a mesh; refused with the menu path to convert them.
 CONVERTIBLE = {"CURVE": "curve", "SURFACE": "surface", "FONT": "text", "META": "metaball",
@@ -286,8 +292,8 @@ def _light_values(ob):
     value is not a finite number ≥ 0 (:func:`light_value_error` names it)."""
     data = ob.data
     st = data.phong_study
-    color = tuple(float(x) for x in data.color)
-    intensity = float(st.intensity)
+    color = study_color(data)
+    intensity = study_intensity(data)
     attenuation = tuple(float(x) for x in st.attenuation) if st.use_attenuation and \
         data.type != "SUN" else None
     values = color + (intensity,) + (attenuation or ())
@@ -298,14 +304,18 @@ def _light_values(ob):
 
 def light_value_error(ob):
     """Why light ``ob``'s values cannot be studied (NaN, negative, inf, a zero k_c, a zero
-    scale), or None."""
+    scale, light linking), or None."""
     data = ob.data
     st = data.phong_study
-    for name, values in (("colour", tuple(data.color)), ("intensity", (st.intensity,))):
+    power = "Strength" if data.type == "SUN" else "Power"
+    for name, values in (("colour", study_color(data)),
+                         (f"{power} × 2^Exposure", (float(data.energy) * 2.0 ** data.exposure,))):
         if not all(math.isfinite(x) and x >= 0.0 for x in values):
             shown = ", ".join(f"{x:g}" for x in values)
             return (f"Light {quoted(ob.name)} has {name} ({shown}): set a finite value ≥ 0 "
                     "(Light Properties)")
+    if (msg := light_linking_error(ob)) is not None:
+        return msg
     if st.use_attenuation and data.type != "SUN":
         k = tuple(st.attenuation)
         if not all(math.isfinite(x) and x >= 0.0 for x in k) or not k[0] > 0.0:

@@ -109,7 +109,7 @@ def _material_update(self, context):
 
 def _light_structure_update(self, context):
     # Attenuation changes the shader's structure (a term appears or goes), so the study materials
-    # lit by this light are rebuilt; intensity and colour reach the sockets through drivers.
+    # lit by this light are rebuilt; c_l (Blender's colour and power) reaches them by drivers.
     if context is None or context.scene is None:
         return
     scene = context.scene
@@ -174,6 +174,12 @@ class PHONG_MaterialSettings(PropertyGroup):
         description="How the formula is built into the material",
         items=BACKENDS, default="NODES", update=_material_update,
     )
+    light_set: StringProperty(
+        name="Study Lights",
+        description="The lights (name:type) this material's light blocks were built for; when "
+                    "the scene's rendered lights differ, the material is rebuilt",
+        default="",
+    )
 
     @classmethod
     def register(cls):
@@ -188,13 +194,10 @@ class PHONG_MaterialSettings(PropertyGroup):
 # --- light --------------------------------------------------------------------------------------
 
 class PHONG_LightSettings(PropertyGroup):
-    """The light's c_l is its colour times ``intensity``; attenuation is optional."""
+    """The study's optional attenuation of a light. Its c_l comes from Blender's own controls
+    (Color, Temperature, Power or Strength, Exposure: ``livelinks.study_intensity``), so a
+    saved study needs nothing of the extension's to render."""
 
-    intensity: FloatProperty(
-        name="Intensity",
-        description="Multiplies the light's colour to give c_l in the formula",
-        min=0.0, soft_max=10.0, default=1.0,
-    )
     use_attenuation: BoolProperty(
         name="Attenuation",
         description="Divide the light by k_c + k_l·d + k_q·d² (d: distance to the light)",

@@ -1,17 +1,16 @@
 """Build a Blender scene from a ``blender_phong`` scene description.
 
-The inverse of :mod:`export`: camera, lights (colour, study intensity, attenuation), one study
+The inverse of :mod:`export`: camera, lights (colour, Power or Strength, attenuation), one study
 material per scene material, and mesh objects whose corner normals become custom normals. Hard
 cases, benchmarks and demos describe a scene once, as a pure ``blender_phong.scene.Scene``, and
 build it here, so Blender and the evaluator start from the same numbers.
 """
 
-import math
-
 import bpy
 from mathutils import Matrix
 
 from .builders import build_study
+from .livelinks import LIGHT_UNITS, set_study_intensity
 
 
 def _matrix(m):
@@ -44,10 +43,11 @@ def build_camera(scene, cam):
 
 
 def build_light(scene, light):
-    """A light object from a ``blender_phong.scene.Light``: c_l = colour × study intensity."""
+    """A light object from a ``blender_phong.scene.Light``: Blender's Color and Power
+    (Strength) give c_l = colour × intensity (``livelinks.set_study_intensity``)."""
     data = bpy.data.lights.new(light.name, light.type)
     data.color = tuple(map(float, light.color))
-    data.phong_study.intensity = float(light.intensity)
+    set_study_intensity(data, light.intensity)
     if light.attenuation is not None:
         data.phong_study.use_attenuation = True
         data.phong_study.attenuation = tuple(map(float, light.attenuation))
@@ -61,15 +61,14 @@ def physical_energy(kind, intensity, distance=1.0):
     the way a study light of ``intensity`` does, for a path tracer rendering the same scene
     without the study (the bench's default-settings row, the local-versus-global demo).
 
-    Cycles shows a diffuse surface of albedo ρ under irradiance E as ρ E / π, with
-    E = P / (4π d²) from a point light of power P at distance d, and E = strength from a sun;
-    the study shows ρ c · a. A sun of strength π c matches everywhere; a point light of
-    4π² d² c matches an unattenuated study light at ``distance`` d, and a study light with
-    a = 1/d² (k_q = 1) at every distance with d = 1.
+    The study's own mapping (``livelinks.LIGHT_UNITS``) is this at ``distance`` 1: Cycles
+    shows a surface of albedo ρ under a sun of strength S as ρ S (n·L) / π and under a point
+    light of power P at distance d as ρ P (n·L) / (4π² d²). A point light of 4π² d² c matches
+    an unattenuated study light of c at ``distance`` d.
     """
     if kind == "SUN":
-        return math.pi * intensity
-    return 4.0 * math.pi ** 2 * distance ** 2 * intensity
+        return LIGHT_UNITS["SUN"] * intensity
+    return LIGHT_UNITS["POINT"] * distance ** 2 * intensity
 
 
 def build_material(m, backend="NODES"):

@@ -17,7 +17,7 @@ import bpy
 from bpy.types import Panel
 
 from . import environment, properties
-from .livelinks import SUPPORTED_LIGHT_TYPES
+from .livelinks import SUPPORTED_LIGHT_TYPES, study_color, study_intensity
 
 #: Short names of the modes for the sidebar's row of three buttons (the enum's own names, such
 #: as "Gouraud · per vertex", do not fit a third of the sidebar).
@@ -140,7 +140,8 @@ class PHONG_PT_material_apply(Panel):
 
 
 class PHONG_PT_light(Panel):
-    """The light's c_l for the study: intensity and optional attenuation."""
+    """The light's c_l for the study, from Blender's own Color, Power and Exposure, and the
+    study's optional attenuation."""
 
     bl_label = "Phong Study"
     bl_idname = "PHONG_PT_light"
@@ -162,8 +163,13 @@ class PHONG_PT_light(Panel):
             layout.label(text=f"{light.type.title()} lights are not part of the study",
                          icon="ERROR")
             return
-        layout.prop(light, "color")
-        layout.prop(settings, "intensity")
+        # The study reads Blender's own fields above (livelinks.study_intensity): say how.
+        power, unit = ("Strength", "π") if light.type == "SUN" else ("Power", "4π²")
+        col = layout.column(align=True)
+        col.label(text=f"c_l = Color × {power} / {unit}", icon="LIGHT")
+        scale = study_intensity(light)
+        r, g, b = study_color(light)
+        col.label(text=f"= {scale:.4g} × ({r:.3g}, {g:.3g}, {b:.3g})")
         layout.prop(settings, "use_attenuation")
         col = layout.column()
         col.active = settings.use_attenuation and light.type != "SUN"

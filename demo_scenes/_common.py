@@ -147,11 +147,12 @@ def camera(scene, location, target, lens=50.0, resolution=(480, 360)):
 
 def point_light(scene, name, location, colour=(1.0, 1.0, 1.0), intensity=1.0,
                 attenuation=None):
-    """A point light; intensity and attenuation (k_c, k_l, k_q) are the study's own."""
+    """A point light of c_l = colour × intensity (its Power is set to give that intensity,
+    ``livelinks.set_study_intensity``); attenuation (k_c, k_l, k_q) is the study's own."""
     ob = link(scene, bpy.data.objects.new(name, bpy.data.lights.new(name, "POINT")))
     ob.location = location
     ob.data.color = colour
-    ob.data.phong_study.intensity = intensity
+    addon("livelinks").set_study_intensity(ob.data, intensity)
     if attenuation is not None:
         ob.data.phong_study.use_attenuation = True
         ob.data.phong_study.attenuation = attenuation
@@ -162,7 +163,7 @@ def sun_light(scene, name, rotation, colour=(1.0, 1.0, 1.0), intensity=1.0):
     ob = link(scene, bpy.data.objects.new(name, bpy.data.lights.new(name, "SUN")))
     ob.rotation_euler = rotation
     ob.data.color = colour
-    ob.data.phong_study.intensity = intensity
+    addon("livelinks").set_study_intensity(ob.data, intensity)
     return ob
 
 

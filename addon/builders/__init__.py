@@ -35,7 +35,7 @@ def build_study(obj, material, scene):
         # Imported here so the node backend works even where the OSL part is not installed.
         from .osl_builder import build_osl
 
-        return build_osl(obj, material, scene, lights)
+        return _built(material, lights, build_osl(obj, material, scene, lights))
     mode = settings.shading_mode
     if mode == "PHONG":
         from . import nodes_phong as builder
@@ -45,4 +45,13 @@ def build_study(obj, material, scene):
         from . import nodes_flat as builder
     else:
         raise ValueError(f"material '{material.name}': unknown shading mode {mode!r}")
-    return builder.build(obj, material, scene, lights)
+    return _built(material, lights, builder.build(obj, material, scene, lights))
+
+
+def _built(material, lights, tree):
+    """Record which lights ``material`` was built for (``livesync.sync_study_lights`` compares
+    it with the scene's) and return ``tree``."""
+    signature = livelinks.light_signature(lights)
+    if material.phong_study.light_set != signature:
+        material.phong_study.light_set = signature
+    return tree

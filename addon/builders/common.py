@@ -154,7 +154,8 @@ def radiance_node(g, label):
 
 
 def drive_radiance(node, light_obj):
-    """Drivers from the light's colour and study intensity into a :func:`radiance_node`."""
+    """Drivers from the light's c_l (colour and scale, ``livelinks``) into a
+    :func:`radiance_node`."""
     from .. import livelinks
 
     livelinks.drive_light_color(node.inputs[0], "default_value", light_obj)

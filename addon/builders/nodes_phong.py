@@ -11,11 +11,12 @@ attribute instead, which both engines interpolate exactly with the triangle's ba
 it is renormalised, flipped towards the viewer on back faces (as Cycles and EEVEE flip N) and
 replaced by the true normal where it interpolates to zero (as Cycles falls back to Ng).
 
-Live data: the light's world location, world rotation (Euler XYZ), colour and study intensity
-reach the group node's inputs through SUM drivers (livelinks), so moving or recolouring
-a light needs no rebuild and works with Python auto-execution disabled. Material coefficients
-and attenuation are constants inside the group: changing them re-runs the builder (property
-update callbacks), which is how a zero coefficient drops its nodes.
+Live data: the light's world location, world rotation (Euler XYZ), and c_l's colour and scale
+(from Blender's Color, Temperature, Power and Exposure) reach the group node's inputs through
+drivers Blender evaluates without Python (livelinks), so moving, recolouring or dimming a light
+needs no rebuild and works with Python auto-execution disabled and without the extension.
+Material coefficients and attenuation are constants inside the group: changing them re-runs the
+builder (property update callbacks), which is how a zero coefficient drops its nodes.
 """
 
 import bpy

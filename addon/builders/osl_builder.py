@@ -2,7 +2,8 @@
 
 OSL cannot see the scene's lights, so the shader is generated per material with one light block
 per light; each light's position, rotation, colour and intensity are shader parameters, wired to
-the live light data by drivers (``livelinks``, SUM drivers, no Python expressions). The readable
+the live light data by drivers (``livelinks``: SUM drivers and simple expressions, which
+Blender evaluates without Python). The readable
 templates are shipped in ``addon/osl/``: ``phong_study_lib.osl`` (the formula's functions) and
 one main body per shading mode. The generated text is stored as an internal text datablock and
 run by a Script node (mode INTERNAL) → Emission, with the three terms also written to the AOVs
@@ -284,17 +285,14 @@ def _wire_light(node, i, light_obj):
     if pre + "rotation" in inputs:
         inputs[pre + "rotation"].default_value = mw.to_euler("XYZ")
         livelinks.drive_rotation_euler(inputs[pre + "rotation"], "default_value", light_obj)
-    _set_color(inputs[pre + "color"], data.color)
+    _set_color(inputs[pre + "color"], livelinks.study_color(data))
     livelinks.drive_light_color(inputs[pre + "color"], "default_value", light_obj)
-    settings = getattr(data, "phong_study", None)
-    inputs[pre + "intensity"].default_value = settings.intensity if settings else 1.0
+    inputs[pre + "intensity"].default_value = livelinks.study_intensity(data)
     livelinks.drive_light_intensity(inputs[pre + "intensity"], "default_value", light_obj)
     if pre + "attenuation" in inputs:
-        sock = inputs[pre + "attenuation"]
-        sock.default_value = tuple(settings.attenuation)
-        for j in range(3):
-            livelinks.drive_from_property(sock, "default_value", j, "LIGHT", data,
-                                          f"phong_study.attenuation[{j}]")
+        # A constant, as in the node backend: changing attenuation rebuilds the material
+        # (its property update), and a saved study reads no property of the extension's.
+        inputs[pre + "attenuation"].default_value = light_attenuation(data)
 
 
 def _build_tree(material, text, settings, terms, lights):

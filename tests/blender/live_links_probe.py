@@ -39,10 +39,12 @@ for variant in sys.argv[2:]:
             anim = getattr(owner, "animation_data", None) if owner is not None else None
             for fc in (anim.drivers if anim else ()):
                 drivers.append({"type": fc.driver.type, "valid": bool(fc.driver.is_valid),
-                                "expression": fc.driver.expression})
+                                "expression": fc.driver.expression,
+                                "simple": bool(fc.driver.is_simple_expression)})
     # the study must follow the lights with no manual step: move and recolour them
     bpy.data.objects["Point"].location = (-2.5, -2.0, 2.5)
     bpy.data.objects["Point"].data.color = (0.9, 0.6, 1.0)
+    bpy.data.objects["Point"].data.energy *= 1.7           # Blender's own Power drives c_l
     bpy.data.objects["Sun"].rotation_euler = (0.2, 0.9, -0.4)
     render.render_study(scene, os.path.join(out, variant.replace(":", "-")), "CYCLES")
     report[variant] = {"drivers": drivers,

@@ -20,6 +20,7 @@ import bpy
 import phong_study
 from phong_study import headless, render
 from phong_study.builders import build_study
+from phong_study.livelinks import set_study_intensity
 
 CASE, MODE, ENGINE, OUT = sys.argv[1:5]
 
@@ -64,12 +65,13 @@ if CASE in ("sun_plane", "point_plane"):
         sun = add(bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN")))
         sun.rotation_euler = (math.radians(30.0), 0.0, math.radians(40.0))
         sun.data.color = (1.0, 0.8, 0.6)
-        sun.data.phong_study.intensity = 1.5
+        set_study_intensity(sun.data, 1.5)
         mat = study_material((0.1, 0.05, 0.0), (0.5, 0.6, 0.7), (0.3, 0.3, 0.4), 4.0)
         ortho_camera(2.0, 8)
     else:
         lamp = add(bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", "POINT")))
         lamp.location = (0.0, 0.0, 2.0)
+        set_study_intensity(lamp.data, 1.0)
         lamp.data.phong_study.use_attenuation = True
         lamp.data.phong_study.attenuation = (1.0, 0.5, 0.25)
         mat = study_material((0.1, 0.1, 0.1), (0.6, 0.5, 0.4), (0.2, 0.3, 0.4), 8.0)
@@ -90,6 +92,7 @@ elif CASE == "triangle":
     tri.rotation_euler = (0.2, -0.1, 0.3)
     lamp = add(bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", "POINT")))
     lamp.location = (0.7, -0.5, 1.6)
+    set_study_intensity(lamp.data, 1.0)   # c_l = colour (Power 4π² W)
     lamp.data.color = (0.9, 1.0, 0.8)
     mat = study_material((0.05, 0.05, 0.05), (0.7, 0.4, 0.3), (0.5, 0.5, 0.5), 6.0)
     tri.data.materials.append(mat)
@@ -136,6 +139,7 @@ elif CASE == "mixed":
     ball.scale = (1.3, 0.8, 1.0)
     lamp = add(bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", "POINT")))
     lamp.location = (2.0, -2.5, 2.0)
+    set_study_intensity(lamp.data, 1.0)
     mats = []
     for name, mode, kd, model in (("Bottom", "FLAT", (0.7, 0.2, 0.2), "PHONG"),
                                   ("Middle", "GOURAUD", (0.2, 0.7, 0.2), "BLINN"),

@@ -47,9 +47,11 @@ def _mesh_object(spec):
 
 
 def _light(spec):
+    from phong_study.livelinks import set_study_intensity
+
     data = bpy.data.lights.new(spec["name"], spec["type"])
     data.color = spec.get("color", (1.0, 1.0, 1.0))
-    data.phong_study.intensity = spec.get("intensity", 1.0)
+    set_study_intensity(data, spec.get("intensity", 1.0))
     if spec.get("attenuation") is not None:
         data.phong_study.attenuation = spec["attenuation"]
         data.phong_study.use_attenuation = True
@@ -185,7 +187,9 @@ def _study(spec, out_dir):
             if "color" in changes:
                 light.data.color = changes["color"]
             if "intensity" in changes:
-                light.data.phong_study.intensity = changes["intensity"]
+                from phong_study.livelinks import set_study_intensity
+
+                set_study_intensity(light.data, changes["intensity"])
         scene.render.filepath = os.path.join(out_dir, f"render_{k}.exr")
         bpy.ops.render.render(write_still=True)
 

@@ -157,9 +157,12 @@ if not hasattr(bpy.types.Light, "phong_study"):
     phong_study.register()
 lamp.data.phong_study.use_attenuation = True
 lamp.data.phong_study.attenuation = (0.0, 1.0, 0.0); save("attenuation_kc_zero")
-s = base(); bpy.data.objects["Lamp"].data.phong_study.intensity = 1e38
+from phong_study.livelinks import set_study_intensity
+# c_l's scale 1e38: Power × 2^Exposure / 4π², past float32 only with Exposure at its top (32)
+s = base(); bpy.data.objects["Lamp"].data.exposure = 32.0
+set_study_intensity(bpy.data.objects["Lamp"].data, 1e38)
 bpy.data.objects["Lamp"].data.color = (1.0, 1.0, 10.0); save("huge_intensity")
-s = base(); bpy.data.objects["Lamp"].data.phong_study.intensity = 1e5; save("eevee_overflow")
+s = base(); set_study_intensity(bpy.data.objects["Lamp"].data, 1e5); save("eevee_overflow")
 s = base()
 text = bpy.data.objects.new("Two\nLines", bpy.data.curves.new("LabelData", "FONT"))
 s.collection.objects.link(text); save("newline_name")

@@ -30,7 +30,9 @@ def test_reopened_without_autoexec_the_study_follows_moved_lights(tmp_path):
     for variant in VARIANTS:
         info = report[variant]
         assert info["drivers"], variant                       # the lights are live-linked
-        assert all(d["type"] != "SCRIPTED" for d in info["drivers"]), info["drivers"]
+        # SUM drivers, or simple expressions: both evaluated by Blender without Python
+        assert all(d["type"] != "SCRIPTED" or d["simple"] for d in info["drivers"]), \
+            info["drivers"]
         assert all(d["valid"] for d in info["drivers"]), info["drivers"]
         folder = tmp_path / variant.replace(":", "-")
         scene = Scene.load(folder / "scene.json")

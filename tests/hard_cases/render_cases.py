@@ -8,8 +8,8 @@ ENGINE: CYCLES or EEVEE; VARIANTS: comma-separated BACKEND:MODE (e.g. NODES:PHON
 For every case and variant it builds the case's pure scene (``catalogue``) in a cleared file —
 meshes with the scene's corner normals as custom normals (or, for objects the case describes in
 ``HardCase.blender``, from polygons with Blender's own normals, sharp edges and modifiers), the
-camera, the lights (colour, ``light.data.phong_study.intensity``), one study material per scene
-material built by ``phong_study.builders.build_study`` — and renders it with
+camera, the lights (colour; Power or Strength, ``livelinks.set_study_intensity``), one study
+material per scene material built by ``phong_study.builders.build_study`` — and renders it with
 ``phong_study.render.render_study`` into OUT_DIR/CASE/ENGINE-BACKEND-MODE/ (render.exr +
 scene.json/.npz exported from the evaluated depsgraph + render.json). With ``--repeat`` as the
 first case name, the first variant of the first case is rendered a second time into ``repeat/``

@@ -1,0 +1,191 @@
+"""Applied studies stay on the scene's lights, live, and keep working when the extension is
+disabled, enabled again or upgraded.
+
+- **Live lights.** A study material records the lights it was built for
+  (``material.phong_study.light_set``, written by ``builders.build_study``). After every
+  depsgraph update that touches a light, a collection or the scene, :func:`sync_study_lights`
+  compares that with the scene's rendered study lights (``livelinks.study_lights``) and
+  rebuilds the materials that differ: a light added, deleted, hidden, excluded, relinked,
+  renamed or changed in type is followed in the viewport and the render with no click. The
+  handler is cheap (a name comparison unless the set changed), never recurses (a flag while
+  it rebuilds, and the rebuild's own update finds nothing to do), does nothing while a render
+  runs, and is ``persistent`` so it survives file loads; after undo, redo and a file load the
+  materials are compared again (the recorded set travels with them).
+- **Disable, enable.** The study's drivers read only Blender's own properties, so disabling
+  the extension changes nothing in the picture. On enable (and on every file load), drivers
+  Blender had flagged invalid (a study built by an older version read the extension's own
+  intensity property) are flagged valid again, and studies built for another light set, or by
+  an older version (no recorded set), are rebuilt.
+- **The way back.** Disabling does not restore the originals: Blender unregisters extensions
+  on quit and on upgrade too, and a restore there would undo the user's study behind their
+  back. The originals stay in the file (the objects' ``phong_study`` data keeps them, with a
+  user each); enabling the extension again and clicking Restore puts them back. Disabling with
+  a study applied says so in one line on the console (stderr).
+"""
+
+import sys
+
+import bpy
+from bpy.app.handlers import persistent
+
+from . import livelinks
+
+#: ``busy``: a rebuild is running (its own depsgraph updates must not start another);
+#: ``rendering``: between render_init and render_complete / render_cancel.
+_state = {"busy": False, "rendering": False}
+
+#: Blender's study-tree node groups (nodes_phong's light groups, the geometry-nodes group).
+_GROUP_PREFIX = "Phong Study"
+
+
+def study_materials_in(scene):
+    """The study materials shown by the scene's mesh objects, in name order."""
+    found = {slot.material for ob in scene.objects if ob.type == "MESH"
+             for slot in ob.material_slots
+             if slot.material is not None and slot.material.phong_study.is_study}
+    return sorted(found, key=lambda m: m.name)
+
+
+def stale_materials(scene):
+    """The scene's study materials whose light blocks are not the scene's study lights."""
+    signature = livelinks.light_signature(livelinks.study_lights(scene))
+    return [m for m in study_materials_in(scene) if m.phong_study.light_set != signature]
+
+
+def sync_study_lights(scene):
+    """Rebuild the study materials of ``scene`` built for another set of lights. Returns the
+    names of the materials rebuilt (none while a rebuild is already running)."""
+    if _state["busy"]:
+        return []
+    stale = stale_materials(scene)
+    if not stale:
+        return []
+    from .properties import rebuild_material
+
+    rebuilt = []
+    _state["busy"] = True
+    try:
+        for material in stale:
+            if material.phong_study.backend == "OSL" and not bpy.app.build_options.cycles_osl:
+                continue  # nothing to build with; a render refuses it with the reason
+            try:
+                rebuild_material(material, scene)
+            except ValueError as exc:  # the panels and preflight name the cause
+                print(f"Phong Study: material '{material.name}' was not rebuilt: {exc}")
+                continue
+            rebuilt.append(material.name)
+    finally:
+        _state["busy"] = False
+    return rebuilt
+
+
+def revalidate_study_drivers():
+    """Flag valid again the drivers of every study tree Blender had flagged invalid; returns
+    how many there were."""
+    flagged = 0
+    trees = [m.node_tree for m in bpy.data.materials
+             if m.phong_study.is_study and m.node_tree is not None]
+    trees += [g for g in bpy.data.node_groups if g.name.startswith(_GROUP_PREFIX)]
+    for tree in trees:
+        n = livelinks.revalidate_drivers(tree)
+        if n:
+            tree.update_tag()
+            flagged += n
+    return flagged
+
+
+def _touches_lights(depsgraph):
+    for update in depsgraph.updates:
+        block = update.id
+        if isinstance(block, bpy.types.Object):
+            if block.type == "LIGHT":
+                return True
+        elif isinstance(block, (bpy.types.Collection, bpy.types.Scene, bpy.types.Light)):
+            return True
+    return False
+
+
+def _rendering():
+    return _state["rendering"] or bpy.app.is_job_running("RENDER")
+
+
+@persistent
+def _on_depsgraph_update(scene, depsgraph):
+    if _state["busy"] or _rendering() or not _touches_lights(depsgraph):
+        return
+    sync_study_lights(scene)
+
+
+@persistent
+def _on_undo_redo(scene, *_args):
+    if not _rendering():
+        sync_study_lights(scene)
+
+
+@persistent
+def _on_load(*_args):
+    _refresh_all()
+
+
+@persistent
+def _on_render_start(*_args):
+    _state["rendering"] = True
+
+
+@persistent
+def _on_render_end(*_args):
+    _state["rendering"] = False
+
+
+def _refresh_all():
+    revalidate_study_drivers()
+    for scene in bpy.data.scenes:
+        sync_study_lights(scene)
+
+
+_HANDLERS = (
+    ("depsgraph_update_post", _on_depsgraph_update),
+    ("undo_post", _on_undo_redo),
+    ("redo_post", _on_undo_redo),
+    ("load_post", _on_load),
+    ("render_init", _on_render_start),
+    ("render_complete", _on_render_end),
+    ("render_cancel", _on_render_end),
+)
+
+
+def _refresh_later():
+    try:
+        _refresh_all()
+    except AttributeError:  # still no data to read: the next file load refreshes
+        pass
+    return None  # a one-shot timer
+
+
+def register():
+    for name, fn in _HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        if fn not in handlers:
+            handlers.append(fn)
+    try:
+        _refresh_all()
+    except AttributeError:
+        # Blender registers extensions at start-up before there is data to read
+        # (bpy.data is restricted then): refresh once the event loop runs.
+        bpy.app.timers.register(_refresh_later, first_interval=0.0)
+
+
+def unregister():
+    for name, fn in _HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        if fn in handlers:
+            handlers.remove(fn)
+    _state["rendering"] = False
+    try:
+        applied = sum(1 for ob in bpy.data.objects if ob.phong_study.applied)
+    except AttributeError:
+        return
+    if applied:
+        print(f"Phong Study: disabled with the study applied to {applied} object(s); they keep "
+              "rendering the study. To get their own materials back, enable Phong Study again "
+              "and click Restore (Phong tab).", file=sys.stderr, flush=True)
