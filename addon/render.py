@@ -18,7 +18,7 @@ import time
 
 import bpy
 
-from . import export, render_settings
+from . import export, livesync, render_settings
 
 #: Prefix of the folder inside an output folder that a render is written to before its files
 #: move into place (``blender-phong render`` removes one that a killed child left).
@@ -41,6 +41,9 @@ def render_study(scene, out_dir, engine="CYCLES", aa_samples=1, restore=False):
     if scene != bpy.context.scene:
         # The export evaluates the context's depsgraph; another scene would be described wrongly.
         raise ValueError(f"scene '{scene.name}' is not the active scene: switch to it first")
+    # The handlers keep the materials on the scene's lights; a script that renders without an
+    # event loop in between gets the same (a name comparison when nothing changed).
+    livesync.sync_study_lights(scene)
     out_dir = os.path.abspath(bpy.path.abspath(out_dir))
     os.makedirs(out_dir, exist_ok=True)
     exr_path = os.path.join(out_dir, RENDER_NAME)

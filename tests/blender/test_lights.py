@@ -204,9 +204,11 @@ steps = []
 
 def step(tag):
     # Blender's event loop evaluates the depsgraph after every edit; a script does it here.
+    # The handler has rebuilt the material by then (read before the render, which would
+    # catch up by itself).
     bpy.context.view_layer.update()
-    render.render_study(scene, os.path.join(out, tag), "CYCLES")
     steps.append([tag, mat.phong_study.light_set])
+    render.render_study(scene, os.path.join(out, tag), "CYCLES")
 
 
 step("base")
@@ -266,6 +268,18 @@ def test_light_linking_is_refused_by_name(tmp_path):
     ''', tmp_path)
     assert result[0] is None
     assert "Light 'Lamp' lights only the collection 'OnlyThese' (Light Linking)" in result[1]
+
+
+def test_negative_power_is_refused_by_name(tmp_path):
+    """Blender allows a negative Power (a light that darkens); the lecture's c_l is ≥ 0."""
+    result, _ = run(r'''
+        scene = standard_scene()
+        study_sphere()
+        bpy.data.objects["Lamp"].data.energy = -10.0
+        emit(call(bpy.ops.phong.render_study))
+    ''', tmp_path)
+    assert result[0] is None
+    assert "Light 'Lamp' has Power × 2^Exposure (-10): set a finite value ≥ 0" in result[1]
 
 
 # --- a study file travels -----------------------------------------------------------------------
