@@ -27,12 +27,13 @@ bpy.context.view_layer.update()
 """
 
 SAVE = r"""
-import importlib, json, os, sys
+import addon_utils, importlib, json, os, sys
 import bpy
 out = sys.argv[sys.argv.index("--") + 1]
 ps = lambda name: importlib.import_module("%(addon)s." + name)
 scene = ps("headless").build_demo_sphere()
-ps("headless")._register() if not hasattr(bpy.types.Material, "phong_study") else None
+addon_utils.enable("%(addon)s", default_set=True)   # the factory reset of build_demo_sphere
+scene = bpy.context.scene
 scene.render.resolution_x, scene.render.resolution_y = 160, 120
 meshes = [ob for ob in scene.objects if ob.type == "MESH"]
 ps("study").apply_study(meshes, scene)
@@ -109,10 +110,12 @@ def copy_scene(source, target):
 
 def test_a_saved_study_renders_the_same_in_a_blender_without_the_extension(real):
     out = real.folder("travel")
-    saved = real.blender(["--background", "--python-expr", script(SAVE), "--", real.path(out)])
-    assert saved.returncode == 0, saved.stderr[-3000:]
+    saved = real.blender(["--background", "--python-exit-code", "1", "--python-expr",
+                          script(SAVE), "--", real.path(out)])
+    assert saved.returncode == 0 and emitted(saved.stdout), saved.stderr[-3000:]
     energy = emitted(saved.stdout)["point_energy"]
-    bare = real.blender(["--background", "--factory-startup", "--disable-autoexec",
+    bare = real.blender(["--background", "--python-exit-code", "1", "--factory-startup",
+                         "--disable-autoexec",
                          real.path(out / "study.blend"), "--python-expr", script(BARE), "--",
                          real.path(out)])
     assert bare.returncode == 0, bare.stderr[-3000:]
@@ -128,7 +131,8 @@ def test_a_saved_study_renders_the_same_in_a_blender_without_the_extension(real)
 
 def test_disable_and_enable_again_in_a_running_session(real):
     out = real.folder("toggle")
-    proc = real.blender(["--background", "--python-expr", script(TOGGLE), "--", real.path(out)])
+    proc = real.blender(["--background", "--python-exit-code", "1", "--python-expr",
+                         script(TOGGLE), "--", real.path(out)])
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert emitted(proc.stdout) == {"disabled": True, "applied": True}
     assert "disabled with the study applied to 2 object(s)" in proc.stderr
