@@ -185,6 +185,27 @@ def light_linking_error(ob):
             "light in renders")
 
 
+def instanced_light_errors(scene, depsgraph):
+    """One refusal per rendered object that instances lights (a collection instance holding a
+    lamp, geometry-nodes instances of a light): Blender lights its own render with them, but
+    the study's light blocks are the scene's own light objects, one block each, and an
+    instance has no object of its own to drive one from."""
+    collections = rendered_collections(scene)
+    found = {}
+    for inst in depsgraph.object_instances:
+        if not inst.is_instance or inst.object.type != "LIGHT" or inst.parent is None:
+            continue
+        parent = inst.parent.original
+        if parent.name in found or not light_renders(parent, collections):
+            continue
+        found[parent.name] = (
+            f"'{parent.name}' instances the light '{inst.object.original.name}' in renders, "
+            "which the study cannot drive (it lights with the scene's own light objects): "
+            "make the instances real (Object › Apply › Make Instances Real), or disable "
+            f"'{parent.name}' in renders")
+    return list(found.values())
+
+
 def light_signature(lights):
     """A string naming ``lights`` (name and type, in order): what a study material's light
     blocks were built for (``material.phong_study.light_set``)."""

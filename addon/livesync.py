@@ -55,13 +55,15 @@ def stale_materials(scene):
 def sync_study_lights(scene):
     """Rebuild the study materials of ``scene`` built for another set of lights. Returns the
     names of the materials rebuilt (none while a rebuild is already running)."""
-    if _state["busy"]:
+    from .properties import _deferred, rebuild_material
+
+    if _state["busy"] or _deferred[0]:
+        # a rebuild is running, or a caller is changing several study values and builds
+        # once afterwards (properties.deferred_rebuilds)
         return []
     stale = stale_materials(scene)
     if not stale:
         return []
-    from .properties import rebuild_material
-
     rebuilt = []
     _state["busy"] = True
     try:

@@ -8,7 +8,7 @@
   or changed in type after Apply Study is followed with no click;
 - a saved study renders the same picture in a bpy process that never registers the add-on,
   with Python auto-execution off, and after the add-on is disabled and enabled again;
-- light linking is refused by name.
+- light linking, an instanced light and a negative Power are refused by name.
 
 Each Verify runs the evaluator in this (bpy-free) process's CLI, against the scene the add-on
 exported; the expected c_l of the travelling file is computed here from Blender's numbers.
@@ -268,6 +268,26 @@ def test_light_linking_is_refused_by_name(tmp_path):
     ''', tmp_path)
     assert result[0] is None
     assert "Light 'Lamp' lights only the collection 'OnlyThese' (Light Linking)" in result[1]
+
+
+def test_an_instanced_light_is_refused_by_name(tmp_path):
+    """A lamp in a collection instanced by an empty lights Blender's render; the study's light
+    blocks need a light object of their own, so it is refused by name, not silently left out."""
+    result, _ = run(r'''
+        scene = standard_scene()
+        study_sphere()
+        rig = bpy.data.collections.new("LampRig")
+        lamp = bpy.data.objects.new("RigLamp", bpy.data.lights.new("RigLamp", "POINT"))
+        rig.objects.link(lamp)
+        holder = bpy.data.objects.new("Holder", None)
+        holder.instance_type, holder.instance_collection = "COLLECTION", rig
+        scene.collection.objects.link(holder)
+        bpy.context.view_layer.update()
+        emit(call(bpy.ops.phong.render_study))
+    ''', tmp_path)
+    assert result[0] is None
+    assert "'Holder' instances the light 'RigLamp' in renders" in result[1]
+    assert "Make Instances Real" in result[1]
 
 
 def test_negative_power_is_refused_by_name(tmp_path):
