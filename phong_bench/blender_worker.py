@@ -88,8 +88,9 @@ def _principled_material(spec, cell):
 
 def _physical_light(spec, distance):
     """A light in watts, chosen so a white diffuse surface ``distance`` away sees about the
-    formula's c_l · k_d · n·L (``scene_import.physical_energy``). Only an approximation: the
-    study itself has no watts."""
+    formula's c_l · k_d · n·L (``scene_import.physical_energy``: the study's own Power-to-c_l
+    mapping, scaled by distance²). Only an approximation: Cycles' light falls off with distance,
+    the study's unattenuated light does not."""
     data = bpy.data.lights.new(spec.name, spec.type)
     data.color = tuple(map(float, spec.color))
     data.energy = scene_import.physical_energy(spec.type, spec.intensity, distance)

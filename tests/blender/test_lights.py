@@ -353,9 +353,25 @@ for idb in list(bpy.data.materials) + list(bpy.data.node_groups):
     tree = getattr(idb, "node_tree", None) or idb
     anim = getattr(tree, "animation_data", None)
     invalid += [f.data_path for f in (anim.drivers if anim else ()) if not f.driver.is_valid]
+# saved again by a Blender without the extension (the user uninstalled it)
+bpy.ops.wm.save_as_mainfile(filepath=os.path.join(out, "saved_without.blend"))
 print("PHONG_RESULT " + json.dumps({"invalid": invalid, "phong": "phong_study" in sys.modules}),
       flush=True)
 os._exit(0)
+'''
+
+#: The way back: the add-on again, the file saved without it, Restore.
+BACK_SCRIPT = r'''
+import os, sys
+bpy.ops.wm.open_mainfile(filepath=os.path.join(sys.argv[1], "saved_without.blend"))
+meshes = [ob for ob in bpy.context.scene.objects if ob.type == "MESH"]
+for ob in bpy.context.scene.objects:
+    ob.select_set(ob.type == "MESH")
+bpy.context.view_layer.objects.active = meshes[0]
+res = call(bpy.ops.phong.restore)
+emit({"res": res, "slots": {ob.name: [s.material.name for s in ob.material_slots]
+                            for ob in meshes},
+      "study_left": sorted(m.name for m in bpy.data.materials if m.phong_study.is_study)})
 '''
 
 
@@ -383,6 +399,11 @@ def test_a_saved_study_renders_the_same_without_the_addon(tmp_path, variant):
     assert_passes(tmp_path / "with_addon")
     assert_passes(tmp_path / "bare")
     assert np.abs(image(tmp_path / "bare")).max() > 0.1   # not black
+    # uninstalled, saved, installed again: Restore gives the user's own materials back
+    back, _ = run(BACK_SCRIPT, tmp_path, args=[str(tmp_path)])
+    assert back["res"] == [["FINISHED"], None], back
+    assert back["slots"] == {"Sphere": ["Clay"], "Squashed": ["Teal"]}, back
+    assert back["study_left"] == []
 
 
 def test_disable_and_enable_again_in_a_running_session(tmp_path):
