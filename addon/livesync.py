@@ -3,7 +3,8 @@ disabled, enabled again or upgraded.
 
 - **Live lights.** A study material records the lights it was built for
   (``material.phong_study.light_set``, written by ``builders.build_study``). After every
-  depsgraph update that touches a light, a collection or the scene, :func:`sync_study_lights`
+  depsgraph update that touches a light, a collection or the scene, names a deleted object, or
+  after which the file holds another number of objects, :func:`sync_study_lights`
   compares that with the scene's rendered study lights (``livelinks.study_lights``) and
   rebuilds the materials that differ: a light added, deleted, hidden, excluded, relinked,
   renamed or changed in type is followed in the viewport and the render with no click. The
@@ -98,11 +99,16 @@ def revalidate_study_drivers():
 
 def _touches_lights(depsgraph):
     for update in depsgraph.updates:
-        block = update.id
-        if isinstance(block, bpy.types.Object):
-            if block.type == "LIGHT":
+        try:
+            block = update.id
+            if isinstance(block, bpy.types.Object):
+                if block.type == "LIGHT":
+                    return True
+            elif isinstance(block, (bpy.types.Collection, bpy.types.Scene, bpy.types.Light)):
                 return True
-        elif isinstance(block, (bpy.types.Collection, bpy.types.Scene, bpy.types.Light)):
+        except ReferenceError:
+            # Measured in the real Blender's GUI: the update after an object is deleted names
+            # the deleted object, whose data is gone ("StructRNA ... has been removed").
             return True
     return False
 
@@ -111,11 +117,21 @@ def _rendering():
     return _state["rendering"] or bpy.app.is_job_running("RENDER")
 
 
+def _objects_changed():
+    """Whether the file's number of objects changed since the last look (an object added or
+    deleted, whatever the update names)."""
+    count = len(bpy.data.objects)
+    changed = count != _state.get("objects")
+    _state["objects"] = count
+    return changed
+
+
 @persistent
 def _on_depsgraph_update(scene, depsgraph):
-    if _state["busy"] or _rendering() or not _touches_lights(depsgraph):
+    if _state["busy"] or _rendering():
         return
-    sync_study_lights(scene)
+    if _objects_changed() | _touches_lights(depsgraph):
+        sync_study_lights(scene)
 
 
 @persistent

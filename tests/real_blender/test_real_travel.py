@@ -26,18 +26,21 @@ sun.data.energy = 2.0
 bpy.context.view_layer.update()
 """
 
-SAVE = r"""
-import addon_utils, importlib, json, os, sys
+#: The demo sphere with the study applied, by the installed extension.
+STUDY = """import addon_utils, importlib, json, os, sys
 import bpy
 out = sys.argv[sys.argv.index("--") + 1]
-ps = lambda name: importlib.import_module("%(addon)s." + name)
+ps = lambda name: importlib.import_module("{addon}." + name)
 scene = ps("headless").build_demo_sphere()
-addon_utils.enable("%(addon)s", default_set=True)   # the factory reset of build_demo_sphere
+addon_utils.enable("{addon}", default_set=True)   # the factory reset of build_demo_sphere
 scene = bpy.context.scene
 scene.render.resolution_x, scene.render.resolution_y = 160, 120
 meshes = [ob for ob in scene.objects if ob.type == "MESH"]
 ps("study").apply_study(meshes, scene)
-ps("render_settings").configure_study_render(scene, "CYCLES", 1)
+"""
+
+SAVE = r"""
+%(study)sps("render_settings").configure_study_render(scene, "CYCLES", 1)
 bpy.ops.wm.save_as_mainfile(filepath=os.path.join(out, "study.blend"))
 %(edits)s
 ps("render").render_study(scene, os.path.join(out, "with_addon"), "CYCLES")
@@ -62,17 +65,7 @@ print("PHONG_RESULT " + json.dumps({
 """
 
 TOGGLE = r"""
-import addon_utils, importlib, json, os, sys
-import bpy
-out = sys.argv[sys.argv.index("--") + 1]
-ps = lambda name: importlib.import_module("%(addon)s." + name)
-scene = ps("headless").build_demo_sphere()
-addon_utils.enable("%(addon)s", default_set=True)   # the factory reset of build_demo_sphere
-scene = bpy.context.scene
-scene.render.resolution_x, scene.render.resolution_y = 160, 120
-meshes = [ob for ob in scene.objects if ob.type == "MESH"]
-ps("study").apply_study(meshes, scene)
-ps("render_settings").configure_study_render(scene, "CYCLES", 1)
+%(study)sps("render_settings").configure_study_render(scene, "CYCLES", 1)
 addon_utils.disable("%(addon)s", default_set=True)
 disabled = not hasattr(bpy.types.Material, "phong_study")
 %(edits)s
@@ -94,7 +87,7 @@ def cli(real, *args, timeout=900):
 
 
 def script(text):
-    return text % {"addon": ADDON, "edits": EDITS}
+    return text % {"addon": ADDON, "edits": EDITS, "study": STUDY.format(addon=ADDON)}
 
 
 def passes(real, folder):
@@ -139,3 +132,31 @@ def test_disable_and_enable_again_in_a_running_session(real):
     passes(real, out / "enabled")
     copy_scene(out / "enabled", out / "disabled")
     passes(real, out / "disabled")
+
+
+LIVE_SAVE = r"""
+%(study)sbpy.ops.wm.save_as_mainfile(filepath=os.path.join(out, "live.blend"))
+"""
+
+
+def test_in_the_gui_lights_added_deleted_hidden_are_followed_with_no_click(real):
+    out = real.folder("live-lights")
+    saved = real.blender(["--background", "--python-exit-code", "1", "--python-expr",
+                          script(LIVE_SAVE), "--", real.path(out)])
+    assert saved.returncode == 0, saved.stderr[-3000:]
+    session = real.path(real.project / "tests" / "real_blender" / "live_lights_session.py")
+    proc = real.rb.gui([real.rb.blender, real.path(out / "live.blend"), "--python", session,
+                        "--", real.path(out)], env=real.env(), timeout=900)
+    result_path = out / "result.json"
+    assert result_path.is_file(), (proc.returncode, proc.stdout[-3000:], proc.stderr[-3000:])
+    result = json.loads(result_path.read_text())
+    assert result["error"] is None, result["error"]
+    assert dict(result["sets"]) == {"start": "Point:POINT|Sun:SUN",
+                                    "added": "Point:POINT|Sun:SUN|Sun2:SUN",
+                                    "deleted": "Sun:SUN|Sun2:SUN",
+                                    "hidden": "Sun:SUN",
+                                    "toggled": "Sun:SUN"}, result["sets"]
+    passes(real, out / "final")
+    scene = json.loads((out / "final" / "scene.json").read_text())
+    assert [light["name"] for light in scene["lights"]] == ["Sun"]
+    assert scene["lights"][0]["intensity"] == pytest.approx(2.5 / math.pi, rel=1e-7)
