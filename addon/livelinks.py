@@ -141,24 +141,36 @@ def rendered_collections(scene, view_layer=None):
     return set(_layer_paths(view_layer.layer_collection))
 
 
-def light_renders(ob, collections):
+def light_renders(ob, collections, users=None):
     """Whether light ``ob`` renders: not disabled for renders itself, and in at least one of
     ``collections`` (:func:`rendered_collections`). An object in several collections renders
-    if one path to it does, as in Blender."""
-    return not ob.hide_render and any(c in collections for c in ob.users_collection)
+    if one path to it does, as in Blender. ``users``: ``ob.users_collection`` if known (it
+    costs a look through every collection's objects)."""
+    users = ob.users_collection if users is None else users
+    return not ob.hide_render and any(c in collections for c in users)
 
 
-def _rendered_lights(scene):
-    """The scene's lights that render, in a stable (name) order."""
+def scene_light_objects(scene):
+    """Every light object of the scene, rendered or not, with the collections it is in:
+    [(object, its collections)], from a walk over the scene's objects."""
+    return [(ob, tuple(ob.users_collection)) for ob in scene.objects if ob.type == "LIGHT"]
+
+
+def _rendered_lights(scene, candidates=None):
+    """The scene's lights that render, in a stable (name) order; ``candidates``: the scene's
+    light objects if known (:func:`scene_light_objects`), to spare the walk."""
     collections = rendered_collections(scene)
-    return sorted((ob for ob in scene.objects
-                   if ob.type == "LIGHT" and light_renders(ob, collections)),
+    if candidates is None:
+        candidates = scene_light_objects(scene)
+    return sorted((ob for ob, users in candidates if light_renders(ob, collections, users)),
                   key=lambda ob: ob.name)
 
 
-def study_lights(scene):
-    """The scene's rendered lights of a supported type: the lights the formula sums over."""
-    return [ob for ob in _rendered_lights(scene) if ob.data.type in SUPPORTED_LIGHT_TYPES]
+def study_lights(scene, candidates=None):
+    """The scene's rendered lights of a supported type: the lights the formula sums over
+    (``candidates`` as for :func:`_rendered_lights`)."""
+    return [ob for ob in _rendered_lights(scene, candidates)
+            if ob.data.type in SUPPORTED_LIGHT_TYPES]
 
 
 def unsupported_lights(scene):

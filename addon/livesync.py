@@ -8,10 +8,13 @@ disabled, enabled again or upgraded.
   compares that with the scene's rendered study lights (``livelinks.study_lights``) and
   rebuilds the materials that differ: a light added, deleted, hidden, excluded, relinked,
   renamed or changed in type is followed in the viewport and the render with no click. The
-  handler is cheap (a name comparison unless the set changed), never recurses (a flag while
-  it rebuilds, and the rebuild's own update finds nothing to do), does nothing while a render
-  runs, and is ``persistent`` so it survives file loads; after undo, redo and a file load the
-  materials are compared again (the recorded set travels with them).
+  handler is cheap: it keeps the scene's light objects and walks the scene's objects again only
+  when their number or a collection changed, so an ordinary update (a light moved) costs the
+  lights and the collections, and the materials are looked at only when the set changed. It
+  never recurses (a flag while it rebuilds, and the rebuild's own update finds nothing to do),
+  does nothing while a render runs, and is ``persistent`` so it survives file loads; after
+  undo, redo and a file load the materials are compared again (the recorded set travels with
+  them).
 - **Disable, enable.** The study's drivers read only Blender's own properties, so disabling
   the extension changes nothing in the picture. On enable (and on every file load), drivers
   Blender had flagged invalid (a study built by an older version read the extension's own
@@ -19,9 +22,9 @@ disabled, enabled again or upgraded.
   an older version (no recorded set), are rebuilt.
 - **The way back.** Disabling does not restore the originals: Blender unregisters extensions
   on quit and on upgrade too, and a restore there would undo the user's study behind their
-  back. The originals stay in the file (the objects' ``phong_study`` data keeps them, with a
-  user each); enabling the extension again and clicking Restore puts them back. Disabling with
-  a study applied says so in one line on the console (stderr).
+  back. The originals stay in the file (the mesh's own slots still hold them); enabling the
+  extension again and clicking Restore puts them back. Disabling with a study applied says so
+  in one line on the console (stderr).
 """
 
 import sys
@@ -55,13 +58,13 @@ def stale_materials(scene):
 
 def sync_study_lights(scene):
     """Rebuild the study materials of ``scene`` built for another set of lights. Returns the
-    names of the materials rebuilt (none while a rebuild is already running)."""
+    names of the materials rebuilt, or None when it cannot look now (a rebuild is running, or
+    a caller is changing several study values and builds once afterwards:
+    ``properties.deferred_rebuilds``)."""
     from .properties import _deferred, rebuild_material
 
     if _state["busy"] or _deferred[0]:
-        # a rebuild is running, or a caller is changing several study values and builds
-        # once afterwards (properties.deferred_rebuilds)
-        return []
+        return None
     stale = stale_materials(scene)
     if not stale:
         return []
@@ -97,24 +100,26 @@ def revalidate_study_drivers():
     return flagged
 
 
-def _touches_lights(depsgraph):
+def _what_changed(depsgraph):
+    """(rescan, lights): whether the scene's set of light objects may have changed (an object
+    added or deleted, a collection's contents), and whether a light or the scene was updated
+    (a light's type, visibility or collection flags)."""
+    rescan = _objects_changed()
+    lights = False
     for update in depsgraph.updates:
         try:
             block = update.id
-            if isinstance(block, bpy.types.Object):
-                if block.type == "LIGHT":
-                    return True
-            elif isinstance(block, (bpy.types.Collection, bpy.types.Scene, bpy.types.Light)):
-                return True
+            if isinstance(block, bpy.types.Collection):
+                rescan = True
+            elif isinstance(block, bpy.types.Object):
+                lights = lights or block.type == "LIGHT"
+            elif isinstance(block, (bpy.types.Scene, bpy.types.Light)):
+                lights = True
         except ReferenceError:
             # Measured in the real Blender's GUI: the update after an object is deleted names
             # the deleted object, whose data is gone ("StructRNA ... has been removed").
-            return True
-    return False
-
-
-def _rendering():
-    return _state["rendering"] or bpy.app.is_job_running("RENDER")
+            rescan = True
+    return rescan, lights
 
 
 def _objects_changed():
@@ -126,22 +131,64 @@ def _objects_changed():
     return changed
 
 
+#: Per scene name: its light objects and their collections (the walk over the scene's objects,
+#: redone only when :func:`_what_changed` says so) and the light set of the last check.
+#: Python references to Blender data do not survive undo or a file load, so both clear it.
+_cache = {"candidates": {}, "signature": {}}
+
+
+def _forget():
+    _cache["candidates"].clear()
+    _cache["signature"].clear()
+
+
+def _check(scene, rescan):
+    """Sync ``scene`` when its light set may differ from the last check's. Costs the scene's
+    lights and collections, not its objects, unless ``rescan`` (measured:
+    benchmarks/bench_live_lights.py)."""
+    key = scene.name
+    if rescan or key not in _cache["candidates"]:
+        _cache["candidates"][key] = livelinks.scene_light_objects(scene)
+    try:
+        lights = livelinks.study_lights(scene, _cache["candidates"][key])
+    except ReferenceError:  # a light deleted since the walk
+        _cache["candidates"][key] = livelinks.scene_light_objects(scene)
+        lights = livelinks.study_lights(scene, _cache["candidates"][key])
+    signature = livelinks.light_signature(lights)
+    if signature == _cache["signature"].get(key):
+        return
+    if sync_study_lights(scene) is not None:
+        _cache["signature"][key] = signature
+
+
+def _rendering():
+    return _state["rendering"] or bpy.app.is_job_running("RENDER")
+
+
 @persistent
 def _on_depsgraph_update(scene, depsgraph):
     if _state["busy"] or _rendering():
         return
-    if _objects_changed() | _touches_lights(depsgraph):
-        sync_study_lights(scene)
+    rescan, lights = _what_changed(depsgraph)
+    if rescan or lights:
+        _check(scene, rescan)
 
 
 @persistent
 def _on_undo_redo(scene, *_args):
+    _forget()
     if not _rendering():
         sync_study_lights(scene)
 
 
 @persistent
+def _on_load_pre(*_args):
+    _forget()
+
+
+@persistent
 def _on_load(*_args):
+    _forget()
     _refresh_all()
 
 
@@ -165,6 +212,7 @@ _HANDLERS = (
     ("depsgraph_update_post", _on_depsgraph_update),
     ("undo_post", _on_undo_redo),
     ("redo_post", _on_undo_redo),
+    ("load_pre", _on_load_pre),
     ("load_post", _on_load),
     ("render_init", _on_render_start),
     ("render_complete", _on_render_end),
@@ -199,6 +247,7 @@ def unregister():
         if fn in handlers:
             handlers.remove(fn)
     _state["rendering"] = False
+    _forget()
     try:
         applied = sum(1 for ob in bpy.data.objects if ob.phong_study.applied)
     except AttributeError:
