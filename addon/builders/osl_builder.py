@@ -2,8 +2,8 @@
 
 OSL cannot see the scene's lights, so the shader is generated per material with one light block
 per light; each light's position, rotation, colour and intensity are shader parameters, wired to
-the live light data by drivers (``livelinks``: SUM drivers and simple expressions, which
-Blender evaluates without Python). The readable
+the live light data by drivers (``livelinks``: SUM drivers and simple expressions, which Blender
+evaluates without Python; attenuation is a constant, rebuilt when it changes). The readable
 templates are shipped in ``addon/osl/``: ``phong_study_lib.osl`` (the formula's functions) and
 one main body per shading mode. The generated text is stored as an internal text datablock and
 run by a Script node (mode INTERNAL) → Emission, with the three terms also written to the AOVs
