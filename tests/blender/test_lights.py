@@ -406,6 +406,38 @@ def test_a_saved_study_renders_the_same_without_the_addon(tmp_path, variant):
     assert back["study_left"] == []
 
 
+def test_a_study_of_an_earlier_version_is_rebuilt_on_load(tmp_path):
+    """An earlier version recorded no light set and drove c_l's scale from the extension's own
+    ``phong_study.intensity`` (gone now): opening such a file rebuilds its study, so no driver
+    reads the extension's data and none is invalid. (Checked by hand on a file saved by the
+    earlier version itself, e50819b: the same, and Verify PASSes.)"""
+    result, _ = run(r'''
+        import os, sys
+        scene = standard_scene()
+        study_sphere()
+        mat = bpy.data.objects["Sphere"].material_slots[0].material
+        mat.phong_study.light_set = ""
+        node = next(n for n in mat.node_tree.nodes if n.type == "GROUP")
+        fc = node.inputs["Intensity"].driver_add("default_value")
+        fc.driver.type = "SUM"
+        var = fc.driver.variables.new()
+        var.targets[0].id_type = "LIGHT"
+        var.targets[0].id = bpy.data.lights["Lamp"]
+        var.targets[0].data_path = "phong_study.intensity"
+        path = os.path.join(sys.argv[1], "old.blend")
+        bpy.ops.wm.save_as_mainfile(filepath=path)
+        bpy.ops.wm.open_mainfile(filepath=path)
+        mat = bpy.data.objects["Sphere"].material_slots[0].material
+        paths = [v.targets[0].data_path for f in mat.node_tree.animation_data.drivers
+                 for v in f.driver.variables]
+        emit({"light_set": mat.phong_study.light_set,
+              "reads_extension": [p for p in paths if p.startswith("phong_study")],
+              "invalid": [f.data_path for f in mat.node_tree.animation_data.drivers
+                          if not f.driver.is_valid]})
+    ''', tmp_path, args=[str(tmp_path)])
+    assert result == {"light_set": "Lamp:POINT|Sun:SUN", "reads_extension": [], "invalid": []}
+
+
 def test_disable_and_enable_again_in_a_running_session(tmp_path):
     result, _ = run(r'''
         import os, sys
