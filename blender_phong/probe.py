@@ -1,0 +1,283 @@
+"""The formula at one point of a study object, in all three shading modes (the probe's core).
+
+``prepare(scene)`` does the per-scene work once (world triangles, world normals, packed lights:
+linear in the triangle count); ``at_point(prepared, obj, triangle, bary=... | point=...)`` then
+costs a few lighting evaluations: five shading points (the pixel's point, the centroid, the three
+corners), each light alone. It returns a JSON-able dict:
+
+- ``hit``: object, triangle (the object's loop-triangle index, as exported), global triangle,
+  barycentrics, world point, corners, n_f, the interpolated normal and its renormalised unit;
+- ``modes``: for ``flat``, ``gouraud`` and ``phong`` the value that mode gives at this point and
+  the shading points it was lit at (flat: the centroid or provoking vertex; Gouraud: the three
+  corners, with the barycentric weights that mix their colours; Phong: the point itself, with
+  the interpolated, renormalised normal), each with every light's L, R (or H), e, n·L, R·e,
+  (R·e)^p and the three terms c·k_a, c·k_d(n·L), c·k_s(R·e)^p;
+- ``pixel``: the render pixel the point falls in (x from the left, y from the top) when it is
+  inside the camera's image;
+- ``reason``: one line on why the three values differ.
+
+The terms come from ``lighting.shade`` (through ``explain._point_trace``, one light at a time);
+the points, normals and eye vectors from ``shading`` (the same functions the evaluator uses). No
+bpy, no OpenImageIO: this runs inside Blender's Python.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import lighting, raster, shading, transform
+from .explain import _point_trace
+
+MODES = ("flat", "gouraud", "phong")
+
+
+@dataclass
+class Prepared:
+    """A scene made ready for probing: :func:`prepare`.
+
+    scene : blender_phong.scene.Scene
+    geom : shading.Geometry (world triangles, unit world normals, triangle materials)
+    names : {object name: index into scene.objects}
+    """
+
+    scene: object
+    geom: shading.Geometry
+    names: dict
+
+
+def prepare(scene) -> Prepared:
+    """Geometry of every triangle of ``scene``, built once (O(triangles), vectorised)."""
+    return Prepared(scene, shading.prepare(scene),
+                    {ob.name: i for i, ob in enumerate(scene.objects)})
+
+
+def _object_index(prepared, obj):
+    if isinstance(obj, str):
+        if obj not in prepared.names:
+            raise ValueError(f"no object {obj!r} in the exported scene (it has "
+                             f"{', '.join(prepared.names) or 'none'})")
+        return prepared.names[obj]
+    o = int(obj)
+    if not 0 <= o < len(prepared.scene.objects):
+        raise ValueError(f"object index {o} outside 0..{len(prepared.scene.objects) - 1}")
+    return o
+
+
+def barycentric(corners, point):
+    """Barycentrics (3,) of ``point`` (3,) projected onto the plane of ``corners`` (3, 3),
+    and that projected point's distance from the plane."""
+    a, b, c = corners
+    e1, e2, d = b - a, c - a, point - a
+    d11, d12, d22 = e1 @ e1, e1 @ e2, e2 @ e2
+    d1, d2 = d @ e1, d @ e2
+    den = d11 * d22 - d12 * d12
+    if den <= 0:
+        raise ValueError("the triangle is degenerate (zero area): it covers no pixel")
+    v = (d22 * d1 - d12 * d2) / den
+    w = (d11 * d2 - d12 * d1) / den
+    bary = np.array([1.0 - v - w, v, w])
+    return bary, float(np.linalg.norm(point - bary @ corners))
+
+
+def locate(prepared, obj, point, triangles=None):
+    """The triangle of object ``obj`` (name or index) that holds world ``point`` (3,):
+    searched among the object's local triangle indices ``triangles`` first (e.g. those of the
+    polygon Blender's ray cast hit), then among all of them when none holds it.
+    Returns (local triangle, barycentric (3,))."""
+    o = _object_index(prepared, obj)
+    lo, hi = (int(x) for x in prepared.geom.soup.offsets[o:o + 2])
+    point = np.asarray(point, dtype=np.float64)
+    world = prepared.geom.soup.world[lo:hi]
+    tried = [np.asarray(triangles, np.int64)] if triangles is not None else []
+    tried.append(np.arange(hi - lo))
+    for cand in tried:
+        cand = cand[(cand >= 0) & (cand < hi - lo)]
+        if not len(cand):
+            continue
+        best, miss = _nearest(world[cand], point)
+        size = float(np.abs(world[cand[best]] - world[cand[best]].mean(axis=0)).max())
+        if miss <= 1e-4 * max(size, 1e-12):
+            break
+    t = int(cand[best])
+    bary, _ = barycentric(world[t], point)
+    return t, bary
+
+
+def _nearest(world, point):
+    """Index of the triangle in ``world`` (k, 3, 3) nearest ``point`` and that distance
+    (plane distance plus how far outside the triangle the projection lies), vectorised."""
+    a, b, c = world[:, 0], world[:, 1], world[:, 2]
+    e1, e2, d = b - a, c - a, point - a
+    dot = lighting.dot
+    d11, d12, d22, d1, d2 = dot(e1, e1), dot(e1, e2), dot(e2, e2), dot(d, e1), dot(d, e2)
+    den = d11 * d22 - d12 * d12
+    ok = den > 0
+    den = np.where(ok, den, 1.0)
+    v = (d22 * d1 - d12 * d2) / den
+    w = (d11 * d2 - d12 * d1) / den
+    bary = np.stack([1.0 - v - w, v, w], axis=1)
+    proj = a + v[:, None] * e1 + w[:, None] * e2
+    plane = np.linalg.norm(point - proj, axis=1)
+    scale = np.sqrt(np.maximum(d11, d22))
+    outside = np.maximum(-bary.min(axis=1), 0.0) * scale
+    miss = np.where(ok, plane + outside, np.inf)
+    i = int(np.argmin(miss))
+    return i, float(miss[i])
+
+
+def at_point(prepared, obj, triangle, bary=None, point=None) -> dict:
+    """The formula in all three modes at a point of triangle ``triangle`` (the object's local
+    loop-triangle index) of object ``obj`` (name or index), given by its barycentrics ``bary``
+    (3,) or as a world ``point`` (3,) (projected onto the triangle's plane)."""
+    p = prepared
+    scene, geom = p.scene, p.geom
+    o = _object_index(p, obj)
+    lo, hi = (int(x) for x in geom.soup.offsets[o:o + 2])
+    if not 0 <= int(triangle) < hi - lo:
+        raise ValueError(f"triangle {triangle} outside 0..{hi - lo - 1} of "
+                         f"{scene.objects[o].name!r}")
+    t = lo + int(triangle)
+    corners = geom.soup.world[t]
+    if bary is None:
+        if point is None:
+            raise ValueError("give the point's barycentrics or its world position")
+        bary, _ = barycentric(corners, np.asarray(point, dtype=np.float64))
+    bary = np.asarray(bary, dtype=np.float64).reshape(3)
+    at = bary @ corners
+    return _trace(p, o, t, bary, at)
+
+
+def at_pixel(prepared, x: int, y: int, obj, triangle) -> dict:
+    """:func:`at_point` where the ray through the centre of render pixel (x from the left,
+    y from the top) meets the plane of ``triangle`` of ``obj`` (the point the evaluator shades
+    for that pixel when that triangle is its hit)."""
+    p = prepared
+    w, h = transform.image_size(p.scene.camera)
+    if not (0 <= x < w and 0 <= y < h):
+        raise ValueError(f"pixel ({x}, {y}) outside the {w}x{h} image")
+    o = _object_index(p, obj)
+    t = int(p.geom.soup.offsets[o]) + int(triangle)
+    bary, point = raster.hits_at(p.scene.camera, p.geom.soup, np.array([t]),
+                                 np.array([y * w + x]), (0.5, 0.5))
+    return _trace(p, o, t, bary[0], point[0])
+
+
+def pixel_of(camera, point):
+    """(x, y) of the render pixel holding world ``point`` (x from the left, y from the top),
+    or None when it lies outside the image or behind the camera."""
+    window, depth = transform.project(camera, np.eye(4), np.asarray(point, float)[None])
+    w, h = transform.image_size(camera)
+    x, y = float(window[0, 0]), float(window[0, 1])
+    if depth[0] <= 0 or not (0 <= x < w and 0 <= y < h):
+        return None
+    return {"x": int(x), "y": h - 1 - int(y), "window": [x, y]}
+
+
+def _v(x):
+    return [float(c) for c in np.asarray(x, dtype=np.float64).reshape(-1)]
+
+
+def _trace(p, o, t, bary, at):
+    scene, geom = p.scene, p.geom
+    material = scene.materials[int(geom.material[t])]
+    corners = geom.soup.world[t]
+    cn, face = geom.corner_normal[t], geom.face_normal[t]
+    mixed = bary @ cn
+    n_pixel, e_pixel = shading.phong_normals(scene.camera, geom, np.array([t]), bary[None],
+                                             at[None])
+    lo = int(geom.soup.offsets[o])
+    modes = {}
+    phong, value = _point_trace(scene, material, at, n_pixel[0], e_pixel[0], 1.0)
+    modes["phong"] = {"value": _v(value), "where": "the point, with the interpolated normal "
+                      "renormalised", "points": [phong]}
+    if material.flat_at == "provoking":
+        fp, fn, where = corners[2], cn[2], "the provoking (last) vertex"
+    else:
+        fp, fn, where = corners.mean(axis=0), face, "the centroid, with the face normal"
+    fe = shading.eye_vectors(scene.camera, fp[None])[0]
+    flat, value = _point_trace(scene, material, fp, fn, fe, 1.0)
+    modes["flat"] = {"value": _v(value), "where": where, "points": [flat]}
+    points, value = [], np.zeros(3)
+    for k in range(3):
+        e = shading.eye_vectors(scene.camera, corners[k][None])[0]
+        trace, colour = _point_trace(scene, material, corners[k], cn[k], e, bary[k])
+        points.append(dict(trace, where=f"corner {k}"))
+        value = value + bary[k] * colour
+    modes["gouraud"] = {"value": _v(value), "where": "the three corners, mixed by the "
+                        "barycentric weights", "weights": _v(bary), "points": points}
+    out = {
+        "hit": {"object": scene.objects[o].name, "triangle": t - lo, "global_triangle": t,
+                "material": material.name, "shading": material.shading,
+                "specular_model": material.specular_model,
+                "ka": _v(material.ambient), "kd": _v(material.diffuse),
+                "ks": _v(material.specular), "p": float(material.exponent),
+                "barycentric": _v(bary), "point": _v(at), "corners": [_v(c) for c in corners],
+                "n_face": _v(face), "n_interpolated": _v(mixed),
+                "n_unit": _v(n_pixel[0]), "e": _v(e_pixel[0])},
+        "lights": [{"name": light.name, "type": light.type} for light in scene.lights],
+        "modes": modes,
+        "pixel": pixel_of(scene.camera, at),
+    }
+    out["reason"] = reason(out)
+    return out
+
+
+def _specular(mode):
+    pts = mode["points"]
+    weights = mode.get("weights", [1.0] * len(pts))
+    return sum(w * max(sum(li["specular"]) for li in sp["lights"]) if sp["lights"] else 0.0
+               for w, sp in zip(weights, pts))
+
+
+def reason(result) -> str:
+    """One line: why flat, Gouraud and Phong give different values at this point."""
+    m = result["modes"]
+    val = {k: float(np.mean(m[k]["value"])) for k in MODES}
+    spec = {k: _specular(m[k]) for k in MODES}
+    w = m["gouraud"]["weights"]
+    mix = "Gouraud mixes the corner colours " + ", ".join(f"{x:.2f}" for x in w)
+    if abs(val["phong"] - val["gouraud"]) < 0.01 and abs(val["phong"] - val["flat"]) < 0.01:
+        return "the three modes agree here: the lighting varies little across this triangle"
+    if spec["phong"] > spec["gouraud"] + 0.02:
+        return (f"a highlight between the corners: Phong lights the point itself "
+                f"(specular {spec['phong']:.3f}); {mix}, whose highlights are "
+                f"{spec['gouraud']:.3f}; flat lights the centroid ({val['flat']:.3f})")
+    if spec["gouraud"] > spec["phong"] + 0.02:
+        return (f"a corner's highlight smeared inward: {mix} (specular {spec['gouraud']:.3f}); "
+                f"Phong at the point has {spec['phong']:.3f}")
+    return (f"the normal varies across the triangle: Phong uses the interpolated normal here "
+            f"({val['phong']:.3f}), {mix} ({val['gouraud']:.3f}), flat the centroid's face "
+            f"normal ({val['flat']:.3f})")
+
+
+def table_lines(result, mode="phong") -> list:
+    """The probe's table as text lines: per light n·L, R·e (or n·H), (R·e)^p, k_a, k_d (n·L),
+    k_s (R·e)^p at ``mode``'s shading point(s), the sums, and the three modes side by side."""
+    def g(x):
+        return f"{x:.4f}"
+
+    def rgb(v):
+        return "(" + " ".join(f"{c:.3f}" for c in v) + ")"
+
+    hit = result["hit"]
+    lines = [f"{hit['object']} triangle {hit['triangle']}  b = "
+             + " ".join(f"{b:.3f}" for b in hit["barycentric"]),
+             "p = " + rgb(hit["point"]) + "  n = " + rgb(hit["n_unit"])
+             + "  n_f = " + rgb(hit["n_face"])]
+    m = result["modes"][mode]
+    base = "R.e" if hit["specular_model"] == "phong" else "n.H"
+    for sp in m["points"]:
+        if len(m["points"]) > 1:
+            lines.append(f"{sp['where']} (weight {sp['weight']:.3f})")
+        lines.append(f"light  n.L     {base}     pow     k_a     k_d(n.L) k_s({base})^p")
+        for li in sp["lights"]:
+            b = li.get("R_dot_e", li.get("n_dot_H"))
+            lines.append(f"{li['light']:<6} {g(li['n_dot_L'])}  {g(b)}  "
+                         f"{g(li['specular_power'])}  {g(np.mean(li['ambient']))}  "
+                         f"{g(np.mean(li['diffuse']))}   {g(np.mean(li['specular']))}")
+        lines.append("sum " + rgb(sp["sum"]))
+    lines.append("  ".join(f"{k}: {rgb(result['modes'][k]['value'])}" for k in MODES))
+    lines.append(result["reason"])
+    return lines
