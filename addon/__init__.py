@@ -10,10 +10,10 @@ import atexit
 
 import bpy
 
-from . import operators, properties, ui
+from . import operators, probe, properties, ui
 
 # Properties first: operators and panels refer to them.
-_modules = (properties, operators, ui)
+_modules = (properties, operators, probe, ui)
 
 
 def _unregister_at_exit():

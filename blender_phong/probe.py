@@ -252,9 +252,11 @@ def reason(result) -> str:
             f"normal ({val['flat']:.3f})")
 
 
-def table_lines(result, mode="phong") -> list:
-    """The probe's table as text lines: per light n·L, R·e (or n·H), (R·e)^p, k_a, k_d (n·L),
-    k_s (R·e)^p at ``mode``'s shading point(s), the sums, and the three modes side by side."""
+def table_rows(result, mode=None) -> list:
+    """The probe's table as rows of cells (strings): the hit, then per light n·L, R·e (or n·H),
+    (R·e)^p, and the terms k_a, k_d (n·L), k_s (R·e)^p (each the mean of its RGB, times the
+    light's colour) at ``mode``'s shading point(s) (default: the material's mode), their sum, the
+    three modes side by side and the reason. A row of one cell spans the table."""
     def g(x):
         return f"{x:.4f}"
 
@@ -262,22 +264,37 @@ def table_lines(result, mode="phong") -> list:
         return "(" + " ".join(f"{c:.3f}" for c in v) + ")"
 
     hit = result["hit"]
-    lines = [f"{hit['object']} triangle {hit['triangle']}  b = "
-             + " ".join(f"{b:.3f}" for b in hit["barycentric"]),
-             "p = " + rgb(hit["point"]) + "  n = " + rgb(hit["n_unit"])
-             + "  n_f = " + rgb(hit["n_face"])]
+    mode = mode or hit["shading"]
+    rows = [[f"{hit['object']}, triangle {hit['triangle']}, b = "
+             + " ".join(f"{b:.3f}" for b in hit["barycentric"])],
+            ["p " + rgb(hit["point"]) + "   n " + rgb(hit["n_unit"])
+             + "   n_f " + rgb(hit["n_face"])]]
     m = result["modes"][mode]
-    base = "R.e" if hit["specular_model"] == "phong" else "n.H"
+    base = "R·e" if hit["specular_model"] == "phong" else "n·H"
+    rows.append([f"{mode}: at {m['where']}"])
     for sp in m["points"]:
         if len(m["points"]) > 1:
-            lines.append(f"{sp['where']} (weight {sp['weight']:.3f})")
-        lines.append(f"light  n.L     {base}     pow     k_a     k_d(n.L) k_s({base})^p")
+            rows.append([f"{sp['where']}, weight {sp['weight']:.3f}"])
+        rows.append(["light", "n·L", base, f"{base}^p", "k_a", "k_d(n·L)", f"k_s({base})^p"])
         for li in sp["lights"]:
             b = li.get("R_dot_e", li.get("n_dot_H"))
-            lines.append(f"{li['light']:<6} {g(li['n_dot_L'])}  {g(b)}  "
-                         f"{g(li['specular_power'])}  {g(np.mean(li['ambient']))}  "
-                         f"{g(np.mean(li['diffuse']))}   {g(np.mean(li['specular']))}")
-        lines.append("sum " + rgb(sp["sum"]))
-    lines.append("  ".join(f"{k}: {rgb(result['modes'][k]['value'])}" for k in MODES))
-    lines.append(result["reason"])
-    return lines
+            name = result["lights"][li["light"]]["name"] if "lights" in result else li["light"]
+            rows.append([str(name), g(li["n_dot_L"]), g(b), g(li["specular_power"]),
+                         g(np.mean(li["ambient"])), g(np.mean(li["diffuse"])),
+                         g(np.mean(li["specular"]))])
+        rows.append(["sum " + rgb(sp["sum"])])
+    rows.append(["   ".join(f"{k} {rgb(result['modes'][k]['value'])}" for k in MODES)])
+    rows.append([result["reason"]])
+    return rows
+
+
+def table_lines(result, mode=None) -> list:
+    """:func:`table_rows` as text lines for a terminal."""
+    rows = table_rows(result, mode)
+    widths = {}
+    for row in rows:
+        if len(row) > 1:
+            for i, cell in enumerate(row):
+                widths[i] = max(widths.get(i, 0), len(cell))
+    return [row[0] if len(row) == 1 else
+            "  ".join(c.ljust(widths[i]) for i, c in enumerate(row)).rstrip() for row in rows]

@@ -156,7 +156,11 @@ def test_gouraud_miss_reason():
     assert np.mean(m["phong"]["value"]) > np.mean(m["gouraud"]["value"]) + 0.1
     assert got["reason"].startswith("a highlight between the corners")
     lines = probe.table_lines(got)
-    assert any(line.startswith("flat:") for line in lines) and lines[-1] == got["reason"]
+    assert lines[-1] == got["reason"]
+    assert any(line.startswith("flat (") and "phong (" in line for line in lines)
+    assert lines[2] == "phong: at the point, with the interpolated normal renormalised"
+    gouraud = probe.table_lines(got, "gouraud")
+    assert sum(line.startswith("corner ") for line in gouraud) == 3
 
 
 def test_bad_input():
