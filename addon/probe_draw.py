@@ -147,10 +147,11 @@ def _draw_pixel(state):
     width = max([sum(widths.values())] + spans) + 2 * gap
     height = line * len(rows) + gap
     x, y = view["pointer"]
-    x0 = x + 24 * scale if x + 24 * scale + width < region.width else max(x - 24 * scale - width,
-                                                                          0)
-    y1 = min(y - 12 * scale, region.height)
-    y1 = max(y1, height)
+    # right of the pointer where it fits, else left of it; below it, kept inside the region
+    x0 = x + 24 * scale
+    if x0 + width > region.width:
+        x0 = max(x - 24 * scale - width, 0)
+    y1 = max(min(y - 16 * scale, region.height), height)
     _box(x0, y1 - height, x0 + width, y1, (0.0, 0.0, 0.0, 0.72))
     blf.color(font, 1.0, 1.0, 1.0, 1.0)
     for r, row in enumerate(rows):

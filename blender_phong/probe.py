@@ -23,11 +23,12 @@ bpy, no OpenImageIO: this runs inside Blender's Python.
 
 from __future__ import annotations
 
+import textwrap
 from dataclasses import dataclass
 
 import numpy as np
 
-from . import lighting, raster, shading, transform
+from . import lighting, shading, transform
 from .explain import _point_trace
 
 MODES = ("flat", "gouraud", "phong")
@@ -40,17 +41,26 @@ class Prepared:
     scene : blender_phong.scene.Scene
     geom : shading.Geometry (world triangles, unit world normals, triangle materials)
     names : {object name: index into scene.objects}
+    window : (4, 4) float64, world → window, D P C⁻¹ (``transform``'s chain); unwindow its
+        inverse (inverted once here: a 4×4 LAPACK inverse costs milliseconds on a loaded
+        machine, more than the formula itself)
     """
 
     scene: object
     geom: shading.Geometry
     names: dict
+    window: np.ndarray
+    unwindow: np.ndarray
 
 
 def prepare(scene) -> Prepared:
     """Geometry of every triangle of ``scene``, built once (O(triangles), vectorised)."""
+    cam = scene.camera
+    window = transform.D_matrix(cam) @ transform.P_matrix(cam) @ \
+        transform.camera_inverse(cam.matrix_world)
     return Prepared(scene, shading.prepare(scene),
-                    {ob.name: i for i, ob in enumerate(scene.objects)})
+                    {ob.name: i for i, ob in enumerate(scene.objects)}, window,
+                    np.linalg.inv(window))
 
 
 def _object_index(prepared, obj):
@@ -159,18 +169,28 @@ def at_pixel(prepared, x: int, y: int, obj, triangle) -> dict:
         raise ValueError(f"pixel ({x}, {y}) outside the {w}x{h} image")
     o = _object_index(p, obj)
     t = int(p.geom.soup.offsets[o]) + int(triangle)
-    bary, point = raster.hits_at(p.scene.camera, p.geom.soup, np.array([t]),
-                                 np.array([y * w + x]), (0.5, 0.5))
-    return _trace(p, o, t, bary[0], point[0])
+    corners = p.geom.soup.world[t]
+    # the pixel centre's ray: its points at window depths 0 and 1, back in world space
+    ends = transform.transform_points(p.unwindow, np.array([[x + 0.5, h - y - 0.5, 0.0],
+                                                            [x + 0.5, h - y - 0.5, 1.0]]))
+    n = np.cross(corners[1] - corners[0], corners[2] - corners[0])
+    d = ends[1] - ends[0]
+    den = float(n @ d)
+    if den == 0.0:
+        raise ValueError(f"pixel ({x}, {y}) sees triangle {triangle} edge-on")
+    at = ends[0] + float(n @ (corners[0] - ends[0])) / den * d
+    bary, _ = barycentric(corners, at)
+    return _trace(p, o, t, bary, bary @ corners)
 
 
-def pixel_of(camera, point):
+def pixel_of(prepared, point):
     """(x, y) of the render pixel holding world ``point`` (x from the left, y from the top),
     or None when it lies outside the image or behind the camera."""
-    window, depth = transform.project(camera, np.eye(4), np.asarray(point, float)[None])
-    w, h = transform.image_size(camera)
-    x, y = float(window[0, 0]), float(window[0, 1])
-    if depth[0] <= 0 or not (0 <= x < w and 0 <= y < h):
+    cam = prepared.scene.camera
+    window = transform.transform_points(prepared.window, np.asarray(point, float)[None])
+    w, h = transform.image_size(cam)
+    x, y, z = (float(c) for c in window[0])
+    if not (0 <= x < w and 0 <= y < h and 0.0 <= z <= 1.0):   # z: 0 near, 1 far
         return None
     return {"x": int(x), "y": h - 1 - int(y), "window": [x, y]}
 
@@ -218,7 +238,7 @@ def _trace(p, o, t, bary, at):
                 "n_unit": _v(n_pixel[0]), "e": _v(e_pixel[0])},
         "lights": [{"name": light.name, "type": light.type} for light in scene.lights],
         "modes": modes,
-        "pixel": pixel_of(scene.camera, at),
+        "pixel": pixel_of(p, at),
     }
     out["reason"] = reason(out)
     return out
@@ -252,11 +272,12 @@ def reason(result) -> str:
             f"normal ({val['flat']:.3f})")
 
 
-def table_rows(result, mode=None) -> list:
+def table_rows(result, mode=None, wrap=64) -> list:
     """The probe's table as rows of cells (strings): the hit, then per light n·L, R·e (or n·H),
     (R·e)^p, and the terms k_a, k_d (n·L), k_s (R·e)^p (each the mean of its RGB, times the
     light's colour) at ``mode``'s shading point(s) (default: the material's mode), their sum, the
-    three modes side by side and the reason. A row of one cell spans the table."""
+    three modes side by side and the reason. A row of one cell spans the table; the reason is
+    wrapped at ``wrap`` characters."""
     def g(x):
         return f"{x:.4f}"
 
@@ -284,13 +305,13 @@ def table_rows(result, mode=None) -> list:
                          g(np.mean(li["specular"]))])
         rows.append(["sum " + rgb(sp["sum"])])
     rows.append(["   ".join(f"{k} {rgb(result['modes'][k]['value'])}" for k in MODES)])
-    rows.append([result["reason"]])
+    rows += [[line] for line in textwrap.wrap(result["reason"], wrap)]
     return rows
 
 
-def table_lines(result, mode=None) -> list:
+def table_lines(result, mode=None, wrap=64) -> list:
     """:func:`table_rows` as text lines for a terminal."""
-    rows = table_rows(result, mode)
+    rows = table_rows(result, mode, wrap)
     widths = {}
     for row in rows:
         if len(row) > 1:

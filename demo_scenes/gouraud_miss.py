@@ -14,6 +14,7 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _common as demo  # noqa: E402
+import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 NAME = "gouraud_miss"
@@ -62,6 +63,8 @@ def main():
     images = []
     demo.write_sheet(os.path.join(args.out, f"{NAME}.png"), [tiles],
                      title="One triangle, highlight in its middle (p = 150)", log=images)
+    # The scene itself, to open in Blender and probe: point at the middle of the triangle.
+    bpy.ops.wm.save_as_mainfile(filepath=os.path.join(args.out, f"{NAME}.blend"), copy=True)
     return demo.write_record(args.out, NAME, images, checks,
                              facts={"phong_highlight": p_peak, "gouraud_highlight": g_peak})
 

@@ -155,8 +155,10 @@ def test_gouraud_miss_reason():
     m = got["modes"]
     assert np.mean(m["phong"]["value"]) > np.mean(m["gouraud"]["value"]) + 0.1
     assert got["reason"].startswith("a highlight between the corners")
-    lines = probe.table_lines(got)
+    lines = probe.table_lines(got, wrap=1000)
     assert lines[-1] == got["reason"]
+    wrapped = probe.table_lines(got)
+    assert max(map(len, wrapped[-4:])) <= 64 and " ".join(wrapped).endswith(got["reason"])
     assert any(line.startswith("flat (") and "phong (" in line for line in lines)
     assert lines[2] == "phong: at the point, with the interpolated normal renormalised"
     gouraud = probe.table_lines(got, "gouraud")
