@@ -40,7 +40,8 @@ def build(triangles):
     import bpy
     bpy.ops.wm.read_factory_settings(use_empty=True)
     import phong_study
-    phong_study.register()
+    if not hasattr(bpy.types.Scene, "phong_study"):   # a second size: still registered
+        phong_study.register()
     rings = max(3, round(math.sqrt(triangles / 4.0)))
     bpy.ops.mesh.primitive_uv_sphere_add(segments=2 * rings, ring_count=rings, radius=1.0)
     sphere = bpy.context.active_object

@@ -245,9 +245,11 @@ def _trace(p, o, t, bary, at):
 
 
 def _specular(mode):
+    """The mode's specular term at the point: Σ over lights of k_s (R·e)^p times the light's
+    colour (the mean of its RGB, as the table shows it), mixed by the weights in Gouraud."""
     pts = mode["points"]
     weights = mode.get("weights", [1.0] * len(pts))
-    return sum(w * max(sum(li["specular"]) for li in sp["lights"]) if sp["lights"] else 0.0
+    return sum(w * sum(float(np.mean(li["specular"])) for li in sp["lights"])
                for w, sp in zip(weights, pts))
 
 
