@@ -116,10 +116,19 @@ def _box(x0, y0, x1, y1, colour):
 
 
 def _draw_pixel(state):
+    import blf
     got = _current(state)
     if got is None:
+        miss = (state.result or {}).get("miss")
+        area = bpy.context.area
+        if miss and state.view and area is not None and area.as_pointer() == state.view["area"]:
+            # a mesh that is not in the study: say why there is no formula to show
+            x, y = state.view["pointer"]
+            blf.size(0, 11 * bpy.context.preferences.system.ui_scale)
+            blf.color(0, 1.0, 0.8, 0.4, 1.0)
+            blf.position(0, x + 20, y - 20, 0)
+            blf.draw(0, miss)
         return
-    import blf
     from bpy_extras.view3d_utils import location_3d_to_region_2d
 
     from blender_phong.probe import table_rows

@@ -77,6 +77,7 @@ def run(triangles, hovers):
     from blender_phong import probe as core
 
     build(triangles)
+    exports = probe.STATE.exports
     t0 = time.perf_counter()
     probe.STATE.dirty = True
     prepared = probe.prepared_scene(bpy.context)
@@ -112,7 +113,7 @@ def run(triangles, hovers):
         t = time.perf_counter()
         core.locate(prepared, hit["object"], np.array(hit["point"]))
         times["full search"].append(time.perf_counter() - t)
-    assert probe.STATE.exports == 1
+    assert probe.STATE.exports == exports + 1   # one export for all the hovers
     return {"triangles": n_tri, "hovers": hovers, "export_ms": export_s * 1000.0,
             **{k: stats(v) for k, v in times.items()}}
 
