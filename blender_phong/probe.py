@@ -321,3 +321,92 @@ def table_lines(result, mode=None, wrap=64) -> list:
                 widths[i] = max(widths.get(i, 0), len(cell))
     return [row[0] if len(row) == 1 else
             "  ".join(c.ljust(widths[i]) for i, c in enumerate(row)).rstrip() for row in rows]
+
+
+# ---------------------------------------------------------------------------------------------
+# a study render's pixel against the evaluator (the Image Editor's probe)
+
+
+@dataclass
+class RenderJudged:
+    """A study render judged against its scene once (:func:`judge_render`), read pixel by pixel
+    with :func:`render_pixel`.
+
+    evaluation : evaluate.Evaluation of the render's scene
+    render : (H, W, 3) float64, the render's combined pass, linear, top row first
+    candidates : evaluate.Candidates the verdict used (float32 ranges added where needed)
+    judgement : compare.Judgement (primary, best, matched, row), (H, W) each
+    tolerance : max abs error allowed per channel
+    """
+
+    evaluation: object
+    render: np.ndarray
+    candidates: object
+    judgement: object
+    tolerance: float
+
+
+def judge_render(scene, render, tolerance=None) -> RenderJudged:
+    """Evaluate ``scene`` and judge ``render`` (H, W, 3) against it exactly as ``compare``
+    judges it for the verdict (its candidates, and float32 ranges where none matches).
+    tolerance : default the scene's engine's (``compare.default_tolerance``)."""
+    from . import compare, evaluate
+    ev = evaluate.evaluate(scene)
+    render = np.asarray(render, dtype=np.float64)
+    if render.shape != ev.image.shape:
+        raise ValueError(f"the render is {render.shape[1]}x{render.shape[0]}, its scene "
+                         f"{ev.image.shape[1]}x{ev.image.shape[0]}: not the scene of this "
+                         "render")
+    tol = compare.default_tolerance(scene.render.engine) if tolerance is None else tolerance
+    cand, j = compare._with_float32_ranges(ev, render, ev.image, tol)
+    if j is None:
+        j = compare.judge(render, ev.image, *compare._candidate_values(cand, "image"))
+    return RenderJudged(ev, render, cand, j, float(tol))
+
+
+def render_pixel(judged: RenderJudged, x: int, y: int) -> dict:
+    """Pixel (x from the left, y from the top) of a judged render: the expected value (the
+    nearest hit's), the rendered value, the error to the nearest hit and to the best candidate,
+    which candidate that is, and whether it is within the tolerance."""
+    from .evaluate import KIND_NAMES
+    ev, j = judged.evaluation, judged.judgement
+    h, w = ev.image.shape[:2]
+    if not (0 <= x < w and 0 <= y < h):
+        raise ValueError(f"pixel ({x}, {y}) outside the {w}x{h} render")
+    row = int(j.row[y, x])
+    t = int(ev.triangle[y, x])
+    if row < 0:
+        matched = "nearest hit" if t >= 0 else "background"
+    else:
+        matched = KIND_NAMES.get(int(judged.candidates.kind[row]), "candidate")
+    best = float(j.best[y, x])
+    out = {"pixel": {"x": int(x), "y": int(y)},
+           "expected": _v(ev.image[y, x]), "rendered": _v(judged.render[y, x]),
+           "error_to_nearest": float(j.primary[y, x]), "error": best,
+           "matched": matched, "matched_colour": _v(j.matched[y, x]),
+           "tolerance": judged.tolerance, "within": bool(best <= judged.tolerance),
+           "candidates": int(np.count_nonzero(judged.candidates.pixel == y * w + x))
+           if judged.candidates is not None else 0}
+    if t >= 0:
+        o = int(ev.object[y, x])
+        out["hit"] = {"object": ev.object_names[o], "triangle": t - int(ev.offsets[o]),
+                      "global_triangle": t}
+    return out
+
+
+def render_lines(reading) -> list:
+    """:func:`render_pixel`'s reading as text lines."""
+    def rgb(v):
+        return "(" + " ".join(f"{c:.5f}" for c in v) + ")"
+
+    p = reading["pixel"]
+    hit = reading.get("hit")
+    where = f"{hit['object']}, triangle {hit['triangle']}" if hit else "background"
+    verdict = "within" if reading["within"] else "BEYOND"
+    return [f"pixel {p['x']}, {p['y']}: {where}",
+            f"expected {rgb(reading['expected'])}",
+            f"rendered {rgb(reading['rendered'])}",
+            f"error {reading['error']:.3g} {verdict} tolerance {reading['tolerance']:.3g}, "
+            f"matched {reading['matched']}"
+            + (f" (nearest hit's error {reading['error_to_nearest']:.3g})"
+               if reading["matched"] not in ("nearest hit", "background") else "")]

@@ -173,3 +173,37 @@ def test_bad_input():
         probe.at_point(prep, "Quad", 5, bary=[1, 0, 0])
     with pytest.raises(ValueError, match="outside the 64x48"):
         probe.at_pixel(prep, 64, 0, "Quad", 0)
+
+
+def test_render_pixel_reads_the_verdict():
+    """A render equal to the evaluator's image except for two pixels: one off by 0.01 (beyond
+    the tolerance), one holding the colour of an edge-band candidate (within, matched by it)."""
+    from blender_phong import compare
+    scene = _sphere("phong")
+    ev = evaluate.evaluate(scene)
+    render = ev.image.copy()
+    ys, xs = np.nonzero(ev.coverage & ~ev.edge)
+    y0, x0 = int(ys[len(ys) // 2]), int(xs[len(xs) // 2])
+    render[y0, x0] += 0.01
+    cand = ev.candidates
+    band = np.flatnonzero((cand.kind == evaluate.BAND)
+                          & (np.abs(cand.image - ev.image.reshape(-1, 3)[cand.pixel])
+                             .max(axis=1) > 1e-3))
+    r = int(band[0])
+    y1, x1 = divmod(int(cand.pixel[r]), ev.image.shape[1])
+    render[y1, x1] = cand.image[r]
+    judged = probe.judge_render(scene, render, tolerance=1e-4)
+    got = probe.render_pixel(judged, x0, y0)
+    assert got["error"] == pytest.approx(0.01, abs=1e-12) and not got["within"]
+    assert got["matched"] == "nearest hit" and got["hit"]["object"] == "Sphere"
+    assert got["expected"] == pytest.approx(ev.image[y0, x0].tolist(), abs=0)
+    assert got["rendered"] == pytest.approx(render[y0, x0].tolist(), abs=0)
+    band_px = probe.render_pixel(judged, x1, y1)
+    assert band_px["within"] and band_px["matched"] == "edge band"
+    assert band_px["error_to_nearest"] > 1e-3 and band_px["error"] <= 1e-12
+    ok = probe.render_pixel(judged, 0, 0)
+    assert ok["matched"] == "background" and ok["error"] == 0.0
+    # the same verdict as compare's over the whole image: exactly one pixel beyond
+    metrics = compare.compare(render, ev, 1e-4)
+    assert metrics.counts()[0] == 1
+    assert any("BEYOND" in line for line in probe.render_lines(got))
