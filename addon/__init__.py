@@ -10,10 +10,10 @@ import atexit
 
 import bpy
 
-from . import operators, probe, properties, ui
+from . import operators, probe, probe_render, properties, ui
 
 # Properties first: operators and panels refer to them.
-_modules = (properties, operators, probe, ui)
+_modules = (properties, operators, probe, probe_render, ui)
 
 
 def _unregister_at_exit():

@@ -23,6 +23,7 @@ bpy, no OpenImageIO: this runs inside Blender's Python.
 
 from __future__ import annotations
 
+import math
 import textwrap
 from dataclasses import dataclass
 
@@ -392,6 +393,25 @@ def render_pixel(judged: RenderJudged, x: int, y: int) -> dict:
         out["hit"] = {"object": ev.object_names[o], "triangle": t - int(ev.offsets[o]),
                       "global_triangle": t}
     return out
+
+
+def pixel_at(image_size, render_size, u, v):
+    """Render pixel (x from the left, y from the top) at image coordinates (u, v) in [0, 1]
+    (v up), for an image of ``image_size`` (w, h) showing a render of ``render_size`` (W, H):
+    the render itself, or the heat-map (k = h // H times enlarged, the colour bar to the right).
+    None outside the render's pixels (the colour bar, or beyond the image)."""
+    iw, ih = image_size
+    rw, rh = render_size
+    if iw <= 0 or ih <= 0:          # a multilayer EXR not yet drawn has no size: the render
+        iw, ih = rw, rh
+    k = max(1, ih // rh)
+    if not (0.0 <= u < 1.0 and 0.0 <= v < 1.0):
+        return None
+    x = math.floor(u * iw) // k
+    y = math.floor((1.0 - v) * ih) // k
+    if x >= rw or y >= rh:
+        return None
+    return x, y
 
 
 def render_lines(reading) -> list:

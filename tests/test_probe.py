@@ -207,3 +207,15 @@ def test_render_pixel_reads_the_verdict():
     metrics = compare.compare(render, ev, 1e-4)
     assert metrics.counts()[0] == 1
     assert any("BEYOND" in line for line in probe.render_lines(got))
+
+
+def test_heat_map_pixels_map_to_the_render():
+    """pixel_at: the render itself 1:1; the heat-map k times enlarged with the colour bar on
+    the right (outside the render: None); checked by hand."""
+    assert probe.pixel_at((64, 48), (64, 48), 0.5 / 64, 1 - 0.5 / 48) == (0, 0)
+    assert probe.pixel_at((64, 48), (64, 48), 63.5 / 64, 0.5 / 48) == (63, 47)
+    # 5 times enlarged (240 = 5 x 48), colour bar from x = 320 on
+    assert probe.pixel_at((400, 240), (64, 48), 12.0 / 400, 1 - 7.0 / 240) == (2, 1)
+    assert probe.pixel_at((400, 240), (64, 48), 330.0 / 400, 0.5) is None
+    assert probe.pixel_at((0, 0), (64, 48), 0.5, 0.5) == (32, 24)
+    assert probe.pixel_at((64, 48), (64, 48), 1.2, 0.5) is None

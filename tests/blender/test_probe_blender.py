@@ -74,3 +74,57 @@ def test_ray_cast_to_formula_matches_the_evaluator(tmp_path):
     assert "'Box' is not in the study" in result["box"]["miss"]
     # Blender's faces (quads and pole triangles) are not the exported triangles
     assert result["polygons"] < result["triangles"]
+
+
+RENDER_SCRIPT = r'''
+import numpy as np
+from phong_study import probe_render, comparison
+from phong_study.render import render_study
+from blender_phong import evaluate
+from blender_phong.scene import Scene
+
+standard_scene()
+study_sphere()
+out = os.path.join(OUT, "r")
+render_study(bpy.context.scene, out, restore=True)
+image = bpy.data.images.load(os.path.join(out, "render.exr"))
+ev = evaluate.evaluate(Scene.load(os.path.join(out, "scene.json")))
+rgb = comparison.load_linear_rgb(os.path.join(out, "render.exr"))
+h, w = rgb.shape[:2]
+rows = []
+ys, xs = np.nonzero(ev.coverage & ~ev.edge)
+ey, ex = np.nonzero(ev.edge)
+picks = [(int(xs[len(xs) // 2]), int(ys[len(ys) // 2])), (int(xs[len(xs) // 4]),
+         int(ys[len(ys) // 4])), (0, 0), (int(ex[len(ex) // 2]), int(ey[len(ey) // 2]))]
+for x, y in picks:
+    u, v = (x + 0.5) / w, 1.0 - (y + 0.5) / h
+    r = probe_render.probe_render_at(bpy.context, image, u, v)
+    rows.append({"xy": [x, y], "reading": r, "expected": ev.image[y, x].tolist(),
+                 "rendered": rgb[y, x].tolist()})
+stranger = bpy.data.images.new("Stranger", 4, 4)
+try:
+    probe_render.study_folder(stranger)
+    refused = None
+except ValueError as exc:
+    refused = str(exc)
+emit({"rows": rows, "refused": refused, "size": [w, h],
+      "json": json.loads(bpy.context.window_manager.phong_probe)})
+'''
+
+
+def test_render_probe_reads_a_study_render(tmp_path):
+    result, _ = run(RENDER_SCRIPT.replace("OUT", repr(str(tmp_path))), tmp_path)
+    for row in result["rows"]:
+        r = row["reading"]
+        assert [r["pixel"]["x"], r["pixel"]["y"]] == row["xy"]
+        assert r["expected"] == pytest.approx(row["expected"], abs=1e-12)
+        assert r["rendered"] == pytest.approx(row["rendered"], abs=0)
+        # a correct Cycles study render: every pixel within the engine's tolerance
+        assert r["within"] and r["error"] <= r["tolerance"], r
+        assert r["error"] == pytest.approx(max(abs(a - b) for a, b in zip(
+            row["expected"], row["rendered"])), abs=1e-12) or r["matched"] != "nearest hit"
+    assert result["rows"][0]["reading"]["hit"]["object"] == "Sphere"
+    assert result["rows"][2]["reading"]["matched"] == "background"
+    assert "'Stranger' is not in a study render's folder" in result["refused"]
+    assert result["json"]["render"] == result["rows"][-1]["reading"]
+
