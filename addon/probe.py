@@ -219,17 +219,22 @@ classes = (PHONG_OT_probe,)
 _keymaps = []
 
 
+def add_shortcut(keymaps, idname, keymap, space_type):
+    """Shift+Alt+P runs ``idname`` in ``keymap`` (the add-on keyconfig; none in background
+    mode); the (keymap, item) pair is appended to ``keymaps`` for unregister."""
+    kc = bpy.context.window_manager.keyconfigs.addon if bpy.context.window_manager else None
+    if kc is not None:
+        km = kc.keymaps.new(name=keymap, space_type=space_type)
+        keymaps.append((km, km.keymap_items.new(idname, "P", "PRESS", shift=True, alt=True)))
+
+
 def register():
     for cls in classes:
         bpy.utils.register_class(cls)
     bpy.types.WindowManager.phong_probe = StringProperty(
         name="Last Probe", default="",
         description="The Phong Study probe's last reading, as JSON (runtime only)")
-    kc = bpy.context.window_manager.keyconfigs.addon if bpy.context.window_manager else None
-    if kc is not None:  # None in background mode
-        km = kc.keymaps.new(name="3D View", space_type="VIEW_3D")
-        _keymaps.append((km, km.keymap_items.new(PHONG_OT_probe.bl_idname, "P", "PRESS",
-                                                 shift=True, alt=True)))
+    add_shortcut(_keymaps, PHONG_OT_probe.bl_idname, "3D View", "VIEW_3D")
 
 
 def unregister():

@@ -210,11 +210,8 @@ _keymaps = []
 def register():
     for cls in classes:
         bpy.utils.register_class(cls)
-    kc = bpy.context.window_manager.keyconfigs.addon if bpy.context.window_manager else None
-    if kc is not None:  # None in background mode
-        km = kc.keymaps.new(name="Image", space_type="IMAGE_EDITOR")
-        _keymaps.append((km, km.keymap_items.new(PHONG_OT_probe_render.bl_idname, "P",
-                                                 "PRESS", shift=True, alt=True)))
+    from .probe import add_shortcut
+    add_shortcut(_keymaps, PHONG_OT_probe_render.bl_idname, "Image", "IMAGE_EDITOR")
 
 
 def unregister():

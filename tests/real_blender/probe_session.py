@@ -3,8 +3,10 @@
     DISPLAY=:99 blender STUDY.blend --python probe_session.py -- OUT_DIR TARGET OBJECT
 
 TARGET is ``highlight`` (the pixel of OBJECT where Phong's specular term peaks: the triptych
-sphere's highlight) or ``miss`` (where Phong − Gouraud is largest: the highlight Gouraud misses in
-the middle of gouraud_miss's triangle). The target pixel comes from the evaluator on the scene
+sphere's highlight), ``miss`` (where Phong − Gouraud is largest: the highlight Gouraud misses in
+the middle of gouraud_miss's triangle) or ``render`` (the Image Editor on the demo's Phong study
+render, ``phong/render.exr`` beside the .blend: Shift+Alt+P, a click on the highlight's pixel).
+The target pixel comes from the evaluator on the scene
 exported at that moment (also written to OUT_DIR/scene.json for the test to re-evaluate).
 
 What a person does: look through the camera in Material Preview; press Shift+Alt+P over the
@@ -127,4 +129,48 @@ def steps():
     R["dirty_after"] = bpy.data.is_dirty
 
 
-D.run(steps())
+def render_steps():
+    """The Image Editor on the demo's Phong study render: click the highlight's pixel."""
+    import numpy as np
+
+    from blender_phong import evaluate
+    from blender_phong.scene import Scene
+    folder = os.path.join(os.path.dirname(bpy.data.filepath), "phong")
+    R["blender"] = bpy.app.version_string
+    yield 2.0
+    area = D.area("VIEW_3D")
+    area.type = "IMAGE_EDITOR"
+    yield 1.0
+    space = area.spaces.active
+    space.image = bpy.data.images.load(os.path.join(folder, "render.exr"))
+    yield 1.0
+    view = D.region(area, "WINDOW")
+    with bpy.context.temp_override(window=D.window, area=area, region=view):
+        bpy.ops.image.view_all(fit_view=True)
+    yield 1.5
+    ev = evaluate.evaluate(Scene.load(os.path.join(folder, "scene.json")))
+    inner = ev.coverage & ~ev.edge
+    score = np.where(inner, ev.specular.sum(axis=2), -np.inf)
+    y, x = np.unravel_index(int(np.argmax(score)), score.shape)
+    h, w = ev.image.shape[:2]
+    R["target"] = {"x": int(x), "y": int(y), "folder": folder}
+    view = D.region(area, "WINDOW")
+    rx, ry = view.view2d.view_to_region((x + 0.5) / w, 1.0 - (y + 0.5) / h, clip=False)
+    D.move(view.x + rx, view.y + ry)
+    yield 0.4
+    D.key("shift+alt+p")
+    yield 1.0
+    probe = addon("probe_render")
+    R["running"] = probe.STATE.running
+    yield from D.click(view.x + rx, view.y + ry)
+    yield 0.8
+    text = bpy.context.window_manager.phong_probe
+    R["reading"] = json.loads(text) if text else None
+    R["image_size"] = list(space.image.size)
+    D.shot("probe-render.png")
+    D.key("Escape")
+    yield 0.6
+    R["running_after_esc"] = probe.STATE.running
+
+
+D.run(render_steps() if TARGET == "render" else steps())

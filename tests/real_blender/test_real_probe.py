@@ -110,3 +110,49 @@ def test_pin_esc_and_nothing_changed(probed):
     # one export for every pointer move (the cache), and the file was not changed
     assert probed["exports_after_hover"] == probed["exports_at_start"]
     assert probed["dirty_after"] == probed["dirty_before"]
+
+
+@pytest.fixture(scope="module")
+def probed_render(real):
+    demo = real.folder("probe-render-triptych")
+    made = real.blender(["--background", "--python",
+                         real.path(real.project / "demo_scenes" / "triptych.py"), "--",
+                         "--out", real.path(demo), "--resolution", "320", "240"], timeout=900)
+    assert made.returncode == 0, made.stderr[-3000:]
+    out = real.folder("probe-render")
+    session = real.path(real.project / "tests" / "real_blender" / "probe_session.py")
+    proc = real.rb.gui([real.rb.blender, real.path(demo / "triptych.blend"), "--python",
+                        session, "--", real.path(out), "render", "Sphere"], env=real.env(),
+                       timeout=900)
+    path = out / "result.json"
+    assert path.is_file(), (proc.returncode, proc.stdout[-3000:], proc.stderr[-3000:])
+    result = json.loads(path.read_text())
+    pictures = ARTEFACTS / "probe"
+    pictures.mkdir(parents=True, exist_ok=True)
+    for name in result["shots"]:
+        shutil.copy(out / name, pictures / name)
+    result.update(_proc=proc, _demo=demo)
+    return result
+
+
+def test_the_render_probe_reads_the_clicked_pixel(probed_render):
+    """A click on the highlight's pixel of the demo's Phong render in the Image Editor: the
+    reading is that pixel, judged as the verdict judges it, recomputed here outside Blender
+    (OpenImageIO reads the EXR, the evaluator evaluates scene.json)."""
+    from blender_phong import imageio, probe
+    r = probed_render
+    assert r["problems"] == [], r["problems"]
+    assert "Traceback" not in r["_proc"].stdout + r["_proc"].stderr
+    assert r["running"] is True and r["running_after_esc"] is False
+    reading = r["reading"]["render"]
+    target = r["target"]
+    assert (reading["pixel"]["x"], reading["pixel"]["y"]) == (target["x"], target["y"])
+    folder = r["_demo"] / "phong"
+    judged = probe.judge_render(Scene.load(folder / "scene.json"),
+                                imageio.read_render(folder / "render.exr").rgb)
+    here = probe.render_pixel(judged, target["x"], target["y"])
+    assert reading["expected"] == pytest.approx(here["expected"], abs=1e-9)
+    assert reading["rendered"] == here["rendered"]
+    assert reading["error"] == pytest.approx(here["error"], abs=1e-9)
+    assert reading["matched"] == here["matched"] and reading["within"] is True
+    assert reading["hit"]["object"] == "Sphere"
