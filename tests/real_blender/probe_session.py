@@ -6,8 +6,8 @@ TARGET is ``highlight`` (the pixel of OBJECT where Phong's specular term peaks: 
 sphere's highlight), ``miss`` (where Phong − Gouraud is largest: the highlight Gouraud misses in
 the middle of gouraud_miss's triangle) or ``render`` (the Image Editor on the demo's Phong study
 render, ``phong/render.exr`` beside the .blend: Shift+Alt+P, a click on the highlight's pixel).
-The target pixel comes from the evaluator on the scene
-exported at that moment (also written to OUT_DIR/scene.json for the test to re-evaluate).
+The target pixel comes from the evaluator on the scene exported at that moment (also written
+to OUT_DIR/scene.json for the test to re-evaluate).
 
 What a person does: look through the camera in Material Preview; press Shift+Alt+P over the
 viewport (the probe starts); move the pointer onto the target (xdotool); read what the probe
