@@ -12,8 +12,8 @@ import bpy
 
 from . import operators, probe, probe_render, properties, ui
 
-# Properties first: operators and panels refer to them.
-_modules = (properties, operators, probe, probe_render, ui)
+# Properties first: operators and panels refer to them; the probes' panel is a child of ui's.
+_modules = (properties, operators, ui, probe, probe_render)
 
 
 def _unregister_at_exit():

@@ -1,6 +1,6 @@
 """The probe: point at a study object in the 3D Viewport and see the formula there.
 
-``PHONG_OT_probe`` (the Phong tab's *Probe* button, or Shift+Alt+P over the viewport) is a modal
+``PHONG_OT_probe`` (the Phong tab's Probe sub-panel, or Shift+Alt+P over the viewport) is a modal
 operator. On every pointer move it casts the ray under the pointer into the evaluated scene,
 finds the study object's loop triangle (the triangulation ``export.py`` writes) and the point's
 barycentrics, and asks ``blender_phong.probe`` for the formula there in all three modes;
@@ -17,7 +17,7 @@ import json
 
 import bpy
 from bpy.props import StringProperty
-from bpy.types import Operator
+from bpy.types import Operator, Panel
 
 
 class _State:
@@ -215,7 +215,21 @@ class PHONG_OT_probe(Operator):
                 area.tag_redraw()
 
 
-classes = (PHONG_OT_probe,)
+class PHONG_PT_viewport_probe(Panel):
+    """The Phong tab's Probe: point at a pixel, see the formula."""
+
+    bl_label = "Probe"
+    bl_idname = "PHONG_PT_viewport_probe"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Phong"
+    bl_parent_id = "PHONG_PT_viewport"
+
+    def draw(self, context):
+        self.layout.operator(PHONG_OT_probe.bl_idname, icon="EYEDROPPER")
+
+
+classes = (PHONG_OT_probe, PHONG_PT_viewport_probe)
 _keymaps = []
 
 

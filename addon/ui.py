@@ -197,7 +197,6 @@ class PHONG_PT_viewport(_SidebarPanel, Panel):
         for ident, _, _ in properties.SHADING_MODES:
             row.operator("phong.set_mode", text=_MODE_SHORT[ident],
                          depress=material.phong_study.shading_mode == ident).mode = ident
-        layout.operator("phong.probe", icon="EYEDROPPER")   # addon/probe.py
 
 
 class PHONG_PT_viewport_material(_SidebarPanel, Panel):
