@@ -10,10 +10,11 @@ import atexit
 
 import bpy
 
-from . import livesync, operators, properties, ui
+from . import livesync, operators, probe, probe_render, properties, ui
 
-# Properties first: operators, panels and the live-light handlers refer to them.
-_modules = (properties, operators, ui, livesync)
+# Properties first: operators, panels and the live-light handlers refer to them; the probes'
+# panel is a child of ui's.
+_modules = (properties, operators, ui, probe, probe_render, livesync)
 
 
 def _unregister_at_exit():
