@@ -22,7 +22,7 @@ def main(argv=None):
             raise ValueError("usage: python -m phong_study.handout_child SCENE.blend OUT.json")
         bpy.ops.wm.open_mainfile(filepath=os.path.abspath(argv[0]))
         headless._register()
-        export.export_scene(bpy.context.evaluated_depsgraph_get(), bpy.context.scene, argv[1])
+        export.export_scene(bpy.context.scene, argv[1])  # what the render shows
         code = 0
     except (export.ExportError, RuntimeError, OSError, ValueError) as exc:
         print(f"blender-phong: error: {headless.bad_input_line(exc)}", file=sys.stderr)

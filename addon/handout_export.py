@@ -1,6 +1,6 @@
 """Export Handout from the UI: the study's scene as a handout for students' own renderers.
 
-The scene is exported from the evaluated depsgraph as Verify exports it (``export``), into a
+The scene is exported from the render depsgraph as a study render exports it (``export``), into a
 temporary study folder; then ``blender-phong handout`` runs in the evaluator's Python (a child
 process, as Verify's evaluator does: PyPI's OpenImageIO never loads into Blender) and writes
 the handout folder and, beside it, the instructor's references (docs/handout-format.md).
@@ -35,11 +35,11 @@ def fresh_folder(base):
         k += 1
 
 
-def export_handout(depsgraph, scene, base):
+def export_handout(scene, base):
     """Write a handout of ``scene`` into a fresh folder of ``base``; returns its path. Raises
     HandoutExportError (or export.ExportError) naming the problem; a failed export leaves
     nothing behind."""
-    study = export.scene_for_evaluator(depsgraph, scene)
+    study = export.render_scene(scene)  # what a final render shows (addon/visibility.py)
     out = fresh_folder(base)
     tmp = tempfile.mkdtemp(prefix="phong-study-handout-")
     try:

@@ -434,7 +434,7 @@ class PHONG_OT_export_handout(Operator):
         scene = context.scene
         try:
             base = preflight.output_folder(scene)
-            out = handout_export.export_handout(context.evaluated_depsgraph_get(), scene, base)
+            out = handout_export.export_handout(scene, base)
         except (preflight.StudyError, export.ExportError,
                 handout_export.HandoutExportError) as exc:
             self.report({"ERROR"}, str(exc))

@@ -62,7 +62,8 @@ NOT_RUN = [
 
 def _slug(heading):
     """GitHub's anchor for a heading: lower case, punctuation dropped, spaces to hyphens."""
-    text = re.sub(r"[`*_]{1,2}(?=\S)|(?<=\S)[`*]{1,2}", "", heading.strip().lower())
+    # backticks and asterisks go; underscores stay, as GitHub keeps them (`c_l` → c_l)
+    text = re.sub(r"[`*]{1,2}", "", heading.strip().lower())
     return "".join(c for c in text if c.isalnum() or c in " -_").replace(" ", "-")
 
 

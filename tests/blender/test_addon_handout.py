@@ -26,8 +26,7 @@ def test_export_handout_button(tmp_path):
         first = call(bpy.ops.phong.export_handout)
         second = call(bpy.ops.phong.export_handout)
         after = fingerprint()
-        export.export_scene(bpy.context.evaluated_depsgraph_get(), scene,
-                            os.path.join(sys.argv[1], "study", "scene.json"))
+        export.export_scene(scene, os.path.join(sys.argv[1], "study", "scene.json"))
         bpy.data.objects["Box"].hide_render = False     # not a study material
         refused = call(bpy.ops.phong.export_handout)
         emit({"first": first, "second": second, "refused": refused,
@@ -72,8 +71,7 @@ def test_handout_of_a_blend(tmp_path):
         from phong_study import export
         scene = standard_scene()
         study_sphere()
-        export.export_scene(bpy.context.evaluated_depsgraph_get(), scene,
-                            os.path.join(sys.argv[1], "study", "scene.json"))
+        export.export_scene(scene, os.path.join(sys.argv[1], "study", "scene.json"))
         bpy.ops.wm.save_as_mainfile(filepath=os.path.join(sys.argv[1], "study.blend"))
         bpy.data.objects["Box"].hide_render = False
         bpy.ops.wm.save_as_mainfile(filepath=os.path.join(sys.argv[1], "raw.blend"))

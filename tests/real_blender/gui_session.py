@@ -338,8 +338,9 @@ def capture(v3d, name, engine):
         bpy.data.images["Render Result"].save_render(path, scene=scene)
     folder = os.path.join(OUT, name)
     os.makedirs(folder, exist_ok=True)
-    addon("export").export_scene(bpy.context.evaluated_depsgraph_get(), scene,
-                                os.path.join(folder, "scene.json"), engine, 1)
+    # the viewport's own depsgraph: the scene file of what this viewport draws
+    addon("export").scene_for_evaluator(bpy.context.evaluated_depsgraph_get(), scene,
+                                        engine, 1).save(os.path.join(folder, "scene.json"))
     R.setdefault("captures", {})[name] = {
         "png": path, "scene": os.path.join(folder, "scene.json"),
         "view_transform": scene.view_settings.view_transform,
