@@ -143,10 +143,13 @@ def _holdout_material():
                     exponent=1.0, specular_model="phong", shading="flat", flat_at="centroid")
 
 
-def scene_for_evaluator(depsgraph, scene, engine="cycles", aa_samples=1, seen=None):
+def scene_for_evaluator(depsgraph, scene, engine="cycles", aa_samples=1, seen=None,
+                        study_only=False):
     """The evaluator's :class:`blender_phong.scene.Scene` of the render ``depsgraph`` (inside
     ``visibility.probe``); ``seen``: its ``visibility.collect`` with ``read_mesh``, made here
-    when not given."""
+    when not given. ``study_only`` (the viewport's depsgraph, for the probe): a mesh that is
+    not all study materials is left out instead of refused (the viewport also draws what the
+    render hides; the probe says such an object is not in the study)."""
     if seen is None:
         seen = visibility.collect(depsgraph, scene, engine.upper(), read_mesh=read_mesh)
     materials, mat_ids, objects = [], {}, []
@@ -162,6 +165,9 @@ def scene_for_evaluator(depsgraph, scene, engine="cycles", aa_samples=1, seen=No
         if d.holdout:
             slots = [material_id(HOLDOUT, _holdout_material)]
         else:
+            if study_only and not (slot_materials and all(
+                    m is not None and m.phong_study.is_study for m in slot_materials)):
+                continue
             slots = []
             for i, mat in enumerate(slot_materials):
                 if mat is None or not mat.phong_study.is_study:

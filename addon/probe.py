@@ -64,7 +64,7 @@ def prepared_scene(context):
 
         from .export import scene_for_evaluator
         depsgraph = context.evaluated_depsgraph_get()
-        scene = scene_for_evaluator(depsgraph, context.scene)
+        scene = scene_for_evaluator(depsgraph, context.scene, study_only=True)
         STATE.prepared = core.prepare(scene)
         STATE.polygons = {ob.name: _polygons_of(context.scene.objects[ob.name], depsgraph)
                           for ob in scene.objects}

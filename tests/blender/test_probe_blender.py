@@ -23,7 +23,7 @@ study_sphere()
 before = fingerprint()
 scene_bpy = bpy.context.scene
 depsgraph = bpy.context.evaluated_depsgraph_get()
-scene = export.scene_for_evaluator(depsgraph, scene_bpy)
+scene = export.scene_for_evaluator(depsgraph, scene_bpy, study_only=True)  # as the probe does
 evs = {}
 for mode in core.MODES:
     s = dataclasses.replace(scene, materials=[dataclasses.replace(m, shading=mode)

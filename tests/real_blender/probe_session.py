@@ -45,7 +45,8 @@ def target_pixel():
     from blender_phong import evaluate, raster
     from blender_phong import probe as core
     export = addon("export")
-    scene = export.scene_for_evaluator(bpy.context.evaluated_depsgraph_get(), bpy.context.scene)
+    scene = export.scene_for_evaluator(bpy.context.evaluated_depsgraph_get(), bpy.context.scene,
+                                       study_only=True)  # as the probe exports it
     scene.save(os.path.join(OUT, "scene.json"))
     evs = {m: evaluate.evaluate(dataclasses.replace(scene, materials=[
         dataclasses.replace(mat, shading=m) for mat in scene.materials]))
