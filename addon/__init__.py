@@ -10,10 +10,10 @@ import atexit
 
 import bpy
 
-from . import operators, properties, ui
+from . import last_result, operators, properties, ui
 
 # Properties first: operators and panels refer to them.
-_modules = (properties, operators, ui)
+_modules = (properties, operators, ui, last_result)
 
 
 def _unregister_at_exit():

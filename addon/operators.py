@@ -6,7 +6,7 @@ Heavy imports (numpy, subprocess, the render module) happen inside ``execute``.
 """
 
 import bpy
-from bpy.props import EnumProperty
+from bpy.props import EnumProperty, StringProperty
 from bpy.types import Operator
 
 from blender_phong import variants
@@ -163,9 +163,13 @@ class _SteppedOperator:
     verifies = False
 
     def _start(self, context):
+        from . import last_result
         prepared = _prepare_render(self, context, verify=self.verifies)
         if prepared is None:
             return None
+        # What the picture depends on, taken before the render changes anything: Last Result
+        # compares it with the scene later (last_result.stale_reason).
+        self._key = last_result.study_key(context.scene)
         return self._staged_steps(context, *prepared)
 
     def _staged_steps(self, context, base, render_study, materials):
@@ -206,8 +210,11 @@ class _SteppedOperator:
 
     def modal(self, context, event):
         if event.type == "ESC":
+            step = context.window_manager.phong_study.step
             self._finish(context)
-            self.report({"WARNING"}, f"{self.bl_label} cancelled")
+            # Said in the status bar and the Info log: what stopped, and that nothing was kept.
+            self.report({"WARNING"}, f"{self.bl_label} cancelled ({step or 'starting'}): "
+                                     "nothing was written")
             return {"CANCELLED"}
         if event.type != "TIMER":
             return {"RUNNING_MODAL"}  # the study is being rendered: no edits meanwhile
@@ -283,7 +290,9 @@ class PHONG_OT_render_study(_SteppedOperator, Operator):
             self.report({"ERROR"}, f"The study render of scene '{scene.name}' failed: {exc}")
             return {"CANCELLED"}
         path = stage.final(path)
-        scene.phong_study.render_time = seconds
+        from . import last_result
+        last_result.record(scene, last_result.RENDER, self._key, render_time=seconds,
+                           render_path=path)
         self.report({"INFO"}, f"Rendered {_modes_label(materials)} in {seconds:.2f} s: {path}")
         return {"FINISHED"}
 
@@ -305,7 +314,7 @@ class PHONG_OT_render_comparison(_SteppedOperator, Operator):
         modes = [ident for ident, _, _ in properties.SHADING_MODES]
         saved = {m.name: m.phong_study.shading_mode for m in materials}
         total = len(modes) + 1
-        tiles = []
+        tiles, seconds_in_all = [], 0.0
         try:
             for k, mode in enumerate(modes):
                 yield k, total, f"Rendering {variants.label(variants.MODES, mode)}"
@@ -314,6 +323,7 @@ class PHONG_OT_render_comparison(_SteppedOperator, Operator):
                         material.phong_study.shading_mode = mode
                 seconds, path = _timed_render(render_study, scene,
                                               os.path.join(out_dir, mode.lower()))
+                seconds_in_all += seconds
                 tiles.append((comparison.load_linear_rgb(path),
                               f"{variants.label(variants.MODES, mode)} · {seconds:.2f} s"))
             yield len(modes), total, "Composing the comparison image"
@@ -329,7 +339,9 @@ class PHONG_OT_render_comparison(_SteppedOperator, Operator):
                 if material.phong_study.shading_mode != saved[material.name]:
                     material.phong_study.shading_mode = saved[material.name]
         target = stage.final(target)
-        scene.phong_study.comparison_path = target
+        from . import last_result
+        last_result.record(scene, last_result.COMPARISON, self._key, comparison_path=target,
+                           render_time=seconds_in_all)
         self.report({"INFO"}, "Comparison: " + "; ".join(label for _, label in tiles) +
                     f": {target}")
         return {"FINISHED"}
@@ -376,16 +388,72 @@ class PHONG_OT_verify(_SteppedOperator, Operator):
         except (verify.VerifyError, OSError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        settings.has_result = True
-        settings.passed = result.passed
-        settings.max_error = result.max_error
-        settings.within_share = result.within_share
-        settings.render_time = seconds
-        settings.report_path = result.report_path
-        settings.summary = result.summary
-        settings.last_mode = f"{_modes_label(materials)}, {settings.engine.title()}"
+        from . import last_result
+        last_result.record(scene, last_result.VERIFY, self._key, passed=result.passed,
+                           max_error=result.max_error, within_share=result.within_share,
+                           render_time=seconds, report_path=result.report_path,
+                           summary=result.summary)
         level = "INFO" if result.passed else "WARNING"
         self.report({level}, f"Verify {result.summary} (render {seconds:.2f} s)")
+        return {"FINISHED"}
+
+
+class PHONG_OT_open_folder(Operator):
+    """Open the folder of the last result's file in the system's file manager"""
+
+    bl_idname = "phong.open_folder"
+    bl_label = "Open Folder"
+    bl_options = {"INTERNAL"}
+
+    path: StringProperty(name="Path", subtype="FILE_PATH", options={"SKIP_SAVE"})
+
+    @classmethod
+    def description(cls, context, props):
+        import os
+        return f"{cls.__doc__}: {os.path.dirname(props.path)}"
+
+    def execute(self, context):
+        import os
+        folder = os.path.dirname(bpy.path.abspath(self.path))
+        if not os.path.isdir(folder):
+            self.report({"ERROR"}, f"The folder {folder} is gone")
+            return {"CANCELLED"}
+        # Blender's own: the file manager the system opens folders with.
+        return bpy.ops.wm.path_open(filepath=folder)
+
+
+class PHONG_OT_copy_path(Operator):
+    """Copy the full path of the last result's file, to paste it anywhere"""
+
+    bl_idname = "phong.copy_path"
+    bl_label = "Copy Path"
+    bl_options = {"INTERNAL"}
+
+    path: StringProperty(name="Path", subtype="FILE_PATH", options={"SKIP_SAVE"})
+
+    @classmethod
+    def description(cls, context, props):
+        return f"{cls.__doc__}: {props.path}"
+
+    def execute(self, context):
+        path = bpy.path.abspath(self.path)
+        context.window_manager.clipboard = path
+        self.report({"INFO"}, f"Copied {path}")
+        return {"FINISHED"}
+
+
+class PHONG_OT_study_view(Operator):
+    """Show the viewport in the study's colours again: Standard view transform, no look,
+    exposure 0, gamma 1, no curves, sRGB display"""
+
+    bl_idname = "phong.study_view"
+    bl_label = "Study View"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        from . import view_settings
+        message = view_settings.apply(context.scene)
+        self.report({"INFO"}, message or "The viewport already shows the study's colours")
         return {"FINISHED"}
 
 
@@ -396,6 +464,9 @@ classes = (
     PHONG_OT_render_study,
     PHONG_OT_render_comparison,
     PHONG_OT_verify,
+    PHONG_OT_open_folder,
+    PHONG_OT_copy_path,
+    PHONG_OT_study_view,
 )
 
 

@@ -219,12 +219,36 @@ class PHONG_LightSettings(PropertyGroup):
 
 # --- scene --------------------------------------------------------------------------------------
 
+#: The study engines, in the order of ENGINES (the engine enum's values are these indices).
+_ENGINE_NAMES = variants.ENGINE_NAMES
+
+
+def _get_engine(self):
+    # One engine, one truth: the study renders with the engine Blender renders with. When
+    # Blender's is neither (Workbench, an add-on's), the study's own last choice stands.
+    name = variants.engine_of(self.id_data.render.engine)
+    if name is None:
+        return self.get("engine", 0)
+    return _ENGINE_NAMES.index(name)
+
+
+def _set_engine(self, value):
+    self["engine"] = value
+    try:
+        self.id_data.render.engine = variants.blender_engine_id(_ENGINE_NAMES[value],
+                                                                bpy.app.version)
+    except TypeError:  # the engine is not registered in this Blender (its add-on disabled)
+        pass
+
+
 class PHONG_SceneSettings(PropertyGroup):
     """Study render settings and the result of the last Verify."""
 
     engine: EnumProperty(
-        name="Engine", description="Render engine for study renders",
-        items=ENGINES, default="CYCLES",
+        name="Engine",
+        description="The engine Blender renders with (Render Properties > Render Engine): "
+                    "F12, the Rendered view and the study's renders all use it",
+        items=ENGINES, get=_get_engine, set=_set_engine,
     )
     aa_samples: IntProperty(
         name="AA Samples",
@@ -236,6 +260,8 @@ class PHONG_SceneSettings(PropertyGroup):
         description="Folder for study renders, scene files and reports ('//' is the .blend's "
                     "folder)",
         subtype="DIR_PATH", default="//phong_study/",
+        # Blender 4.5+ marks a '//' path red ("not supported for this property") without it.
+        options={"PATH_SUPPORTS_BLEND_RELATIVE"},
     )
     use_engine_tolerance: BoolProperty(
         name="Engine Tolerance",
@@ -247,9 +273,20 @@ class PHONG_SceneSettings(PropertyGroup):
         description="Max abs error per channel for a pixel to count as matching the formula",
         min=0.0, soft_max=0.1, default=1e-4, precision=6,
     )
-    # Last verify result, shown in the panels.
+    # The last run (Render Study, Render Comparison or Verify), shown in Last Result; written
+    # only by last_result.record, which clears what the run before left.
     has_result: BoolProperty(name="Has Result", default=False,
-                             description="Verify has run at least once in this scene")
+                             description="A study run is recorded in Last Result")
+    result_kind: StringProperty(name="Run", default="",
+                                description="What the last run was: Render Study, Render "
+                                            "Comparison or Verify")
+    result_when: StringProperty(name="When", default="",
+                                description="When the last run finished (local time)")
+    result_key: StringProperty(name="Study Key", default="",
+                               description="What the last run depended on (JSON), to tell "
+                                           "when the scene, the mode or the study changed")
+    render_path: StringProperty(name="Render", default="", subtype="FILE_PATH",
+                                description="The last run's render")
     passed: BoolProperty(name="Passed", default=False,
                          description="The last Verify was within tolerance")
     max_error: FloatProperty(name="Max Error", default=0.0, precision=7,
@@ -268,7 +305,7 @@ class PHONG_SceneSettings(PropertyGroup):
                             description="The last Verify's verdict in one line, with the reason "
                                         "when it failed")
     last_mode: StringProperty(name="Mode", default="",
-                              description="Shading mode and backend of the last Verify")
+                              description="Shading mode, backend and engine of the last run")
     comparison_path: StringProperty(name="Comparison", default="", subtype="FILE_PATH",
                                     description="The last comparison image")
 

@@ -24,7 +24,7 @@ WORLD_NAME = "Phong Study World"
 
 def eevee_engine_id():
     """EEVEE's engine id: 'BLENDER_EEVEE_NEXT' in 4.2–4.5, 'BLENDER_EEVEE' from 5.0."""
-    return "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
+    return variants.blender_engine_id("eevee", bpy.app.version)
 
 
 class _Recorder:

@@ -16,6 +16,8 @@ left of a property split, sub-panels a person can fold.
 import bpy
 from bpy.types import Panel
 
+from blender_phong import variants
+
 from . import environment, properties
 from .livelinks import SUPPORTED_LIGHT_TYPES
 
@@ -34,17 +36,82 @@ def _active_study_material(context):
     return None
 
 
-def _wrapped_label(layout, context, text, icon="NONE"):
-    """``text`` as label lines that fit the region's width (a label never wraps by itself)."""
-    import textwrap
+#: Room a label does not get in a sidebar panel, at UI scale 1 (px): the panel's margins on
+#: both sides and the text's own padding.
+_PANEL_MARGINS = 40
+#: Width of an icon in front of a label, at UI scale 1 (px): Blender's widget unit.
+_ICON_WIDTH = 20
+
+
+def _text_width(context):
+    """A function giving the width in pixels of a text in Blender's UI font, and the room a
+    full-width label has in this region."""
     region = getattr(context, "region", None)
     preferences = getattr(context, "preferences", None)
     scale = preferences.system.ui_scale if preferences is not None else 1.0
-    # About 6.5 px per character of Blender's UI font at scale 1, less the panel's margins.
-    width = max(20, int(((region.width if region else 300) - 40) / (6.5 * scale)))
+    room = (region.width if region is not None else 300) - _PANEL_MARGINS * scale
+    try:
+        import blf
+        blf.size(0, preferences.ui_styles[0].widget.points * scale)
+        blf.dimensions(0, "x")
+        return (lambda text: blf.dimensions(0, text)[0]), room, scale
+    except Exception:  # no font here (bpy as a module in some builds): an estimate
+        return (lambda text: 6.5 * scale * len(text)), room, scale
+
+
+def _fit_lines(pieces, joiner, fits):
+    """Greedy line filling: ``pieces`` joined by ``joiner`` into lines ``fits`` accepts (a piece
+    too long for a line of its own is split by characters)."""
+    lines, line = [], ""
+    for piece in pieces:
+        candidate = line + joiner + piece if line else piece
+        if fits(candidate) or not line:
+            line = candidate
+        else:
+            lines.append(line)
+            line = piece
+        while not fits(line) and len(line) > 1:
+            cut = len(line) - 1
+            while cut > 1 and not fits(line[:cut]):
+                cut -= 1
+            lines.append(line[:cut])
+            line = line[cut:]
+    return lines + [line] if line else lines or [""]
+
+
+def _wrapped_label(layout, context, text, icon="NONE"):
+    """``text`` as label lines that fit the region's width (a label never wraps by itself),
+    measured in Blender's UI font."""
+    width, room, scale = _text_width(context)
+    if icon != "NONE":
+        room -= _ICON_WIDTH * scale
+    lines = _fit_lines(text.split(), " ", lambda t: width(t) <= room)
     col = layout.column(align=True)
-    for k, line in enumerate(textwrap.wrap(text, width) or [""]):
+    for k, line in enumerate(lines):
         col.label(text=line, icon=icon if k == 0 else ("BLANK1" if icon != "NONE" else "NONE"))
+    return col
+
+
+def _notes(layout, context, sentences, icon="INFO"):
+    """Short sentences, one thought each: each on lines of its own, the icon on the first."""
+    col = layout.column(align=True)
+    for k, sentence in enumerate(sentences):
+        _wrapped_label(col, context, sentence, icon=icon if k == 0 else "BLANK1")
+    return col
+
+
+def _wrapped_path(layout, context, path, icon="FILE"):
+    """A path in full, broken after its separators where the region is too narrow."""
+    import os
+    width, room, scale = _text_width(context)
+    room -= _ICON_WIDTH * scale
+    parts = path.split(os.sep)
+    pieces = [p + os.sep for p in parts[:-1]] + [parts[-1]]
+    lines = _fit_lines([p for p in pieces if p], "", lambda t: width(t) <= room)
+    col = layout.column(align=True)
+    for k, line in enumerate(lines):
+        col.label(text=line, icon=icon if k == 0 else "BLANK1")
+    return col
 
 
 def _split_label(layout, text):
@@ -74,6 +141,15 @@ def _draw_backend(layout, settings):
             layout.label(text="No OSL here: use Nodes", icon="ERROR")
         else:
             layout.label(text="This Blender has no OSL", icon="INFO")
+
+
+def _draw_mode(layout, settings):
+    """The material's shading mode as three buttons with short names (the enum's own names,
+    such as "Gouraud · per vertex", are cut off in a property split; the tooltip has them)."""
+    row = _split_label(layout, "Shading Mode").row(align=True)
+    row.use_property_split = False
+    for ident, _, _ in properties.SHADING_MODES:
+        row.prop_enum(settings, "shading_mode", ident, text=_MODE_SHORT[ident])
 
 
 def _draw_coefficients(layout, settings):
@@ -107,7 +183,7 @@ class PHONG_PT_material(Panel):
         layout.use_property_split = True
         layout.use_property_decorate = False
         settings = context.material.phong_study
-        layout.prop(settings, "shading_mode")
+        _draw_mode(layout, settings)
         _draw_backend(layout, settings)
         _draw_coefficients(layout, settings)
         if settings.source is not None:
@@ -190,13 +266,39 @@ class PHONG_PT_viewport(_SidebarPanel, Panel):
         row.operator("phong.restore", text="Restore", icon="LOOP_BACK")
         material = _active_study_material(context)
         if material is None:
-            layout.label(text="Select a mesh and apply the study", icon="INFO")
+            _notes(layout, context, [_no_study_hint(context)])
             return
         layout.label(text="Shading Mode")
         row = layout.row(align=True)
         for ident, _, _ in properties.SHADING_MODES:
             row.operator("phong.set_mode", text=_MODE_SHORT[ident],
                          depress=material.phong_study.shading_mode == ident).mode = ident
+        _draw_view_warning(layout, context)
+
+
+def _no_study_hint(context):
+    """What to do when the active object shows no study material, for the case at hand."""
+    ob = context.object
+    if ob is None:
+        return "Select a mesh, then click Apply Study."
+    if ob.type != "MESH":
+        return f"'{ob.name}' is not a mesh: select a mesh, then click Apply Study."
+    if ob.phong_study.applied:
+        return f"The active slot of '{ob.name}' has no study material."
+    return f"Click Apply Study to give '{ob.name}' a study material."
+
+
+def _draw_view_warning(layout, context):
+    """Say so when the viewport does not show the formula's colours (the view settings are not
+    the study's), with the button that puts the study's back."""
+    from . import view_settings
+    differ = view_settings.differences(context.scene)
+    if not differ:
+        return
+    box = layout.box()
+    _notes(box, context, ["The viewport is not the formula.",
+                          "Changed: " + ", ".join(differ) + "."], icon="ERROR")
+    box.operator("phong.study_view", icon="RESTRICT_VIEW_OFF")
 
 
 class PHONG_PT_viewport_material(_SidebarPanel, Panel):
@@ -231,10 +333,17 @@ class PHONG_PT_viewport_render(_SidebarPanel, Panel):
         layout = self.layout
         layout.use_property_split = True
         layout.use_property_decorate = False
-        settings = context.scene.phong_study
+        scene = context.scene
+        settings = scene.phong_study
         layout.prop(settings, "engine")
+        if variants.engine_of(scene.render.engine) is None:
+            _notes(layout, context, [f"Blender renders with {_engine_name(scene)}: "
+                                     "F12 is not the study.",
+                                     f"The study renders with {_engine_label(settings)}."])
         layout.prop(settings, "aa_samples")
         layout.prop(settings, "output_dir")
+        if settings.output_dir.startswith("//") and not bpy.data.filepath:
+            _notes(layout, context, ["'//' is the .blend file's folder: save the file first."])
         layout.prop(settings, "use_engine_tolerance")
         sub = layout.column()
         sub.active = not settings.use_engine_tolerance
@@ -247,38 +356,68 @@ class PHONG_PT_viewport_render(_SidebarPanel, Panel):
         if running.task:
             # The step alone fits the bar; the status bar says which operation it is.
             layout.progress(factor=running.progress, type="BAR", text=running.step)
+        # F12 is Blender's render with Blender's settings (thousands of samples, the denoiser):
+        # slow, and not what Verify checks. Say where the study's picture is.
+        _notes(layout, context, ["F12 renders with Blender's own settings.",
+                                 "Render Study renders the study; F11 shows its picture."])
+
+
+def _engine_name(scene):
+    engine = scene.render.engine
+    names = {"BLENDER_WORKBENCH": "Workbench"}
+    return names.get(engine, engine.replace("_", " ").title())
+
+
+def _engine_label(settings):
+    return variants.label(variants.ENGINES, settings.engine)
 
 
 class PHONG_PT_viewport_result(_SidebarPanel, Panel):
-    """The last Verify: its verdict in words, max error, share within tolerance, render time,
-    report; and the last comparison image."""
+    """The last run (Render Study, Render Comparison or Verify): what it was and when, Verify's
+    verdict in words and its numbers, and its files (open the folder, copy the path); greyed
+    out, with the reason, once the scene, the mode or the study has changed since."""
 
     bl_label = "Last Result"
     bl_idname = "PHONG_PT_viewport_result"
     bl_parent_id = "PHONG_PT_viewport"
 
     def draw(self, context):
+        from . import last_result
         layout = self.layout
-        settings = context.scene.phong_study
+        scene = context.scene
+        settings = scene.phong_study
         if not settings.has_result:
-            layout.label(text="No verify run yet")
-        else:
-            icon = "CHECKMARK" if settings.passed else "ERROR"
-            layout.label(text=settings.last_mode, icon=icon)
-            if settings.summary:
-                _wrapped_label(layout, context, settings.summary)
-            # Results are read, not edited: text, not greyed-out fields.
-            col = layout.column(align=True)
+            layout.label(text="No run yet")
+            return
+        stale = last_result.stale_reason(scene)
+        if stale is not None:
+            _notes(layout, context, ["Out of date: " + stale.rstrip(".") + "."], icon="ERROR")
+        body = layout.column()
+        body.active = stale is None  # greyed: it describes the scene as it was
+        verified = settings.result_kind == last_result.VERIFY
+        icon = ("CHECKMARK" if settings.passed else "ERROR") if verified else "RENDER_STILL"
+        _wrapped_label(body, context, settings.last_mode, icon=icon)
+        _wrapped_label(body, context, settings.result_when, icon="TIME")
+        if verified and settings.summary:
+            _wrapped_label(body, context, settings.summary)
+        # Results are read, not edited: text, not greyed-out fields.
+        col = body.column(align=True)
+        if verified:
             col.label(text=f"Max error {settings.max_error:.2g}")
             col.label(text=f"Within tolerance {settings.within_share:.1%}")
-            col.label(text=f"Render {settings.render_time:.2f} s")
-            row = layout.row()
-            row.enabled = False
-            row.prop(settings, "report_path", text="", icon="FILE")
-        if settings.comparison_path:
-            row = layout.row()
-            row.enabled = False
-            row.prop(settings, "comparison_path", text="", icon="IMAGE")
+        col.label(text=f"Render {settings.render_time:.2f} s")
+        for path in last_result.files(scene):
+            _draw_file(body, context, path)
+
+
+def _draw_file(layout, context, path):
+    """A result file: its path in full, and the folder and the path one click away."""
+    import os
+    _wrapped_path(layout, context, path, icon="IMAGE" if path.endswith(".png") else "FILE")
+    row = layout.row(align=True)
+    row.enabled = os.path.exists(path)
+    row.operator("phong.open_folder", icon="FILE_FOLDER").path = path
+    row.operator("phong.copy_path", icon="COPYDOWN").path = path
 
 
 # Parents before children.

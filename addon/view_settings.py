@@ -9,6 +9,9 @@ no curves) a viewport pixel is the sRGB encoding of the linear value, the same t
 evaluator's PNGs and the comparison sheets, so the viewport can be checked against the formula
 (tests/real_blender/test_real_gui.py measures both). EXR renders are linear either way.
 
+When the user changes them while the study is applied, the Phong tab says which setting
+differs (``differences``) and offers the Study View button (``apply``) to put them back.
+
 The user's settings are kept as JSON on ``scene.phong_study.saved_view`` and put back when the
 last study object is restored, unless the user has chosen other view settings meanwhile (then
 theirs stay).
@@ -16,14 +19,50 @@ theirs stay).
 
 import json
 
-#: What the study shows the viewport with.
+#: What the study shows the viewport with (view_settings; the display device is apart).
 STUDY_VIEW = {"view_transform": "Standard", "look": "None", "exposure": 0.0, "gamma": 1.0,
               "use_curve_mapping": False}
+#: Blender 4.3+ also has a white balance in the view settings: off for the study.
+STUDY_VIEW_OPTIONAL = {"use_white_balance": False}
+#: The display the study's sRGB encoding is for (set before the view transform: a display
+#: device has view transforms of its own).
+STUDY_DISPLAY = "sRGB"
+
+#: How the panel names each setting that differs from the study's.
+_NAMES = {"display_device": "display", "view_transform": "view transform", "look": "look",
+          "exposure": "exposure", "gamma": "gamma", "use_curve_mapping": "curves",
+          "use_white_balance": "white balance"}
+
+
+def _study(scene):
+    """The study's values of the settings this Blender has, display device first."""
+    vs = scene.view_settings
+    wanted = {"display_device": STUDY_DISPLAY, **STUDY_VIEW}
+    wanted.update({k: v for k, v in STUDY_VIEW_OPTIONAL.items() if hasattr(vs, k)})
+    return wanted
+
+
+def _get(scene, name):
+    owner = scene.display_settings if name == "display_device" else scene.view_settings
+    return getattr(owner, name)
+
+
+def _set(scene, name, value):
+    owner = scene.display_settings if name == "display_device" else scene.view_settings
+    setattr(owner, name, value)
 
 
 def _current(scene):
-    vs = scene.view_settings
-    return {name: getattr(vs, name) for name in STUDY_VIEW}
+    return {name: _get(scene, name) for name in _study(scene)}
+
+
+def differences(scene):
+    """The settings (as the panel names them: "view transform", "look"...) in which the
+    viewport is not shown as the study shows it; empty when it is the formula's colours."""
+    current, wanted = _current(scene), _study(scene)
+    return [_NAMES[name] for name, value in wanted.items()
+            if (abs(current[name] - value) > 1e-6 if isinstance(value, float)
+                else current[name] != value)]
 
 
 def apply(scene):
@@ -31,13 +70,12 @@ def apply(scene):
     changed."""
     settings = scene.phong_study
     current = _current(scene)
-    if current == STUDY_VIEW:
+    if not differences(scene):
         return None
     if not settings.saved_view:
         settings.saved_view = json.dumps(current)
-    vs = scene.view_settings
-    for name, value in STUDY_VIEW.items():
-        setattr(vs, name, value)
+    for name, value in _study(scene).items():
+        _set(scene, name, value)
     return (f"View transform set to Standard (was {current['view_transform']}) so the viewport "
             "shows the formula's colours; Restore puts it back")
 
@@ -50,12 +88,12 @@ def restore(scene):
         return None
     saved = json.loads(settings.saved_view)
     settings.saved_view = ""
-    if _current(scene) != STUDY_VIEW:
+    if differences(scene):
         return None  # the user chose other view settings meanwhile: theirs stay
-    vs = scene.view_settings
-    for name, value in saved.items():
+    # The display device first (it has view transforms of its own), as _study orders them.
+    for name in sorted(saved, key=lambda n: n != "display_device"):
         try:
-            setattr(vs, name, value)
-        except (TypeError, ValueError):  # a look or transform this config no longer has
+            _set(scene, name, saved[name])
+        except (TypeError, ValueError, AttributeError):  # a look or transform this config lacks
             pass
     return f"View transform back to {saved['view_transform']}"

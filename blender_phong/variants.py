@@ -59,6 +59,31 @@ BACKEND_ENGINES = {"nodes": ("cycles", "eevee"), "osl": ("cycles",)}
 CONFIGS = tuple((b, e) for e in ENGINE_NAMES for b in BACKEND_NAMES if e in BACKEND_ENGINES[b])
 
 
+#: Blender's render-engine identifier (``scene.render.engine``) of each study engine, by the
+#: Blender release that names it: EEVEE is ``BLENDER_EEVEE_NEXT`` in 4.2-4.5 and
+#: ``BLENDER_EEVEE`` from 5.0 (measured with the bpy 4.5 and 5.3 wheels).
+_BLENDER_ENGINE_IDS = {"cycles": ((0, 0, 0), "CYCLES"),
+                       "eevee": ((5, 0, 0), "BLENDER_EEVEE", "BLENDER_EEVEE_NEXT")}
+
+
+def blender_engine_id(engine, version):
+    """``scene.render.engine`` for study engine ``engine`` (either spelling) in Blender
+    ``version`` (a tuple such as ``bpy.app.version``)."""
+    entry = _BLENDER_ENGINE_IDS[engine.lower()]
+    since, newer = entry[0], entry[1]
+    return newer if tuple(version) >= since or len(entry) == 2 else entry[2]
+
+
+def engine_of(blender_engine):
+    """The study engine (``"cycles"`` / ``"eevee"``) that Blender's ``scene.render.engine``
+    value renders with, or None for an engine the study does not render in (Workbench, an
+    add-on's engine)."""
+    for name, entry in _BLENDER_ENGINE_IDS.items():
+        if blender_engine in entry[1:]:
+            return name
+    return None
+
+
 def enum_items(choices):
     """``(identifier, label, description)`` tuples for a Blender EnumProperty."""
     return tuple((c.ident, c.label, c.description) for c in choices)

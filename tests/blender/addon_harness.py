@@ -24,6 +24,9 @@ import phong_study
 
 bpy.ops.wm.read_factory_settings(use_empty=True)
 phong_study.register()
+# The study renders with Blender's engine (scene.render.engine): the tests' scenes use Cycles
+# unless they choose EEVEE, as the study's own engine setting defaulted to before.
+bpy.context.scene.render.engine = "CYCLES"
 EEVEE = "BLENDER_EEVEE_NEXT" if bpy.app.version < (5, 0, 0) else "BLENDER_EEVEE"
 
 

@@ -97,6 +97,9 @@ def panel_result():
 
 
 scene.phong_study.output_dir = OUT
+# The study renders with Blender's engine: the user's scene renders with Cycles (5.x's startup
+# file has EEVEE), so the first Verifies are Cycles ones.
+scene.phong_study.engine = "CYCLES"
 before = fingerprint()
 # Refusals first: nothing selected, then Verify before any study material exists.
 select()
