@@ -193,8 +193,8 @@ def test_the_hint_fits_the_case_and_texts_fit_the_width(tmp_path):
                          if kind == "enum" and t.startswith("shading_mode")]
         path = "/root/a-rather-long-folder/phong_study/verify/report.json"
         width = lambda t: 6.5 * len(t)
-        seen["lines"] = ui._fit_lines([p + "/" for p in path.split("/")[:-1] if p] + ["report.json"],
-                                      "", lambda t: width(t) <= 150)
+        pieces = [p + "/" for p in path.split("/")[:-1] if p] + ["report.json"]
+        seen["lines"] = ui._fit_lines(pieces, "", lambda t: width(t) <= 150)
         seen["joined"] = "/" + "".join(seen["lines"])
         seen["words"] = ui._fit_lines("Render Study renders the study; F11 shows it.".split(),
                                       " ", lambda t: width(t) <= 100)
