@@ -28,6 +28,21 @@ def _report_all(op, messages):
         op.report({level}, text)
 
 
+def _refused(op, checked):
+    """Report ``checked``'s refusals (a ``preflight.Preflight``), one report each: one thought
+    per line in Blender's report popup and Info editor, rather than several joined in one.
+    Returns whether anything was refused."""
+    from .preflight import SHOWN_REFUSALS
+    if not checked.refusals:
+        return False
+    for refusal in checked.refusals[:SHOWN_REFUSALS]:
+        op.report({"ERROR"}, refusal)
+    more = len(checked.refusals) - SHOWN_REFUSALS
+    if more > 0:
+        op.report({"ERROR"}, f"{more} more refusal(s): fix these first, then try again")
+    return True
+
+
 def _modes_label(materials):
     modes = sorted({m.phong_study.shading_mode for m in materials})
     if len(modes) == 1:
@@ -45,8 +60,10 @@ def _prepare_render(op, context, verify=False):
     scene = context.scene
     objects = preflight.study_objects(scene)
     try:
-        warnings = preflight.preflight(scene, objects, scene.phong_study.engine,
-                                       verify=verify).check()
+        checked = preflight.preflight(scene, objects, scene.phong_study.engine, verify=verify)
+        if _refused(op, checked):
+            return None
+        warnings = checked.check()
         base = preflight.output_folder(scene)
     except preflight.StudyError as exc:
         op.report({"ERROR"}, str(exc))
@@ -78,8 +95,10 @@ class PHONG_OT_apply_study(Operator):
 
     def execute(self, context):
         from . import study
-        from .preflight import StudyError
+        from .preflight import StudyError, preflight
         try:
+            if _refused(self, preflight(context.scene, context.selected_objects, None)):
+                return {"CANCELLED"}
             messages = study.apply_study(context.selected_objects, context.scene)
         except StudyError as exc:
             self.report({"ERROR"}, str(exc))

@@ -2,15 +2,20 @@
 "Phong".
 
 The sidebar tab is laid out as Blender's own panels are: one control per thing, labels on the
-left of a property split, sub-panels a person can fold.
-- **Phong Study**: Apply / Restore, and the shading mode of the selected study objects as one
-  row of three buttons (the mode the active material shows is pressed in).
+left of a property split, sub-panels a person can fold; every text fits the sidebar's width
+(long ones are wrapped in Blender's UI font, one thought per sentence).
+- **Phong Study**: Apply / Restore, the shading mode of the selected study objects as one
+  row of three buttons (the mode the active material shows is pressed in), what to do when the
+  active object has no study material, and a warning with a Study View button when the view
+  settings are not the study's (the viewport is then not the formula's colours).
 - **Material**: the active object's study material (the coefficients, specular model,
   backend; the OSL backend is shown unavailable, with the reason, where this Blender has none).
-- **Render & Verify**: the study's render settings and the three render buttons, with a
-  progress bar while one of them runs.
-- **Last Result**: the last Verify's verdict in words, its numbers, where the report and the
-  comparison image went.
+- **Render & Verify**: the engine (Blender's own: ``scene.render.engine``), samples, output
+  folder (``//`` is the .blend's folder), tolerance and the three render buttons, with a
+  progress bar while one of them runs, and where the study's picture is (F12 is Blender's).
+- **Last Result**: the last run (Render Study, Render Comparison or Verify): what it was, when,
+  Verify's verdict and numbers, its files in full with Open Folder and Copy Path; out of date,
+  with the reason, once the scene, the mode or the study changed (``last_result``).
 """
 
 import bpy

@@ -304,3 +304,21 @@ def test_last_result_belongs_to_one_run_and_says_when_it_is_out_of_date(tmp_path
     assert result["restored"] == "No study object now"
     assert result["restored_panel"][0] == "Out of date: No study object now."
     assert result["files_gone"] is False
+
+
+def test_each_refusal_is_its_own_report(tmp_path):
+    """Two objects refused: two reports (one thought each in Blender's popup and Info
+    editor), not one line with both joined by ';'."""
+    result, _ = run(r'''
+        standard_scene()
+        link(bpy.data.objects.new("Empty", None))
+        curve = link(bpy.data.objects.new("Curve", bpy.data.curves.new("Curve", "CURVE")))
+        select("Empty", "Curve")
+        emit({"apply": call(bpy.ops.phong.apply_study)})
+    ''', tmp_path)
+    res, err = result["apply"]
+    lines = err.strip().splitlines()
+    assert res is None and len(lines) == 2, err
+    assert all(line.startswith("Error: ") and ";" not in line.split(":", 2)[1]
+               for line in lines), lines
+    assert any("'Empty'" in line for line in lines) and any("'Curve'" in line for line in lines)

@@ -476,5 +476,6 @@ def tooltip_shot(v3d, ui):
     R["tooltip_at"] = list(D.to_screen(x, y))
 
 
-D.run(steps(), first_wait=4.0)
+if __name__ == "__main__":  # run by Blender; gui_tab_session.py imports the helpers above
+    D.run(steps(), first_wait=4.0)
 json.dumps  # noqa: B018 - the driver writes result.json
