@@ -41,9 +41,10 @@ def _active_study_material(context):
     return None
 
 
-#: Room a label does not get in a sidebar panel, at UI scale 1 (px): the panel's margins on
-#: both sides and the text's own padding.
-_PANEL_MARGINS = 40
+#: Room a label does not get in a sidebar panel, at UI scale 1 (px): the sidebar's tab strip,
+#: the panel's margins on both sides and the text's own padding (measured in Blender 5.2's
+#: sidebar: a 285-px region gives a full-width label 225 px of text).
+_PANEL_MARGINS = 64
 #: Width of an icon in front of a label, at UI scale 1 (px): Blender's widget unit.
 _ICON_WIDTH = 20
 
@@ -149,10 +150,14 @@ def _draw_backend(layout, settings):
 
 
 def _draw_mode(layout, settings):
-    """The material's shading mode as three buttons with short names (the enum's own names,
-    such as "Gouraud · per vertex", are cut off in a property split; the tooltip has them)."""
-    row = _split_label(layout, "Shading Mode").row(align=True)
-    row.use_property_split = False
+    """The material's shading mode as three buttons with short names, the panel's full width
+    under their label (the enum's own names, such as "Gouraud · per vertex", are cut off in a
+    property split, and so is "Gouraud" in a third of its right column at the Properties
+    editor's default width; the tooltip has the full names)."""
+    col = layout.column(align=True)
+    col.use_property_split = False
+    col.label(text="Shading Mode")
+    row = col.row(align=True)
     for ident, _, _ in properties.SHADING_MODES:
         row.prop_enum(settings, "shading_mode", ident, text=_MODE_SHORT[ident])
 
@@ -363,8 +368,8 @@ class PHONG_PT_viewport_render(_SidebarPanel, Panel):
             layout.progress(factor=running.progress, type="BAR", text=running.step)
         # F12 is Blender's render with Blender's settings (thousands of samples, the denoiser):
         # slow, and not what Verify checks. Say where the study's picture is.
-        _notes(layout, context, ["F12 renders with Blender's own settings.",
-                                 "Render Study renders the study; F11 shows its picture."])
+        _notes(layout, context, ["F12 uses Blender's own render settings.",
+                                 "The study's picture: Render Study."])
 
 
 def _engine_name(scene):

@@ -101,7 +101,7 @@ def test_one_engine_the_tabs_is_blenders(tmp_path):
     # Where the study's picture is, said whatever the engine: F12 is Blender's own render.
     for key in ("workbench_note", "cycles_note"):
         text = " ".join(result[key])
-        assert "F12" in text and "Render Study" in text and "F11" in text, text
+        assert "F12" in text and "The study's picture: Render Study." in text, text
     assert "Workbench" not in " ".join(result["cycles_note"])
 
 
@@ -196,7 +196,7 @@ def test_the_hint_fits_the_case_and_texts_fit_the_width(tmp_path):
         pieces = [p + "/" for p in path.split("/")[:-1] if p] + ["report.json"]
         seen["lines"] = ui._fit_lines(pieces, "", lambda t: width(t) <= 150)
         seen["joined"] = "/" + "".join(seen["lines"])
-        seen["words"] = ui._fit_lines("Render Study renders the study; F11 shows it.".split(),
+        seen["words"] = ui._fit_lines("The study's picture: Render Study.".split(),
                                       " ", lambda t: width(t) <= 100)
         emit(seen)
     '''), tmp_path)
@@ -210,7 +210,7 @@ def test_the_hint_fits_the_case_and_texts_fit_the_width(tmp_path):
     assert result["joined"] == "/root/a-rather-long-folder/phong_study/verify/report.json"
     assert all(6.5 * len(line) <= 150 for line in result["lines"]), result["lines"]
     assert all(6.5 * len(line) <= 100 for line in result["words"]), result["words"]
-    assert " ".join(result["words"]) == "Render Study renders the study; F11 shows it."
+    assert " ".join(result["words"]) == "The study's picture: Render Study."
 
 
 @pytest.mark.slow

@@ -86,6 +86,10 @@ def describe(key, texts=None):
                              if i.identifier == getattr(struct, attr)), None)
     elif prop.type == "BOOLEAN":
         info["text"], info["label"] = prop.name, None  # a checkbox's text is beside its box
+    if key == "Material:phong_study.shading_mode":
+        # Three buttons across the panel under a label of their own (not a property split):
+        # their short names are measured against a third of the row (test_real_gui_tab.py).
+        info["label"] = None
     return info
 
 

@@ -49,10 +49,28 @@ def find(key, columns=(0.5, 0.2, 0.8), step=6):
     return None
 
 
+def scroll(notches):
+    """Turn the mouse wheel over the sidebar: > 0 scrolls down, < 0 up (a generator)."""
+    v3d, ui = sidebar()
+    D.move(ui.x + ui.width // 2, ui.y + ui.height // 2)
+    yield 0.2
+    for _ in range(abs(notches)):
+        D.xdo("click", 5 if notches > 0 else 4)
+        yield 0.05
+    yield 0.5
+
+
 def click(key, **where):
-    """Find ``key`` in the sidebar and click it, as a person does (a generator)."""
+    """Find ``key`` in the sidebar and click it, as a person does (a generator): looked for
+    in what the tab shows, then further down (the wheel scrolls it), then from the top."""
     v3d, ui = sidebar()
     at = yield from find(key, **where)
+    if at is None:
+        yield from scroll(10)
+        at = yield from find(key, **where)
+    if at is None:
+        yield from scroll(-20)
+        at = yield from find(key, **where)
     if at is None:
         D.problem(f"{key} is not in the Phong tab")
         return False
@@ -131,6 +149,9 @@ def steps():
     yield 2.0
     D.move(view.x + view.width // 2, view.y + view.height // 2)
     yield 0.3
+    D.shot("tab-00-splash.png")
+    D.key("Escape")  # Blender opens with its splash screen: Esc closes it, as a person does
+    yield 1.0
     D.key("n")
     yield 1.0
     ui = D.region(v3d, "UI")
@@ -185,6 +206,7 @@ def steps():
 
     yield from click("bpy.ops.phong.verify()")
     yield from wait_for_run()
+    yield from scroll(10)  # down to Last Result, as a person scrolls the tab
     yield from rest()
     D.shot("tab-05-verify.png")
     panel_state("verified")
@@ -200,6 +222,7 @@ def steps():
     R["opened"] = open(opened).read().split("\n") if os.path.exists(opened) else []
 
     # The user switches the view transform back to Blender's default.
+    yield from scroll(-20)
     scene.view_settings.view_transform = "AgX"
     yield 1.0
     yield from rest()
@@ -227,6 +250,7 @@ def steps():
 
     yield from click("bpy.ops.phong.restore()")
     yield 1.5
+    yield from scroll(10)
     yield from rest()
     D.shot("tab-09-restored.png")
     panel_state("restored")

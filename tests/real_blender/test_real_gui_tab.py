@@ -37,6 +37,7 @@ def tab(real):
     pictures.mkdir(parents=True)
     for name in result["shots"]:
         shutil.copy(out / name, pictures / name)
+    shutil.copy(result_path, pictures / "result.json")  # what was measured, for a person
     result["_dir"], result["_proc"], result["_real"] = out, proc, real
     return result
 
@@ -66,7 +67,7 @@ def test_one_engine_the_tabs_is_blenders(tab):
     assert tab["engine_after_wheel"] == ["CYCLES", "CYCLES"]
     # Where the study's picture is: F12 is Blender's own render.
     text = _text(default)
-    assert "F12" in text and "Render Study" in text and "F11" in text, text
+    assert "F12" in text and "The study's picture: Render Study." in text, text
 
 
 def test_the_output_folder_takes_the_blend_relative_path(tab):
@@ -97,7 +98,8 @@ def test_last_result_belongs_to_one_run(tab):
 
 def test_the_reports_path_is_one_click_away(tab):
     report = tab["report"]
-    assert report.endswith(os.path.join("phong_study", "verify", "report.json")), report
+    assert report.startswith(os.path.join(tab["out"], "phong_study", "verify", "")), report
+    assert report.endswith("report.json"), report
     # The whole path is shown, over as many lines as it needs, and nothing else is left out.
     lines = [lab["text"] for lab in tab["states"]["verified"]["labels"]]
     start = next(k for k, line in enumerate(lines) if report.startswith(line))
