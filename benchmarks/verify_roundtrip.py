@@ -34,6 +34,7 @@ scene.render.resolution_x, scene.render.resolution_y = w, h
 objects = preflight.rendered_meshes(scene)
 study.apply_study(objects, scene, {"shading_mode": "PHONG", "backend": "NODES"})
 scene.phong_study.output_dir = out
+scene.phong_study.engine = "CYCLES"  # the study renders with Blender's engine: Cycles, as before
 times = []
 for _ in range(repeat + 1):
     t = time.perf_counter()
