@@ -231,9 +231,11 @@ class _SteppedOperator:
         if event.type == "ESC":
             step = context.window_manager.phong_study.step
             self._finish(context)
-            # Said in the status bar and the Info log: what stopped, and that nothing was kept.
-            self.report({"WARNING"}, f"{self.bl_label} cancelled ({step or 'starting'}): "
-                                     "nothing was written")
+            # Said where the click was (under the buttons), in the Info log and the status
+            # bar: what stopped, and that nothing was kept.
+            message = f"{self.bl_label} cancelled ({step or 'starting'}): nothing was written"
+            context.window_manager.phong_study.notice = message
+            self.report({"WARNING"}, message)
             return {"CANCELLED"}
         if event.type != "TIMER":
             return {"RUNNING_MODAL"}  # the study is being rendered: no edits meanwhile
@@ -263,6 +265,7 @@ class _Progress:
         self.wm = context.window_manager
         self.wm.progress_begin(0, 100)
         self.wm.phong_study.task = label
+        self.wm.phong_study.notice = ""
         self.wm.phong_study.progress = 0.0
         self.wm.phong_study.step = "Starting"
         self._redraw()

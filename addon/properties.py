@@ -380,6 +380,9 @@ class PHONG_WindowSettings(PropertyGroup):
     step: StringProperty(name="Step", default="", description="What it is doing")
     progress: FloatProperty(name="Progress", default=0.0, min=0.0, max=1.0, subtype="FACTOR",
                             description="How far it is")
+    notice: StringProperty(name="Notice", default="",
+                           description="What the last operation that was cancelled said, "
+                                       "shown under the buttons until the next one starts")
 
     @classmethod
     def register(cls):

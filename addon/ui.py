@@ -366,6 +366,8 @@ class PHONG_PT_viewport_render(_SidebarPanel, Panel):
         if running.task:
             # The step alone fits the bar; the status bar says which operation it is.
             layout.progress(factor=running.progress, type="BAR", text=running.step)
+        elif running.notice:
+            _notes(layout, context, [running.notice], icon="CANCEL")
         # F12 is Blender's render with Blender's settings (thousands of samples, the denoiser):
         # slow, and not what Verify checks. Say where the study's picture is.
         _notes(layout, context, ["F12 uses Blender's own render settings.",

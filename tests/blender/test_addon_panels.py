@@ -140,6 +140,8 @@ st.summary = "FAIL: only 97.9% of the object's pixels could be judged, 99% neede
 bpy.context.window_manager.phong_study.task = "Verify"  # a long operation running
 draw_all(sphere, sphere.active_material)
 bpy.context.window_manager.phong_study.task = ""
+bpy.context.window_manager.phong_study.notice = "Verify cancelled (Rendering): nothing was written"
+draw_all(sphere, sphere.active_material)  # the notice an Esc leaves under the buttons
 bpy.ops.phong.restore()
 emit({"problems": problems, "drawn": drawn,
       "panels": [c.__name__ for c in ui.classes]})

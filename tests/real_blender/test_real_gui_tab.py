@@ -129,6 +129,9 @@ def test_esc_says_what_it_cancelled(tab):
     cancelled = [r for r in tab["reports"] if "Render Comparison cancelled" in r]
     assert cancelled and "nothing was written" in cancelled[-1], tab["reports"]
     assert not tab["comparison_folder"]  # nothing was written, as it says
+    # And under the buttons that were clicked, until the next run starts.
+    assert "Render Comparison cancelled" in _text(tab["states"]["esc"]), _text(
+        tab["states"]["esc"])
     assert "tab-08-esc.png" in tab["shots"]
 
 
