@@ -239,6 +239,8 @@ def steps():
     R["view_on_open"] = bpy.context.scene.view_settings.view_transform
     yield from viewport_checks(v3d)
     yield from click_and_watch(v3d, "bpy.ops.phong.render_comparison()", "comparison")
+    # Last Result shows one run: the comparison's image until Verify's run replaces it.
+    R["comparison_path"] = bpy.path.abspath(bpy.context.scene.phong_study.comparison_path)
     yield from click_and_watch(v3d, "bpy.ops.phong.verify()", "verify")
     st = bpy.context.scene.phong_study
     R["last_result"] = {"has": st.has_result, "passed": st.passed, "summary": st.summary,

@@ -267,7 +267,7 @@ def test_render_comparison_clicked_shows_progress_and_writes_the_image(gui, real
     assert any("Rendering Flat" in s for s in steps) and any("Gouraud" in s for s in steps)
     assert any("Rendering Phong" in s for s in steps) and any("Composing" in s for s in steps)
     assert "06-comparison-progress.png" in gui["shots"]
-    path = real.rb.host(gui["last_result"]["comparison"])
+    path = real.rb.host(gui["comparison_path"])
     with open(path, "rb") as f:
         head = f.read(24)
     assert head[:8] == b"\x89PNG\r\n\x1a\n"
