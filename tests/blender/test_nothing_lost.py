@@ -37,10 +37,16 @@ def test_every_operator_that_changes_data_is_on_the_undo_stack(tmp_path):
     ''', tmp_path)
     # apply/restore/set_mode edit materials and slots; the render operators may add AOVs and
     # write the verify result into the scene: all of them must be undoable.
-    assert set(result) == {"phong.apply_study", "phong.restore", "phong.set_mode",
-                           "phong.render_study", "phong.render_comparison", "phong.verify"}
+    # Study View sets the scene's view settings. Open Folder and Copy Path change no data.
+    read_only = {"phong.open_folder", "phong.copy_path"}
+    assert set(result) - read_only == {"phong.apply_study", "phong.restore", "phong.set_mode",
+                                       "phong.render_study", "phong.render_comparison",
+                                       "phong.verify", "phong.study_view"}
     for idname, options in result.items():
-        assert "UNDO" in options and "REGISTER" in options, (idname, options)
+        if idname in read_only:
+            assert "UNDO" not in options, (idname, options)
+        else:
+            assert "UNDO" in options and "REGISTER" in options, (idname, options)
 
 
 def test_undo_after_apply_restores_the_previous_state(tmp_path):
