@@ -56,7 +56,10 @@ def test_refusals_are_one_clear_message_each(checks):
     assert res is None and err, err
     for name in checks["calls"]:
         for err in _errors(checks, name):
-            assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+            # One report per refusal (several refused objects: several reports), each one line.
+            lines = err.strip().splitlines()
+            assert "Traceback" not in err and lines, err
+            assert all(line.startswith("Error: ") for line in lines), err
     assert "Traceback" not in checks["_stderr"], checks["_stderr"][-3000:]
 
 
