@@ -46,14 +46,15 @@ def _matrix(ob):
 def _geometry(ob, digest):
     mesh = ob.data
     digest.update(f"{ob.name}:{len(mesh.vertices)}:{len(mesh.polygons)}".encode())
-    try:
-        import numpy as np
-        co = np.empty(3 * len(mesh.vertices), dtype=np.float32)
-        mesh.vertices.foreach_get("co", co)
-        digest.update(co.tobytes())
-    except ImportError:  # pragma: no cover - every Blender ships numpy
-        digest.update(repr([tuple(v.co) for v in mesh.vertices]).encode())
-    digest.update(repr([p.use_smooth for p in mesh.polygons]).encode())
+    # Bulk reads (foreach_get): the panel computes this on every redraw, and a Python loop
+    # over a 130k-vertex sphere's faces took 25 ms of the 31 ms it then cost.
+    import numpy as np
+    co = np.empty(3 * len(mesh.vertices), dtype=np.float32)
+    mesh.vertices.foreach_get("co", co)
+    digest.update(co.tobytes())
+    smooth = np.empty(len(mesh.polygons), dtype=bool)
+    mesh.polygons.foreach_get("use_smooth", smooth)
+    digest.update(smooth.tobytes())
 
 
 def _lights(scene):
