@@ -6,7 +6,7 @@ Heavy imports (numpy, subprocess, the render module) happen inside ``execute``.
 """
 
 import bpy
-from bpy.props import EnumProperty
+from bpy.props import EnumProperty, StringProperty
 from bpy.types import Operator
 
 from blender_phong import variants
@@ -28,6 +28,21 @@ def _report_all(op, messages):
         op.report({level}, text)
 
 
+def _refused(op, checked):
+    """Report ``checked``'s refusals (a ``preflight.Preflight``), one report each: one thought
+    per line in Blender's report popup and Info editor, rather than several joined in one.
+    Returns whether anything was refused."""
+    from .preflight import SHOWN_REFUSALS
+    if not checked.refusals:
+        return False
+    for refusal in checked.refusals[:SHOWN_REFUSALS]:
+        op.report({"ERROR"}, refusal)
+    more = len(checked.refusals) - SHOWN_REFUSALS
+    if more > 0:
+        op.report({"ERROR"}, f"{more} more refusal(s): fix these first, then try again")
+    return True
+
+
 def _modes_label(materials):
     modes = sorted({m.phong_study.shading_mode for m in materials})
     if len(modes) == 1:
@@ -47,8 +62,11 @@ def _prepare_render(op, context, verify=False):
     seen = preflight.shown(scene, scene.phong_study.engine)
     objects = preflight.study_objects(scene, seen)
     try:
-        warnings = preflight.preflight(scene, objects, scene.phong_study.engine,
-                                       verify=verify, seen=seen).check()
+        checked = preflight.preflight(scene, objects, scene.phong_study.engine, verify=verify,
+                                      seen=seen)
+        if _refused(op, checked):
+            return None
+        warnings = checked.check()
         base = preflight.output_folder(scene)
     except preflight.StudyError as exc:
         op.report({"ERROR"}, str(exc))
@@ -97,8 +115,10 @@ class PHONG_OT_apply_study(Operator):
 
     def execute(self, context):
         from . import study
-        from .preflight import StudyError
+        from .preflight import StudyError, preflight
         try:
+            if _refused(self, preflight(context.scene, context.selected_objects, None)):
+                return {"CANCELLED"}
             messages = study.apply_study(context.selected_objects, context.scene)
         except StudyError as exc:
             self.report({"ERROR"}, str(exc))
@@ -182,9 +202,13 @@ class _SteppedOperator:
     verifies = False
 
     def _start(self, context):
+        from . import last_result
         prepared = _prepare_render(self, context, verify=self.verifies)
         if prepared is None:
             return None
+        # What the picture depends on, taken before the render changes anything: Last Result
+        # compares it with the scene later (last_result.stale_reason).
+        self._key = last_result.study_key(context.scene)
         return self._staged_steps(context, *prepared)
 
     def _staged_steps(self, context, base, render_study, materials):
@@ -225,8 +249,13 @@ class _SteppedOperator:
 
     def modal(self, context, event):
         if event.type == "ESC":
+            step = context.window_manager.phong_study.step
             self._finish(context)
-            self.report({"WARNING"}, f"{self.bl_label} cancelled")
+            # Said where the click was (under the buttons), in the Info log and the status
+            # bar: what stopped, and that nothing was kept.
+            message = f"{self.bl_label} cancelled ({step or 'starting'}): nothing was written"
+            context.window_manager.phong_study.notice = message
+            self.report({"WARNING"}, message)
             return {"CANCELLED"}
         if event.type != "TIMER":
             return {"RUNNING_MODAL"}  # the study is being rendered: no edits meanwhile
@@ -256,6 +285,7 @@ class _Progress:
         self.wm = context.window_manager
         self.wm.progress_begin(0, 100)
         self.wm.phong_study.task = label
+        self.wm.phong_study.notice = ""
         self.wm.phong_study.progress = 0.0
         self.wm.phong_study.step = "Starting"
         self._redraw()
@@ -302,7 +332,9 @@ class PHONG_OT_render_study(_SteppedOperator, Operator):
             self.report({"ERROR"}, f"The study render of scene '{scene.name}' failed: {exc}")
             return {"CANCELLED"}
         path = stage.final(path)
-        scene.phong_study.render_time = seconds
+        from . import last_result
+        last_result.record(scene, last_result.RENDER, self._key, render_time=seconds,
+                           render_path=path)
         self.report({"INFO"}, f"Rendered {_modes_label(materials)} in {seconds:.2f} s: {path}")
         return {"FINISHED"}
 
@@ -330,7 +362,7 @@ class PHONG_OT_render_comparison(_SteppedOperator, Operator):
         modes = [ident for ident, _, _ in properties.SHADING_MODES]
         saved = {m.name: m.phong_study.shading_mode for m in materials}
         total = len(modes) + 1
-        tiles = []
+        tiles, seconds_in_all = [], 0.0
         try:
             for k, mode in enumerate(modes):
                 yield k, total, f"Rendering {variants.label(variants.MODES, mode)}"
@@ -340,6 +372,7 @@ class PHONG_OT_render_comparison(_SteppedOperator, Operator):
                 seconds, path = _timed_render(render_study, scene,
                                               os.path.join(out_dir, mode.lower()),
                                               warm=cost.WARM_RENDERS)
+                seconds_in_all += seconds
                 rgb = comparison.load_linear_rgb(path)
                 tiles.append((rgb, cost.mode_label(
                     variants.label(variants.MODES, mode), mode, triangles,
@@ -357,7 +390,9 @@ class PHONG_OT_render_comparison(_SteppedOperator, Operator):
                 if material.phong_study.shading_mode != saved[material.name]:
                     material.phong_study.shading_mode = saved[material.name]
         target = stage.final(target)
-        scene.phong_study.comparison_path = target
+        from . import last_result
+        last_result.record(scene, last_result.COMPARISON, self._key, comparison_path=target,
+                           render_time=seconds_in_all)
         self.report({"INFO"}, "Comparison: " + "; ".join(", ".join(label) for _, label in tiles)
                     + f": {target}")
         return {"FINISHED"}
@@ -404,14 +439,11 @@ class PHONG_OT_verify(_SteppedOperator, Operator):
         except (verify.VerifyError, OSError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        settings.has_result = True
-        settings.passed = result.passed
-        settings.max_error = result.max_error
-        settings.within_share = result.within_share
-        settings.render_time = seconds
-        settings.report_path = result.report_path
-        settings.summary = result.summary
-        settings.last_mode = f"{_modes_label(materials)}, {settings.engine.title()}"
+        from . import last_result
+        last_result.record(scene, last_result.VERIFY, self._key, passed=result.passed,
+                           max_error=result.max_error, within_share=result.within_share,
+                           render_time=seconds, report_path=result.report_path,
+                           summary=result.summary)
         level = "INFO" if result.passed else "WARNING"
         path = result.raw.get("evaluator")
         self.report({level}, f"Verify {result.summary} (render {seconds:.2f} s"
@@ -443,6 +475,65 @@ class PHONG_OT_export_handout(Operator):
         return {"FINISHED"}
 
 
+class PHONG_OT_open_folder(Operator):
+    """Open the folder of the last result's file in the system's file manager"""
+
+    bl_idname = "phong.open_folder"
+    bl_label = "Open Folder"
+    bl_options = {"INTERNAL"}
+
+    path: StringProperty(name="Path", subtype="FILE_PATH", options={"SKIP_SAVE"})
+
+    @classmethod
+    def description(cls, context, props):
+        import os
+        return f"{cls.__doc__}: {os.path.dirname(props.path)}"
+
+    def execute(self, context):
+        import os
+        folder = os.path.dirname(bpy.path.abspath(self.path))
+        if not os.path.isdir(folder):
+            self.report({"ERROR"}, f"The folder {folder} is gone")
+            return {"CANCELLED"}
+        # Blender's own: the file manager the system opens folders with.
+        return bpy.ops.wm.path_open(filepath=folder)
+
+
+class PHONG_OT_copy_path(Operator):
+    """Copy the full path of the last result's file, to paste it anywhere"""
+
+    bl_idname = "phong.copy_path"
+    bl_label = "Copy Path"
+    bl_options = {"INTERNAL"}
+
+    path: StringProperty(name="Path", subtype="FILE_PATH", options={"SKIP_SAVE"})
+
+    @classmethod
+    def description(cls, context, props):
+        return f"{cls.__doc__}: {props.path}"
+
+    def execute(self, context):
+        path = bpy.path.abspath(self.path)
+        context.window_manager.clipboard = path
+        self.report({"INFO"}, f"Copied {path}")
+        return {"FINISHED"}
+
+
+class PHONG_OT_study_view(Operator):
+    """Show the viewport in the study's colours again: Standard view transform, no look,
+    exposure 0, gamma 1, no curves, sRGB display"""
+
+    bl_idname = "phong.study_view"
+    bl_label = "Study View"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        from . import view_settings
+        message = view_settings.apply(context.scene)
+        self.report({"INFO"}, message or "The viewport already shows the study's colours")
+        return {"FINISHED"}
+
+
 classes = (
     PHONG_OT_apply_study,
     PHONG_OT_restore,
@@ -451,6 +542,9 @@ classes = (
     PHONG_OT_render_comparison,
     PHONG_OT_verify,
     PHONG_OT_export_handout,
+    PHONG_OT_open_folder,
+    PHONG_OT_copy_path,
+    PHONG_OT_study_view,
 )
 
 

@@ -86,6 +86,10 @@ def describe(key, texts=None):
                              if i.identifier == getattr(struct, attr)), None)
     elif prop.type == "BOOLEAN":
         info["text"], info["label"] = prop.name, None  # a checkbox's text is beside its box
+    if key == "Material:phong_study.shading_mode":
+        # Three buttons across the panel under a label of their own (not a property split):
+        # their short names are measured against a third of the row (test_real_gui_tab.py).
+        info["label"] = None
     return info
 
 
@@ -235,6 +239,8 @@ def steps():
     R["view_on_open"] = bpy.context.scene.view_settings.view_transform
     yield from viewport_checks(v3d)
     yield from click_and_watch(v3d, "bpy.ops.phong.render_comparison()", "comparison")
+    # Last Result shows one run: the comparison's image until Verify's run replaces it.
+    R["comparison_path"] = bpy.path.abspath(bpy.context.scene.phong_study.comparison_path)
     yield from click_and_watch(v3d, "bpy.ops.phong.verify()", "verify")
     st = bpy.context.scene.phong_study
     R["last_result"] = {"has": st.has_result, "passed": st.passed, "summary": st.summary,
@@ -477,5 +483,6 @@ def tooltip_shot(v3d, ui):
     R["tooltip_at"] = list(D.to_screen(x, y))
 
 
-D.run(steps(), first_wait=4.0)
+if __name__ == "__main__":  # run by Blender; gui_tab_session.py imports the helpers above
+    D.run(steps(), first_wait=4.0)
 json.dumps  # noqa: B018 - the driver writes result.json
