@@ -372,7 +372,7 @@ class PHONG_OT_render_comparison(_SteppedOperator, Operator):
                 seconds, path = _timed_render(render_study, scene,
                                               os.path.join(out_dir, mode.lower()),
                                               warm=cost.WARM_RENDERS)
-                seconds_in_all += seconds
+                seconds_in_all += cost.median_seconds(seconds)  # the labelled time
                 rgb = comparison.load_linear_rgb(path)
                 tiles.append((rgb, cost.mode_label(
                     variants.label(variants.MODES, mode), mode, triangles,

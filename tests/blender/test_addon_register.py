@@ -91,7 +91,9 @@ def test_every_module_registers_its_own_classes_in_order(tmp_path):
                             for c in ui.classes if getattr(c, "bl_parent_id", ""))
         emit({"modules": out, "parents_first": parents_first,
               "docs": all(c.__doc__ and c.__doc__.strip() for c in operators.classes),
-              "undo": all({"REGISTER", "UNDO"} <= set(c.bl_options) for c in operators.classes),
+              # Open Folder and Copy Path change no data: no undo step (test_nothing_lost)
+              "undo": all({"REGISTER", "UNDO"} <= set(c.bl_options) for c in operators.classes
+                          if c.bl_idname not in ("phong.open_folder", "phong.copy_path")),
               "names": all(c.__name__.startswith("PHONG_OT_") for c in operators.classes)})
     ''', tmp_path)
     assert all(v["classes"] and v["register"] for v in result["modules"].values())
