@@ -95,7 +95,12 @@ def study_key(scene):
     """What a study run of ``scene`` depends on now: a dict of JSON-able parts, compared part
     by part by :func:`stale_reason`."""
     from . import preflight
-    objects = preflight.study_objects(scene)
+    # The quick UI test of what renders, not preflight.study_objects: that one asks a render
+    # (visibility.probe registers a render engine), which a panel's draw cannot do ("cannot
+    # run in readonly state"), and this key is taken in the panel's draw on every redraw.
+    objects = sorted((ob for ob in scene.objects if ob.type == "MESH" and preflight.renders(ob)
+                      and any(s.material is not None and s.material.phong_study.is_study
+                              for s in ob.material_slots)), key=lambda ob: ob.name)
     materials = preflight.study_materials(objects)
     settings = scene.phong_study
     digest = hashlib.sha1()

@@ -267,4 +267,5 @@ def steps():
     R["text_widths"] = G.text_widths(texts)
 
 
-D.run(steps(), first_wait=4.0)
+if __name__ == "__main__":  # run by Blender; gui_light_session.py imports the helpers
+    D.run(steps(), first_wait=4.0)
