@@ -6,6 +6,7 @@ Every line of every ```sh block is listed below, as run here (the cheap ones: no
 long render) or not run, with why; a new command fails ``test_every_shell_command_is_listed``
 until it is listed, so none is copied into a page unchecked."""
 
+import importlib.metadata
 import re
 import shutil
 import subprocess
@@ -178,7 +179,15 @@ def test_headless_study_commands(tmp_path):
     proc = _run(verify, tmp_path)
     lines = proc.stdout.splitlines()
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    assert lines[0].startswith("PASS: ") and lines[0] in readme
+    assert lines[0].startswith("PASS: ")
+    # README quotes the run of its own venv (.venv311, bpy 4.5) exactly; bpy 5.x renders the
+    # same verdict with a slightly different largest error, which alone may differ there
+    if importlib.metadata.version("bpy").startswith("4.5."):
+        assert lines[0] in readme, lines[0]
+    else:
+        def masked(text):
+            return re.sub(r"max abs [0-9.e+-]+", "max abs …", text)
+        assert masked(lines[0]) in masked(readme), lines[0]
     assert lines[1].strip().startswith("AOV ambient/diffuse/specular: black") and \
         lines[1].strip() in readme
     shutil.rmtree(tmp_path / "out")
