@@ -439,9 +439,7 @@ def viewport_checks(v3d):
 def click_and_watch(v3d, key, name):
     """Click the button, take a screenshot while its progress shows, wait for the end."""
     ui = D.region(v3d, "UI")
-    # where the button is now: the tab's lines above it change after the first study call
-    # ("View layer … renders N mesh object(s)" appears), so the first scan's place is stale
-    rect = yield from D.extent(v3d, ui, key)
+    rect = R["sidebar"]["controls"][key]["rect"]
     wm = bpy.context.window_manager
     # What the sidebar last drew: the progress on screen now (-1: no operation running).
     drawn = []
