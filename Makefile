@@ -36,13 +36,13 @@ test: venvs
 	@rc=0; \
 	for v in 311 313; do \
 	  echo "=============== pytest in .venv$$v ==============="; \
-	  .venv$$v/bin/python -m pytest --blender=require --real-blender=off \
+	  .venv$$v/bin/python -m pytest --blender=require --real-blender=off --durations=20 \
 	    --summary-json=out/test/summary-$$v.json $(PYTEST_ARGS) || rc=1; \
 	done; \
 	echo "=============== real Blender (tests/real_blender) ==============="; \
 	if [ -n "$${PHONG_REAL_BLENDER:-}" ] || .ci/real-blender "$(REAL_BLENDER_ROOT)"; then \
 	  PHONG_BLENDER_ROOT="$(REAL_BLENDER_ROOT)" .venv311/bin/python -m pytest tests/real_blender \
-	    --real-blender=require --summary-json=out/test/summary-real.json $(PYTEST_ARGS) || rc=1; \
+	    --real-blender=require --durations=20 --summary-json=out/test/summary-real.json $(PYTEST_ARGS) || rc=1; \
 	else \
 	  echo "make test: FAILED to build the real Blender under $(REAL_BLENDER_ROOT)"; rc=1; \
 	fi; \

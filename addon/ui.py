@@ -364,9 +364,6 @@ class PHONG_PT_viewport_render(_SidebarPanel, Panel):
         sub = layout.column()
         sub.active = not settings.use_engine_tolerance
         sub.prop(settings, "tolerance")
-        from .visibility import LAST  # the answer of the last study call (a panel cannot render)
-        if context.scene.name in LAST:
-            _wrapped_label(layout, context, LAST[context.scene.name], icon="SCENE_DATA")
         col = layout.column(align=True)
         col.operator("phong.render_study", icon="RENDER_STILL")
         col.operator("phong.render_comparison", icon="IMAGE")
@@ -378,6 +375,10 @@ class PHONG_PT_viewport_render(_SidebarPanel, Panel):
             layout.progress(factor=running.progress, type="BAR", text=running.step)
         elif running.notice:
             _notes(layout, context, [running.notice], icon="CANCEL")
+        # Below the buttons, so the buttons stay where they were before the first study call.
+        from .visibility import LAST  # the answer of the last study call (a panel cannot render)
+        if context.scene.name in LAST:
+            _wrapped_label(layout, context, LAST[context.scene.name], icon="SCENE_DATA")
         # F12 is Blender's render with Blender's settings (thousands of samples, the denoiser):
         # slow, and not what Verify checks. Say where the study's picture is.
         _notes(layout, context, ["F12 uses Blender's own render settings.",

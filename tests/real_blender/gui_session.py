@@ -363,7 +363,23 @@ def settle():
         if not bpy.app.is_job_running("SHADER_COMPILATION"):
             break
         yield 0.2
-    yield 3.0 if D.area("VIEW_3D").spaces.active.shading.type == "RENDERED" else 1.0
+    v3d = D.area("VIEW_3D")
+    if v3d.spaces.active.shading.type != "RENDERED":
+        yield 1.0
+        return
+    # Cycles refines for as long as the machine's load makes it: wait until two screenshots of
+    # the view, a second apart, are the same (its last sample drawn), at most a minute.
+    view = D.region(v3d, "WINDOW")
+    x0, y0 = D.to_screen(view.x, view.y + view.height)
+    box = f"{view.width}x{view.height}+{x0}+{y0}"
+    last = None
+    for _ in range(60):
+        yield 1.0
+        now = subprocess.run(["import", "-window", "root", "-crop", box, "rgb:-"],
+                             capture_output=True, check=True).stdout
+        if now == last:
+            break
+        last = now
 
 
 def shading_buttons(v3d):
@@ -478,9 +494,21 @@ def tooltip_shot(v3d, ui):
     D.move(x, y)
     yield 0.1
     D.shot("04-before-tooltip.png")
-    yield 1.5
+    # Blender shows the tooltip after a delay that grows with the machine's load: wait until the
+    # box under the pointer changes (at most 15 s), then take the picture the test judges.
+    sx, sy = D.to_screen(x, y)
+    box = f"600x115+{max(0, sx - 300)}+{sy + 5}"
+    def pixels():
+        return subprocess.run(["import", "-window", "root", "-crop", box, "rgb:-"],
+                              capture_output=True, check=True).stdout
+    empty = pixels()
+    for _ in range(30):
+        yield 0.5
+        if pixels() != empty:
+            yield 0.5  # the tooltip's text is drawn in the frame after its box
+            break
     D.shot("04-tooltip.png")
-    R["tooltip_at"] = list(D.to_screen(x, y))
+    R["tooltip_at"] = [sx, sy]
 
 
 if __name__ == "__main__":  # run by Blender; gui_tab_session.py imports the helpers above
