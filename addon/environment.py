@@ -72,12 +72,12 @@ def openimageio_problem():
         return "Cannot read EXR renders: " + install_hint(["OpenImageIO"])
     if is_bpy_module():
         # PyPI's OpenImageIO and bpy's bundled one clash in one process: accept only the
-        # copy inside bpy's folder (blender_phong.blender_runner puts it first on sys.path).
+        # copy inside bpy's folder (phong_cli.blender_runner puts it first on sys.path).
         local = os.path.realpath(bpy.utils.resource_path("LOCAL"))
         origin = os.path.realpath(spec.origin) if spec.origin else ""
         if not origin.startswith(local + os.sep):
             return ("bpy's bundled OpenImageIO is not the one on sys.path (found "
-                    f"{origin or 'none'}): start bpy work through blender_phong.blender_runner, "
+                    f"{origin or 'none'}): start bpy work through phong_cli.blender_runner, "
                     "which puts it first")
     return None
 

@@ -25,7 +25,7 @@ import bpy
 
 from blender_phong import variants
 from blender_phong.arguments import CLIError, check_render_request
-from blender_phong.blender_runner import RESULT_ENV
+from blender_phong.children import RESULT_ENV
 
 from . import livelinks
 
@@ -229,6 +229,9 @@ def render_into(scene, out_dir, engine, samples):
     from . import render
 
     with render.Staging(out_dir) as stage:
+        # the CLI removes exactly this folder if the run ends before it is committed (a child
+        # killed outright cannot do it itself), so it never needs a copy of the folder's name
+        _report(f"partial {stage.partial}")
         _STAGES.append(stage)
         try:
             result = render.render_study(scene, stage.partial, engine, samples)
@@ -276,7 +279,7 @@ def _signals_held():
 
 
 def _report(line):
-    """One line for the CLI that started this run (``blender_runner.RESULT_ENV``)."""
+    """One line for the CLI that started this run (``blender_phong.children.RESULT_ENV``)."""
     path = os.environ.get(RESULT_ENV)
     if path:
         with open(path, "a", encoding="utf-8") as f:
@@ -336,8 +339,9 @@ def finish(code):
     entry and script ends here, once everything it owes is written: stdout and stderr are
     flushed first, and Blender's session temp folder (``blender_*`` in the system's temp
     folder), which its skipped exit handlers would have removed, is removed here. Last,
-    ``exit CODE`` goes to the CLI that started this process (``blender_runner.finished``: a
-    status without that line is a program that is not Blender, or one that died).
+    ``exit CODE`` goes to the CLI that started this process (``phong_cli.blender_runner``'s
+    ``finished``: a status without that line is a program that is not Blender, or one that
+    died).
     """
     for stream in (sys.stdout, sys.stderr):
         try:

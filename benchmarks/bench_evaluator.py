@@ -108,7 +108,7 @@ def cycles_time(case, repeat=5):
     best of as many: the same statistic on both sides). Returns (info, seconds)."""
     import tempfile
 
-    from blender_phong import blender_runner
+    from phong_cli import blender_runner
 
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "scene.json")

@@ -54,7 +54,7 @@ def cli_roundtrip(w, h, repeat):
         with tempfile.TemporaryDirectory() as tmp:
             out = os.path.join(tmp, "out")
             t = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "blender_phong.cli", "render", "--demo",
+            subprocess.run([sys.executable, "-m", "phong_cli", "render", "--demo",
                             "sphere", "--resolution", str(w), str(h), "-o", out],
                            check=True, capture_output=True, text=True, timeout=1800)
             best_render = min(best_render, time.perf_counter() - t)
@@ -67,7 +67,7 @@ def cli_roundtrip(w, h, repeat):
 
 
 def button_roundtrip(w, h, repeat):
-    from blender_phong import blender_runner
+    from phong_cli import blender_runner
 
     with tempfile.TemporaryDirectory() as tmp:
         script = os.path.join(tmp, "button.py")

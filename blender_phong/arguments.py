@@ -1,5 +1,6 @@
-"""Command-line pieces shared by ``blender-phong`` and its bench (``phong_bench``): the parser
-whose errors are one line, argument types, and output folders checked before any long work.
+"""Command-line pieces every command line of the project shares (``blender-phong``, the bench,
+the headless render): the parser whose errors are one line, argument types, output folders
+checked before any long work, and the checks of a study render request.
 """
 
 from __future__ import annotations
@@ -82,7 +83,7 @@ def _float(text):
 
 #: Folders :func:`out_folder` made in this process, in the order it made them: a command that
 #: is refused or interrupted afterwards removes the ones still empty (:func:`remove_made`).
-MADE = []
+MADE: list[Path] = []
 
 
 def out_folder(folder, what="output folder", create=True):

@@ -22,6 +22,11 @@ import threading
 #: The signals that stop a command: Ctrl-C, ``kill`` and ``timeout``, a closed terminal.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
+#: The environment variable naming the file a child process reports into, one line at a time
+#: (``exit CODE`` as it ends, and what it has done so far): a child's exit status alone cannot
+#: tell a finished run from a program that only exited with the same number.
+RESULT_ENV = "PHONG_STUDY_RESULT"
+
 #: Seconds a child group has after SIGTERM before SIGKILL: Blender's own handler ends it at
 #: its next Python step, which a long stretch of C code (a shader compilation) may delay.
 GRACE_SECONDS = 5.0
@@ -33,7 +38,7 @@ class Stopped(Exception):
     def __init__(self, signum, detail=None):
         self.signum = signum
         self.detail = detail
-        #: what a child reported before it was ended (``blender_runner``), if anything
+        #: what a child reported (:data:`RESULT_ENV`) before it was ended, if anything
         self.reported = ()
         super().__init__(f"stopped by {signal_name(signum)}" + (f": {detail}" if detail else ""))
 

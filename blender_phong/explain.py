@@ -12,6 +12,8 @@ recomputed here only to be shown.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from . import compare, lighting, raster, shading
@@ -71,7 +73,8 @@ def explain_pixel(handout, x: int, y: int, image_path=None, *, encoding=None) ->
     ev = evaluation_of(handout)
     scene, geom, _ = ev.context
     flat = y * w + x
-    out = {"pixel": {"x": x, "y": y}, "window": {"x": x + 0.5, "y": h - y - 0.5}}
+    out: dict[str, Any] = {"pixel": {"x": x, "y": y},
+                           "window": {"x": x + 0.5, "y": h - y - 0.5}}
     t = int(ev.triangle[y, x])
     expected = np.asarray(ev.image[y, x], np.float64)
     if t < 0:

@@ -1,7 +1,10 @@
 """The grading verbs of ``blender-phong``: ``handout``, ``grade`` and ``explain``.
 
-Registered by ``cli.build_parser`` (:func:`add_parsers`); errors are the CLI's one line and exit
-2 (HandoutError is a SceneError; unreadable images raise ImageError), a grade's FAIL exits 1.
+Registered by ``cli.build_parser`` (:func:`add_parsers`; a layer above the core may register
+``handout`` itself, with more sources, through :func:`add_handout` and :func:`handout_scene`,
+and the other two with :func:`add_grade` and :func:`add_explain`); errors are the CLI's one
+line and exit 2 (HandoutError is a SceneError; unreadable images raise ImageError), a grade's
+FAIL exits 1.
 """
 
 from __future__ import annotations
@@ -16,22 +19,31 @@ from .progress import Progress
 
 def add_parsers(sub):
     """Add the three verbs to the CLI's subparsers."""
+    add_handout(sub)
+    add_grade(sub)
+    add_explain(sub)
+
+
+def add_handout(sub, source_help="a study folder (scene.json + scene.npz) or a built-in demo "
+                "name (ellipsoid, modes, ortho)", more_options=None):
+    """The ``handout`` verb (returned, so a layer above can set its own ``func``);
+    ``more_options(parser)`` adds a layer's options after ``--resolution``."""
     h = sub.add_parser("handout", help="write a scene handout for students' own renderers: "
                        "DIR/scene.json, DIR/meshes/*.obj, DIR/README.md; the references in "
                        "DIR-instructor/ (docs/handout-format.md)")
-    h.add_argument("source", metavar="SOURCE",
-                   help="a study folder (scene.json + scene.npz), a .blend with the study "
-                   "applied, or a built-in demo name (ellipsoid, modes, ortho)")
+    h.add_argument("source", metavar="SOURCE", help=source_help)
     h.add_argument("-o", "--output", required=True, metavar="DIR")
     h.add_argument("--resolution", nargs=2, type=positive_int, metavar=("W", "H"),
                    help="image size (demo scenes; a study folder keeps its own)")
-    h.add_argument("--blender", metavar="PATH",
-                   help="a .blend SOURCE: the Blender program to export it with (default: "
-                   "$PHONG_STUDY_BLENDER, else the bpy wheel of this Python)")
+    if more_options is not None:
+        more_options(h)
     h.add_argument("--no-reference", action="store_true",
                    help="do not write DIR-instructor/ (the reference images)")
     h.set_defaults(func=cmd_handout)
+    return h
 
+
+def add_grade(sub):
     g = sub.add_parser("grade", help="grade a student's image of a handout (exit 0 PASS, "
                        "1 FAIL with a diagnosis, 2 bad input; docs/grading.md)")
     g.add_argument("handout", metavar="HANDOUT", help="the handout folder (or its scene.json)")
@@ -48,6 +60,8 @@ def add_parsers(sub):
     g.add_argument("--json", action="store_true", help="print the grade as one JSON line")
     g.set_defaults(func=cmd_grade)
 
+
+def add_explain(sub):
     e = sub.add_parser("explain", help="trace one pixel of a handout through the formula "
                        "(and against an image)")
     # one list: argparse cannot put an optional positional after an option (--pixel X Y IMAGE)
@@ -60,7 +74,7 @@ def add_parsers(sub):
     e.set_defaults(func=cmd_explain)
 
 
-def _source_scene(source, resolution, blender=None):
+def _source_scene(source, resolution):
     from . import demo
     from .scene import Scene
 
@@ -72,9 +86,9 @@ def _source_scene(source, resolution, blender=None):
     if path.suffix.lower() == ".json" and path.is_file():
         return Scene.load(path)
     if path.suffix.lower() == ".blend":
-        if resolution is not None:
-            raise CLIError("--resolution: a .blend keeps its own resolution")
-        return _blend_scene(path, blender)
+        raise CLIError(f"{source}: a .blend needs Blender to export its study, which this "
+                       f"command line does not start: `blender-phong handout` (`pip install -e "
+                       f".` from the repository) does")
     if source in demo.NAMES:
         return demo.build(source, **({} if resolution is None else
                                      {"resolution": tuple(resolution)}))
@@ -82,42 +96,15 @@ def _source_scene(source, resolution, blender=None):
                    f"({', '.join(demo.NAMES)})")
 
 
-def _blend_scene(path, blender):
-    """The study scene of a .blend, exported by the add-on in a Blender child process
-    (``phong_study.handout_child``): the study must be applied there."""
-    import tempfile
-
-    from . import blender_runner as runner
-    from .scene import Scene
-
-    if not path.is_file():
-        raise CLIError(f"{path}: no such .blend file")
-    if runner.blender_program(blender) is None:
-        runner.bpy_python()  # BlenderNotFound says how to install bpy
-    try:
-        init = runner.addon_init()
-    except runner.BlenderNotFound:
-        init = None
-    if init is None or not (init.parent / "handout_child.py").is_file():
-        raise CLIError("the add-on (phong_study) is not installed: `pip install -e .` from the "
-                       "repository installs it")
-    with tempfile.TemporaryDirectory(prefix="phong-study-handout-") as tmp:
-        json_path = Path(tmp) / "scene.json"
-        proc = runner.run_module("phong_study.handout_child",
-                                 [str(path.resolve()), str(json_path)], capture=True,
-                                 blender=blender)
-        if proc.returncode != 0 or not json_path.is_file():
-            lines = [s for s in proc.stderr.splitlines() if s.strip()]
-            line = lines[-1] if lines else f"Blender exited with status {proc.returncode}"
-            raise CLIError(f"{path}: {line.removeprefix('blender-phong: error: ')}")
-        return Scene.load(json_path)
-
-
 def cmd_handout(args):
+    return handout_scene(args, _source_scene(args.source, args.resolution))
+
+
+def handout_scene(args, scene):
+    """Write the handout of ``scene`` into ``args.output`` (the handout verb's options)."""
     from .evaluate import check_memory
     from .handout import instructor_folder, write_handout
 
-    scene = _source_scene(args.source, args.resolution, args.blender)
     check_memory(scene)
     out = Path(args.output)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):

@@ -26,11 +26,16 @@ from __future__ import annotations
 import math
 import textwrap
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from . import lighting, shading, transform
 from .explain import _point_trace
+
+if TYPE_CHECKING:
+    from .compare import Judgement
+    from .evaluate import Candidates, Evaluation
 
 MODES = ("flat", "gouraud", "phong")
 
@@ -315,7 +320,7 @@ def table_rows(result, mode=None, wrap=64) -> list:
 def table_lines(result, mode=None, wrap=64) -> list:
     """:func:`table_rows` as text lines for a terminal."""
     rows = table_rows(result, mode, wrap)
-    widths = {}
+    widths: dict[int, int] = {}
     for row in rows:
         if len(row) > 1:
             for i, cell in enumerate(row):
@@ -340,10 +345,10 @@ class RenderJudged:
     tolerance : max abs error allowed per channel
     """
 
-    evaluation: object
+    evaluation: Evaluation
     render: np.ndarray
-    candidates: object
-    judgement: object
+    candidates: Candidates | None
+    judgement: Judgement
     tolerance: float
 
 
@@ -379,6 +384,7 @@ def render_pixel(judged: RenderJudged, x: int, y: int) -> dict:
     if row < 0:
         matched = "nearest hit" if t >= 0 else "background"
     else:
+        assert judged.candidates is not None  # a row >= 0 indexes the candidates
         matched = KIND_NAMES.get(int(judged.candidates.kind[row]), "candidate")
     best = float(j.best[y, x])
     out = {"pixel": {"x": int(x), "y": int(y)},

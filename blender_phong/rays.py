@@ -2,8 +2,8 @@
 
 What a tessellated sphere should look like is the formula evaluated on the sphere itself: each
 pixel's ray hits it exactly, with the exact normal (hit − centre) / r. The accuracy-versus-time
-bench (``phong_bench``) and the tessellation demo (``demo_scenes/tessellation.py``) measure
-their meshes against :func:`shade_sphere`.
+bench and the tessellation demo (docs/accuracy-vs-time.md, docs/demos.md) measure their meshes
+against :func:`shade_sphere`.
 
 The rays come from Blender's view plane (:func:`blender_phong.transform.viewplane`), not from
 inverting P and D, so they are a second route to the pixels, independent of the transform

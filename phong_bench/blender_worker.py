@@ -1,6 +1,6 @@
 """Blender side of ``blender-phong bench``: render many cells in one warm Blender process.
 
-Run in a bpy interpreter by ``blender_phong.blender_runner.run_module`` (the one module of the
+Run in a bpy interpreter by ``phong_cli.blender_runner.run_module`` (the one module of the
 bench that imports bpy; it uses the add-on, which never uses it)::
 
     python -m phong_bench.blender_worker JOB.json

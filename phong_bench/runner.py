@@ -22,10 +22,10 @@ import numpy as np
 
 from blender_phong import imageio
 from blender_phong.arguments import out_folder
-from blender_phong.blender_runner import BlenderNotFound, bpy_python, run_module
 from blender_phong.evaluate import evaluate
 from blender_phong.progress import Progress
 from blender_phong.scene import Scene
+from phong_cli.blender_runner import BlenderNotFound, bpy_python, run_module
 
 from . import metrics
 from .metrics import (

@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 from memory_limit import limited
 
-from blender_phong.blender_runner import BlenderNotFound, bpy_python
+from phong_cli.blender_runner import BlenderNotFound, bpy_python
 
 #: pytester: tests/test_memory_limit.py runs a whole session of this conftest.
 pytest_plugins = ("pytester",)

@@ -39,7 +39,8 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from study_scenes import study_scene
 
-from blender_phong import cli, compare, imageio
+from blender_phong import compare, imageio
+from phong_cli import cli
 
 pytest.importorskip("OpenImageIO")
 

@@ -21,13 +21,14 @@ from study_scenes import study_scene
 
 from blender_phong import cli, compare, imageio
 from blender_phong.tolerances import CYCLES_MAX_ABS, EEVEE_MAX_ABS
+from phong_cli import cli as command
 
 pytest.importorskip("OpenImageIO")
 
 
 def run(capsys, *argv):
     """(exit code, stdout, stderr) of ``blender-phong argv`` run in this process."""
-    code = cli.main([str(a) for a in argv])
+    code = command.main([str(a) for a in argv])
     out, err = capsys.readouterr()
     return code, out, err
 
@@ -325,7 +326,7 @@ def test_demo_unknown_name(capsys, tmp_path):
 
 
 def test_demo_scripts_are_the_checkout_files(monkeypatch, tmp_path):
-    from blender_phong.cli import demo_scripts
+    from phong_cli.demos import demo_scripts
 
     repo = Path(__file__).resolve().parent.parent
     found = demo_scripts()
@@ -357,7 +358,7 @@ def test_programming_errors_keep_their_traceback(capsys, monkeypatch, tmp_path):
     def broken(args):
         raise KeyError("bug")
 
-    monkeypatch.setattr(cli, "cmd_bench", broken)
+    monkeypatch.setattr(command, "cmd_bench", broken)
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     code, _out, err = run(capsys, "bench")
     assert code == 2 and "internal error" in err and len(err.splitlines()) == 1, err
@@ -415,7 +416,7 @@ def test_render_without_the_headless_entry(capsys, tmp_path, monkeypatch):
     # blender_phong installed on its own (as the extension's wheel is): no add-on package
     import importlib.util
 
-    from blender_phong import blender_runner
+    from phong_cli import blender_runner
 
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec",
@@ -633,3 +634,27 @@ def test_overflowing_values_are_refused_not_rendered_as_inf(capsys, study, tmp_p
     assert_bad_input(run(capsys, "evaluate", study / "scene.json", "-o", tmp_path / "r.exr"),
                      *fragments)
     assert not (tmp_path / "r.exr").exists()
+
+
+def test_the_cores_own_command_line_has_the_verbs_without_blender(tmp_path):
+    # `python -m blender_phong.cli` is what Verify and Export Handout run inside Blender, where
+    # the extension holds the core alone: the verbs that drive Blender are not there, and a
+    # .blend handout is one line naming the command that does it.
+    proc = subprocess.run([sys.executable, "-m", "blender_phong.cli"], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr == ("blender-phong: error: choose a command: evaluate, compare, verify, "
+                           "demo, handout, grade or explain (see `blender-phong --help`)\n")
+    blend = tmp_path / "scene.blend"
+    blend.write_bytes(b"BLENDER")
+    proc = subprocess.run([sys.executable, "-m", "blender_phong.cli", "handout", str(blend),
+                           "-o", str(tmp_path / "h")], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "a .blend needs Blender" in proc.stderr and "`blender-phong handout`" in proc.stderr
+    assert not (tmp_path / "h").exists()
+    # the console command is the whole command line, in the order of --help
+    proc = subprocess.run([console_script()], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "evaluate, compare, render, verify, demo, bench, handout, grade or explain" \
+        in proc.stderr

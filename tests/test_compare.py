@@ -618,7 +618,7 @@ bpy.ops.render.render(write_still=True)
 @pytest.mark.slow
 @pytest.mark.blender
 def test_reads_the_multilayer_exr_blender_writes(tmp_path):
-    from blender_phong.blender_runner import run_script
+    from phong_cli.blender_runner import run_script
 
     script = tmp_path / "make_exr.py"
     script.write_text(BLENDER_EXR)

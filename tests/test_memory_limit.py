@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from memory_limit import PROPERTY_TEST_MEMORY, address_space, limited
 from study_scenes import study_scene
 
-from blender_phong import cli
+from phong_cli import cli
 
 pytestmark = pytest.mark.skipif(address_space() is None,
                                 reason="no /proc/self/status: the limit cannot be set")

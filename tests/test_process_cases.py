@@ -22,7 +22,8 @@ import pytest
 from console import console_script
 from study_scenes import study_scene
 
-from blender_phong import cli, compare, imageio
+from blender_phong import compare, imageio
+from phong_cli import demos
 
 pytest.importorskip("OpenImageIO")
 
@@ -116,7 +117,7 @@ def test_a_blender_that_is_not_blender_or_dies_is_exit_2(tmp_path, program, frag
     env["PHONG_STUDY_BLENDER"] = program
     out = tmp_path / "out"
     argv = (["render", "--demo", "sphere"] if verb == "render" else
-            ["demo", next(iter(cli.demo_scripts()), "triptych")])
+            ["demo", next(iter(demos.demo_scripts()), "triptych")])
     proc = subprocess.run([console_script(), *argv, "-o", str(out)], capture_output=True,
                           text=True, env=env, timeout=120)
     assert proc.returncode == 2, proc.stderr  # never 0 (nothing rendered) nor 1 (a FAIL)
@@ -196,7 +197,7 @@ def test_a_bug_is_exit_2_with_one_line_and_its_traceback_in_a_file(tmp_path):
     # the terminal, not disguised as bad input: the line says it is a bug and where the
     # traceback is.
     env, tmp = private_tmp(tmp_path)
-    code = ("import sys; from blender_phong import cli\n"
+    code = ("import sys; from phong_cli import cli\n"
             "def broken(args): raise KeyError('bug')\n"
             "cli.cmd_bench = broken\n"
             "sys.exit(cli.main(['bench']))\n")

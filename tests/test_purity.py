@@ -102,7 +102,7 @@ def pure_core() -> dict:
 def test_walks_the_real_package(pure_core):
     # A walk that found nothing would make every check below vacuous.
     assert "blender_phong.tolerances" in pure_core["new_modules"]
-    assert "blender_phong.blender_runner" in pure_core["new_modules"]
+    assert "blender_phong.children" in pure_core["new_modules"]
 
 
 def test_every_submodule_imports_without_blender(pure_core):
@@ -153,9 +153,19 @@ def test_harness_catches_an_impure_package(tmp_path):
     assert "OpenImageIO" not in result["top_level_loaded"]
 
 
-def test_the_core_never_imports_the_bench_or_the_addon(pure_core):
+def test_the_core_never_imports_the_bench_the_addon_or_the_command_line(pure_core):
     loaded = {m.split(".")[0] for m in pure_core["all_loaded"]}
-    assert not loaded & {"phong_bench", "phong_study"}
+    assert "blender_phong" in loaded
+    assert not loaded & {"phong_bench", "phong_study", "phong_cli"}
+
+
+def test_the_command_line_imports_neither_blender_nor_the_addon():
+    # it starts the add-on (and bpy) in child processes only: in this process the evaluator's
+    # OpenImageIO and bpy's would clash
+    upper = import_everything("phong_cli", ROOT)
+    assert "phong_cli.blender_runner" in upper["new_modules"]  # the walk found the package
+    assert upper["errors"] == {} and upper["attempts"] == []
+    assert not {m.split(".")[0] for m in upper["all_loaded"]} & {"phong_study", "phong_bench"}
 
 
 def test_only_the_bench_worker_imports_blender():
@@ -171,7 +181,7 @@ def test_only_the_bench_worker_imports_blender():
 
 #: Package name → its folder (the add-on folder is installed as ``phong_study``).
 PACKAGES = {"blender_phong": ROOT / "blender_phong", "phong_bench": ROOT / "phong_bench",
-            "phong_study": ROOT / "addon"}
+            "phong_cli": ROOT / "phong_cli", "phong_study": ROOT / "addon"}
 
 
 def _modules(packages):
@@ -247,10 +257,14 @@ def test_no_import_cycle():
     graph = import_graph(PACKAGES)
     assert "blender_phong.arguments" in graph["phong_bench.cli"]  # the graph has edges
     assert cycles(graph) == []
-    # one way: the core depends on neither the add-on nor the bench
+    # one way: the core depends on nothing above it, and the add-on (which ships with the
+    # core's wheel alone) depends on nothing but the core
     core = {m: deps for m, deps in graph.items() if m.split(".")[0] == "blender_phong"}
     assert {d for deps in core.values() for d in deps if d.split(".")[0] != "blender_phong"} \
         == set()
+    addon = {m: deps for m, deps in graph.items() if m.split(".")[0] == "phong_study"}
+    assert {d.split(".")[0] for deps in addon.values() for d in deps} \
+        <= {"phong_study", "blender_phong"}
 
 
 def test_the_cycle_check_finds_a_cycle(tmp_path):

@@ -16,10 +16,11 @@ import sys
 import numpy as np
 import pytest
 
-from blender_phong import cli, compare, imageio, meshgen, raster, transform
+from blender_phong import compare, imageio, meshgen, raster, transform
 from blender_phong.demo import look_at
 from blender_phong.evaluate import evaluate
 from blender_phong.scene import Camera, Light, Material, MeshObject, RenderInfo, Scene
+from phong_cli import cli
 
 N = 10  # the image is N × N pixels, 1 BU each: window x = X + 5 for world X (ortho, no shift)
 

@@ -26,9 +26,10 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 import verdict_scenes  # noqa: E402
 
-from blender_phong import blender_runner, compare, imageio  # noqa: E402
+from blender_phong import compare, imageio  # noqa: E402
 from blender_phong.evaluate import evaluate  # noqa: E402
 from blender_phong.scene import Scene  # noqa: E402
+from phong_cli import blender_runner  # noqa: E402
 
 #: (picture name, scene, size, mode): edge-heavy, all at sizes users pick for a quick check.
 PICTURES = [("grid-flat-64x48", "grid", (64, 48), "flat"),

@@ -270,7 +270,7 @@ def compile_script_node(node, material_name):
         raise OSLBuildError(
             f"Phong Study: cannot compile the OSL shader of material '{material_name}': "
             f"{exc}. With the bpy wheel, put Blender's bundled site-packages on sys.path before "
-            "`import bpy` (blender_phong.blender_runner does this)") from exc
+            "`import bpy` (phong_cli.blender_runner does this)") from exc
     reports = []
 
     def report(kind, message):

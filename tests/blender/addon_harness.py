@@ -13,7 +13,7 @@ import json
 import textwrap
 from pathlib import Path
 
-from blender_phong import blender_runner
+from phong_cli import blender_runner
 
 MARKER = "PHONG_RESULT "
 

@@ -1,7 +1,7 @@
 """Blender side of the OSL backend tests: build one small scene from a JSON spec, build its OSL
 study material, render it with Cycles, and write what the test needs to check it by hand.
 
-Run in a bpy interpreter by ``blender_phong.blender_runner.run_script`` (never imported by
+Run in a bpy interpreter by ``phong_cli.blender_runner.run_script`` (never imported by
 pytest):  osl_scene.py SPEC.json OUT_DIR
 
 SPEC keys: mesh {vertices, faces, smooth, custom_normals (per face corner, optional)},

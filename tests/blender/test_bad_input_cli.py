@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from console import console_script
 
-from blender_phong import blender_runner
+from phong_cli import blender_runner
 
 pytestmark = [pytest.mark.blender, pytest.mark.slow]
 

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from blender_phong import blender_runner
-from blender_phong.cli import demo_scripts
+from phong_cli import blender_runner
+from phong_cli.demos import demo_scripts
 
 pytestmark = [pytest.mark.slow, pytest.mark.blender]
 
@@ -43,7 +43,7 @@ def test_every_required_demo_exists():
 def _run(style, name, out):
     w, h = map(str, RESOLUTION)
     if style == "cli":
-        cmd = [sys.executable, "-m", "blender_phong.cli", "demo", name, "-o", str(out),
+        cmd = [sys.executable, "-m", "phong_cli", "demo", name, "-o", str(out),
                "--resolution", w, h]
         return subprocess.run(cmd, capture_output=True, text=True, timeout=900)
     script = demo_scripts()[name]
@@ -95,7 +95,7 @@ def test_bad_resolution_is_one_line_and_exit_2(tmp_path):
 def test_slides_and_no_labels(tmp_path):
     """--slides renders at twice the demo's default size with larger labels; --no-labels
     leaves every text band off the sheet (so the sheet is the tiles and their gaps)."""
-    cmd = [sys.executable, "-m", "blender_phong.cli", "demo", "terms"]
+    cmd = [sys.executable, "-m", "phong_cli", "demo", "terms"]
     plain = subprocess.run(cmd + ["-o", str(tmp_path / "plain"), "--resolution", "48", "48",
                                   "--no-labels"], capture_output=True, text=True, timeout=900)
     assert plain.returncode == 0, plain.stderr[-2000:]

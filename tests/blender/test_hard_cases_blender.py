@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 from hard_cases import catalogue, report, verdict
 
-from blender_phong import blender_runner, imageio
+from blender_phong import imageio
+from phong_cli import blender_runner
 
 RUNNER = Path(__file__).resolve().parents[1] / "hard_cases" / "render_cases.py"
 OUT = Path(__file__).resolve().parents[2] / "out" / "test" / \

@@ -24,8 +24,8 @@ import numpy as np
 import pytest
 from addon_harness import run
 
-from blender_phong import blender_runner
 from blender_phong.scene import Scene
+from phong_cli import blender_runner
 
 pytestmark = [pytest.mark.blender, pytest.mark.slow]
 

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from blender_phong import blender_runner
 from blender_phong.scene import Scene
+from phong_cli import blender_runner
 
 pytestmark = [pytest.mark.slow, pytest.mark.blender]
 

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from blender_phong import blender_runner
 from blender_phong.tolerances import CYCLES_MAX_ABS, EEVEE_MAX_ABS
+from phong_cli import blender_runner
 
 CASES = Path(__file__).with_name("node_cases.py")
 MODES = ("PHONG", "FLAT", "GOURAUD")

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from study_scenes import euler_matrix
 
-from blender_phong.blender_runner import run_script
 from blender_phong.imageio import read_render
 from blender_phong.tolerances import CYCLES_MAX_ABS
+from phong_cli.blender_runner import run_script
 
 SCRIPT = Path(__file__).with_name("osl_scene.py")
 

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from study_scenes import euler_matrix
 
-from blender_phong import blender_runner
 from blender_phong import transform as T
 from blender_phong.scene import Camera
+from phong_cli import blender_runner
 
 pytestmark = [pytest.mark.blender]
 

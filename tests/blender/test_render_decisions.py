@@ -12,7 +12,7 @@ import re
 
 import pytest
 
-from blender_phong import blender_runner
+from phong_cli import blender_runner
 
 pytestmark = [pytest.mark.blender]
 

@@ -189,3 +189,30 @@ def test_a_killed_cli_takes_its_blender_child_with_it(tmp_path):
     assert not [pid for pid in children if alive(pid)]
     time.sleep(3)
     assert not (out / "render.exr").exists()
+
+
+def test_a_blender_child_killed_outright_leaves_no_partial_folder_and_no_other_is_touched(
+        tmp_path):
+    # SIGKILL to the Blender child alone: it cannot discard its partial folder, so the CLI
+    # removes the one its child reported making (docs/architecture.md: `partial PATH` on the
+    # result channel), and nothing else in the folder: here another render's partial folder,
+    # which a glob of the add-on's prefix would have taken too.
+    out = tmp_path / "out"
+    out.mkdir()
+    other = out / ".phong_study-partial-another-run"
+    other.mkdir()
+    (other / "render.exr").write_bytes(b"another render, still being written")
+    kept = state(out)
+    proc = subprocess.Popen([console_script(), "render", "--demo", "sphere", "-o", str(out),
+                             *SLOW], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    deadline = time.monotonic() + 300
+    while len(list(out.glob(".phong_study-partial-*"))) < 2:  # the render has begun
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.05)
+    for pid in descendants(proc.pid):
+        os.kill(pid, signal.SIGKILL)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2, err
+    assert err.splitlines() == [err.strip()] and "killed by SIGKILL" in err, err
+    assert state(out) == kept

@@ -19,7 +19,7 @@ from console import console_script
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from blender_phong import blender_runner
+from phong_cli import blender_runner
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import user_scenes  # noqa: E402  -- tests/user_scenes.py, without bpy here

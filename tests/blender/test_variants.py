@@ -21,7 +21,7 @@ VARIANTS = [(engine, backend, mode)
 
 
 def cli(*args, timeout=600):
-    proc = subprocess.run([sys.executable, "-m", "blender_phong.cli", *map(str, args)],
+    proc = subprocess.run([sys.executable, "-m", "phong_cli", *map(str, args)],
                           capture_output=True, text=True, timeout=timeout)
     return proc.returncode, proc.stdout, proc.stderr
 

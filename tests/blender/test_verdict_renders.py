@@ -23,9 +23,10 @@ import numpy as np
 import pytest
 import verdict_scenes
 
-from blender_phong import blender_runner, compare, imageio
+from blender_phong import compare, imageio
 from blender_phong.evaluate import evaluate
 from blender_phong.scene import Scene
+from phong_cli import blender_runner
 
 pytestmark = [pytest.mark.slow, pytest.mark.blender]
 

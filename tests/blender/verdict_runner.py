@@ -1,6 +1,6 @@
 """Blender side of the verdict tests: render pure scene files as studies, many in one process.
 
-Run in a bpy process (``blender_phong.blender_runner.run_script``)::
+Run in a bpy process (``phong_cli.blender_runner.run_script``)::
 
     verdict_runner.py JOBS.json
 

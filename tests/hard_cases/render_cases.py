@@ -1,6 +1,6 @@
 """Blender side of the hard cases: build each case in bpy and render every variant.
 
-Run in a bpy process (``blender_phong.blender_runner.run_script``)::
+Run in a bpy process (``phong_cli.blender_runner.run_script``)::
 
     render_cases.py OUT_DIR ENGINE VARIANTS CASE [CASE ...]
 

@@ -16,7 +16,7 @@ pytestmark = [pytest.mark.real_blender, pytest.mark.slow]
 
 def cli(real, *args, timeout=900):
     project = real.path(real.project)
-    return real.rb.run(["python3", "-m", "blender_phong.cli", *args],
+    return real.rb.run(["python3", "-m", "phong_cli", *args],
                        env={"PYTHONPATH": project, "PYTHONNOUSERSITE": "1"}, cwd=project,
                        timeout=timeout)
 

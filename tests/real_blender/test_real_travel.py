@@ -81,7 +81,7 @@ print("PHONG_RESULT " + json.dumps({"disabled": disabled,
 
 def cli(real, *args, timeout=900):
     project = real.path(real.project)
-    return real.rb.run(["python3", "-m", "blender_phong.cli", *args],
+    return real.rb.run(["python3", "-m", "phong_cli", *args],
                        env={"PYTHONPATH": project, "PYTHONNOUSERSITE": "1"}, cwd=project,
                        timeout=timeout)
 

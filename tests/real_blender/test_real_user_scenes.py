@@ -22,7 +22,7 @@ SCENES = ("excluded_collection", "holdout_object", "border_crop", "collection_in
 
 def cli(real, *args, timeout=900):
     project = real.path(real.project)
-    return real.rb.run(["python3", "-m", "blender_phong.cli", *args],
+    return real.rb.run(["python3", "-m", "phong_cli", *args],
                        env={"PYTHONPATH": project, "PYTHONNOUSERSITE": "1"}, cwd=project,
                        timeout=timeout)
 

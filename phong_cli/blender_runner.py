@@ -31,10 +31,9 @@ import sys
 import tempfile
 from pathlib import Path
 
-from . import children
-
-#: The environment variable naming the file a child reports how it ended in (see above).
-RESULT_ENV = "PHONG_STUDY_RESULT"
+import blender_phong
+from blender_phong import children
+from blender_phong.children import RESULT_ENV
 
 #: Prepended to every child: bpy-as-a-module does not put its bundled site-packages (oslquery,
 #: Blender's OpenImageIO) on sys.path, and OSL script nodes need them *before* ``import bpy``.
@@ -81,8 +80,8 @@ for _name, _init in (("blender_phong", {core_init!r}), ("phong_study", {addon_in
 """
 
 
-#: The add-on in a checkout, beside this package (absent where blender_phong was installed alone,
-#: as the extension's wheel installs it).
+#: The add-on in a checkout, beside this package (the command line always drives the add-on of
+#: its own checkout or installation, so both are the same version).
 CHECKOUT_ADDON = Path(__file__).resolve().parent.parent / "addon" / "__init__.py"
 
 
@@ -125,7 +124,7 @@ def blender_program(blender: str | None = None) -> str | None:
 
 def addon_init() -> Path:
     """The add-on's ``__init__.py``: the installed ``phong_study`` package (pip), else this
-    checkout's ``addon/`` beside ``blender_phong``."""
+    checkout's ``addon/`` beside this package."""
     spec = importlib.util.find_spec("phong_study")
     if spec is not None and spec.origin:
         return Path(spec.origin)
@@ -192,7 +191,7 @@ def _run(code: str, *, timeout, capture, blender, log) -> subprocess.CompletedPr
         argv = [bpy_python(), "-c", prelude + code]
     else:
         init = addon_init()
-        prelude += ADDON.format(core_init=str(Path(__file__).resolve().parent / "__init__.py"),
+        prelude += ADDON.format(core_init=str(Path(blender_phong.__file__).resolve()),
                                 addon_init=str(init))
         argv = [program, "--background", "--factory-startup", "--python-exit-code", "1",
                 "--python-expr", prelude + code]

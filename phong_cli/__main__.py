@@ -1,0 +1,8 @@
+"""``python -m phong_cli``: the ``blender-phong`` command."""
+
+import sys
+
+from .cli import main
+
+if __name__ == "__main__":
+    sys.exit(main())
