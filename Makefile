@@ -5,7 +5,7 @@
 #                Debian's, in a chroot built once under $(REAL_BLENDER_ROOT) (needs root), or
 #                the one $PHONG_REAL_BLENDER names
 #   make quick   fast loop: tests not marked slow, in .venv311 only
-#   make lint    ruff on the repo
+#   make lint    ruff on the repo (complexity included), mypy on the core
 # PYTEST_ARGS="-k lighting -x" passes extra pytest arguments to test / quick.
 
 SHELL := /bin/bash
@@ -57,6 +57,7 @@ quick: .venv311/.phong-installed
 
 lint: .venv311/.phong-installed
 	.venv311/bin/ruff check --extend-exclude '.venv*' .
+	.venv311/bin/mypy
 
 # Leaves the venvs (about 1 GB each): `rm -rf .venv311 .venv313` to rebuild them.
 clean:

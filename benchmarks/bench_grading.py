@@ -1,6 +1,7 @@
 """Benchmark of grading a class: 30 submissions of one handout at 640×480, with diagnosis.
 
-    python benchmarks/bench_grading.py                 # the class of record (issue 17)
+    python benchmarks/bench_grading.py                 # the class of record
+                                                       # (docs/performance.md#grading-a-class)
     python benchmarks/bench_grading.py --failing 30    # every submission failing
     python benchmarks/bench_grading.py --workers 2     # two submissions at a time (threads)
 

@@ -1,5 +1,5 @@
-"""Latency of one probe reading (issue 22 §4): what a pointer move costs, at 20k and 100k
-triangles (figures in docs/performance.md).
+"""Latency of one probe reading (docs/performance.md#the-probe): what a pointer move costs, at 20k
+and 100k triangles (figures in docs/performance.md).
 
     .venv311/bin/python benchmarks/bench_probe.py [--triangles 20000 100000] [--hovers 200]
 

@@ -1,4 +1,5 @@
-"""Peak memory of the evaluator's command-line verbs, by image size (issue 16 §6).
+"""Peak memory of the evaluator's command-line verbs, by image size
+(docs/performance.md#memory-by-image-size-the-verbs-band-by-band).
 
 For each size, the ``modes`` demo scene (three low-poly spheres, no Blender) is written as a
 study folder (scene.json + scene.npz, and render.exr: the evaluator's own image, so compare and

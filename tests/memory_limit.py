@@ -1,4 +1,5 @@
-"""A memory limit of their own for the property tests (issue 16 §6).
+"""A memory limit of their own for the property tests
+(docs/bad-input.md#property-based-tests-hypothesis).
 
 Hypothesis draws inputs no one chose; one that slipped past the bounds in ``limits.py`` could
 make the pytest process allocate without end, and the kernel's OOM killer would then end the

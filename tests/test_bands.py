@@ -1,9 +1,10 @@
-"""Band by band (issue 16 §6): the command line evaluates, reads, judges and writes a band of
-rows at a time (``evaluate.bands``, ``imageio.RenderFile``, ``compare.compare_bands``,
-``compare.ReportWriter``, ``blender_phong.stream``), so its memory does not grow with the
-image. Each band-by-band piece gives what the whole-image one gives, bit for bit (the verdict's
-RMSE to rounding: its sum is formed band by band), and the memory is measured here as a ratio
-within one run: 9× the pixels, about the same peak."""
+"""Band by band (docs/performance.md#memory-by-image-size-the-verbs-band-by-band): the command line
+evaluates, reads, judges and writes a band of rows at a time (``evaluate.bands``,
+``imageio.RenderFile``, ``compare.compare_bands``, ``compare.ReportWriter``,
+``blender_phong.stream``), so its memory does not grow with the image. Each band-by-band piece gives
+what the whole-image one gives, bit for bit (the verdict's RMSE to rounding: its sum is formed band
+by band), and the memory is measured here as a ratio within one run: 9× the pixels, about the same
+peak."""
 
 from __future__ import annotations
 
@@ -191,7 +192,7 @@ def _peak_mb(argv):
 def test_nine_times_the_pixels_cost_about_the_same_memory():
     # measured, not assumed: the verbs' peak memory at 1024² and at 3072² (9x the pixels) in
     # child processes of one run. Before band by band, 3072² needed ~2 GB for demo and ~4 GB
-    # for compare (issue 16; docs/performance.md)
+    # for compare (docs/performance.md#memory-by-image-size-the-verbs-band-by-band)
     exe = console_script()
     root = Path(tempfile.mkdtemp(prefix="phong-bands-"))
     try:

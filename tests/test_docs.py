@@ -191,3 +191,22 @@ def test_headless_study_commands(tmp_path):
     assert lines[1].strip().startswith("AOV ambient/diffuse/specular: black") and \
         lines[1].strip() in readme
     shutil.rmtree(tmp_path / "out")
+
+
+#: Where code points into the docs: a page of docs/, with an anchor or not, in a comment or
+#: docstring (the links that replaced pointers to issue numbers).
+CODE_LINK = re.compile(r"\bdocs/([\w-]+\.md)(#[\w-]+)?")
+
+
+def test_links_from_the_code_into_the_docs_resolve():
+    sources = [p for top in ("blender_phong", "phong_cli", "addon", "phong_bench", "tests",
+                             "tools", "benchmarks", "demo_scenes")
+               for p in sorted((ROOT / top).rglob("*.py"))]
+    checked, broken = 0, []
+    for path in sources:
+        for m in CODE_LINK.finditer(path.read_text(encoding="utf-8")):
+            page = ROOT / "docs" / m[1]
+            checked += 1
+            if not page.is_file() or (m[2] and m[2][1:] not in _anchors(page)):
+                broken.append(f"{path.relative_to(ROOT)}: {m[0]}")
+    assert checked > 50 and broken == []

@@ -1,7 +1,7 @@
 """The property tests' memory limit (tests/memory_limit.py, put on every @given test by
 tests/conftest.py): a runaway allocation fails its own test, with its example, or is refused
 by the command line in one line, instead of growing the process until the OOM killer ends
-the run (issue 16 §6)."""
+the run (docs/bad-input.md#property-based-tests-hypothesis)."""
 
 from __future__ import annotations
 

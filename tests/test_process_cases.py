@@ -1,5 +1,6 @@
-"""Process and file cases of the exit-code contract (issue 16, docs/bad-input.md "Process
-cases"): 0 PASS, 1 FAIL (a verdict, only a verdict), 2 anything else with one line.
+"""Process and file cases of the exit-code contract
+(docs/bad-input.md#process-cases-the-exit-code-contract-everywhere): 0 PASS, 1 FAIL (a verdict, only
+a verdict), 2 anything else with one line.
 
 Here what needs no Blender render: a closed stdout on every verb, a program run as Blender that
 is not Blender or dies, NPZ members zipfile cannot read, two verify runs of one folder at once,

@@ -1,5 +1,5 @@
-"""A catalogue of users' own scenes (issue 16): the kinds of .blend people bring, each saved by
-this script and rendered by the tests with ``blender-phong render`` (tests/blender/
+"""A catalogue of users' own scenes (docs/scenes.md): the kinds of .blend people bring, each saved
+by this script and rendered by the tests with ``blender-phong render`` (tests/blender/
 test_user_scenes.py): every scene either PASSes Verify or is refused with its named reason.
 
 Run in Blender (bpy): ``python tests/user_scenes.py OUT_DIR [NAME ...] [--settings JSON]``

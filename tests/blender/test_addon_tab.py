@@ -1,6 +1,7 @@
-"""The Phong tab as a Blender user expects it (issue 19), in real bpy: one engine (the tab's is
-Blender's), '//' output paths as Blender's own, a Last Result that belongs to one run and says
-when it is out of date, the viewport's colours checked against the study's, texts that fit."""
+"""The Phong tab as a Blender user expects it
+(docs/gui.md#the-phong-tab-as-a-blender-user-expects-it), in real bpy: one engine (the tab's is
+Blender's), '//' output paths as Blender's own, a Last Result that belongs to one run and says when
+it is out of date, the viewport's colours checked against the study's, texts that fit."""
 
 import os
 import textwrap

@@ -237,8 +237,9 @@ REFUSED = {
     "mesh_zero_scale": ("Mesh 'Sphere' has a zero scale", "non-zero scale"),
     "light_zero_scale": ("Light 'Lamp' has a zero scale",),
     "nan_vertex": ("Mesh 'Sphere' has vertex 3 at (nan, 0.0, 0.0)", "finite position"),
-    # issue 16: modifiers' render levels and collection instances are followed now
-    # (tests/blender/test_user_scenes.py renders and verifies them)
+    # modifiers' render levels and collection instances are followed now
+    # (docs/scenes.md#the-scenes-content; tests/blender/test_user_scenes.py renders and
+    # verifies them)
     "attenuation_kc_zero": ("Light 'Lamp' has attenuation k_c, k_l, k_q = (0, 1, 0)",
                             "k_c > 0"),
     # colour 10 × intensity 1e38 × (k_a + k_d + k_s = 0.05 + 0.8 + 0.5)

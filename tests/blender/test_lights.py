@@ -1,5 +1,5 @@
-"""The study's lights are the scene's lights, read from Blender's own controls (issue 16 §3,
-§7; issue 19 §1; docs/gui.md, "The light's c_l").
+"""The study's lights are the scene's lights, read from Blender's own controls
+(docs/gui.md#the-lights-c_l-blenders-own-controls, docs/gui.md#lights-are-the-scenes-lights-live).
 
 - every light field Blender 4.5 / 5.x offers (enumerated from RNA) is followed (changing it
   moves the picture, and Verify still PASSes) or named ignored in docs/gui.md (changing it

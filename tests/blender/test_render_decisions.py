@@ -1,4 +1,4 @@
-"""Every render setting has a decision (issue 16, point 2; docs/scenes.md): the RNA properties of
+"""Every render setting has a decision (docs/scenes.md#render-settings): the RNA properties of
 every owner in ``render_decisions.OWNERS`` are enumerated from the running Blender (both wheels),
 so a setting a new Blender adds fails this test until it is decided; and every setting decided
 ``NEUTRALISE`` that this Blender has is set by a study render (its label is in the report that

@@ -1,5 +1,6 @@
-"""Process cases of ``blender-phong render`` (issue 16 §4 and §5, docs/bad-input.md "Process
-cases"), each a real console-script run with a real bpy child:
+"""Process cases of ``blender-phong render``
+(docs/bad-input.md#process-cases-the-exit-code-contract-everywhere), each a real console-script run
+with a real bpy child:
 
 - a signal (SIGTERM from ``kill`` or ``timeout``, SIGINT, to the CLI alone or to its whole
   group) ends the Blender child too, leaves the output folder and the temp folder as they were,

@@ -1,7 +1,7 @@
-"""Users' own scenes (issue 16): every scene of the catalogue (tests/user_scenes.py) rendered with
-``blender-phong render`` either PASSes ``blender-phong verify`` or is refused with its named
-reason (exit 2, one line); a combination of render settings toggled on the base scene
-(hypothesis) does the same, never a FAIL; and deliberately wrong renders still FAIL.
+"""Users' own scenes (docs/scenes.md): every scene of the catalogue (tests/user_scenes.py) rendered
+with ``blender-phong render`` either PASSes ``blender-phong verify`` or is refused with its named
+reason (exit 2, one line); a combination of render settings toggled on the base scene (hypothesis)
+does the same, never a FAIL; and deliberately wrong renders still FAIL.
 
 Every render is a real ``blender-phong render`` child process (bpy wheel), every verdict the real
 evaluator. docs/scenes.md has the table of what the study follows, neutralises and refuses.

@@ -1,5 +1,5 @@
 """Blender's own light controls drive the study, changed as a person changes them (run by
-test_real_gui_light.py, issue 19 point 1)::
+test_real_gui_light.py, docs/gui.md#the-lights-c_l-blenders-own-controls)::
 
     DISPLAY=:99 blender light.blend --python gui_light_session.py -- OUT_DIR
 

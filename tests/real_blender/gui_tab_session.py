@@ -1,5 +1,5 @@
 """A first-time user's session with the Phong tab on Blender's default scene (the cube), run by
-test_real_gui_tab.py (issue 19)::
+test_real_gui_tab.py (docs/gui.md#the-phong-tab-as-a-blender-user-expects-it)::
 
     DISPLAY=:99 blender --python gui_tab_session.py -- OUT_DIR
 

@@ -1,7 +1,8 @@
-"""Blender's own light controls drive the study (issue 19 point 1), in the real Blender's GUI
-with real input (gui_light_session.py drives it): Power typed into the Light properties and Color
-reset there change the light's data, the study's picture changes by exactly what the formula
-says, and Verify still PASSes. Pictures go to out/test/real-blender/gui-light/.
+"""Blender's own light controls drive the study (docs/gui.md#the-lights-c_l-blenders-own-controls),
+in the real Blender's GUI with real input (gui_light_session.py drives it): Power typed into the
+Light properties and Color reset there change the light's data, the study's picture changes by
+exactly what the formula says, and Verify still PASSes. Pictures go to
+out/test/real-blender/gui-light/.
 
 The closed form: with one light, every term of Σ_l c_l (k_d (n·L) + k_s (R·e)^p + k_a) is a
 multiple of c_l = Color × Power / 4π² (a point light), so each pixel's channel scales by

@@ -1,8 +1,9 @@
-"""The Phong tab as a Blender user expects it (issue 19), judged from a real session on
-Blender's default scene with real clicks (gui_tab_session.py drives it): one engine, '//' paths
-without a false error, a Last Result of one run that says when it is out of date, the warning
-when the viewport is not the formula, a message on Esc, and no text cut off at the default
-sidebar width. Pictures go to out/test/real-blender/gui-tab/."""
+"""The Phong tab as a Blender user expects it
+(docs/gui.md#the-phong-tab-as-a-blender-user-expects-it), judged from a real session on Blender's
+default scene with real clicks (gui_tab_session.py drives it): one engine, '//' paths without a
+false error, a Last Result of one run that says when it is out of date, the warning when the
+viewport is not the formula, a message on Esc, and no text cut off at the default sidebar width.
+Pictures go to out/test/real-blender/gui-tab/."""
 
 import json
 import os

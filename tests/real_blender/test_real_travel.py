@@ -1,9 +1,10 @@
-"""A study file travels (issue 16 §7), in the real Blender: saved with the installed extension,
-rendered by the same Blender started with ``--factory-startup`` (so the extension is not
-enabled) and ``--disable-autoexec``, after moving and brightening the lights; and in one running
-session with the extension disabled and enabled again (``addon_utils``, what the Preferences'
-checkbox calls). Each render is judged by the evaluator against the installed add-on's export
-of the same scene. The bpy-wheel twin is tests/blender/test_lights.py."""
+"""A study file travels (docs/gui.md#a-study-file-travels-disabling-and-enabling-the-extension), in
+the real Blender: saved with the installed extension, rendered by the same Blender started with
+``--factory-startup`` (so the extension is not enabled) and ``--disable-autoexec``, after moving and
+brightening the lights; and in one running session with the extension disabled and enabled again
+(``addon_utils``, what the Preferences' checkbox calls). Each render is judged by the evaluator
+against the installed add-on's export of the same scene. The bpy-wheel twin is
+tests/blender/test_lights.py."""
 
 import json
 import math

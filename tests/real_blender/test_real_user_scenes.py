@@ -1,4 +1,4 @@
-"""Users' own scenes (issue 16) in the real Blender: a few scenes of the catalogue
+"""Users' own scenes (docs/scenes.md) in the real Blender: a few scenes of the catalogue
 (tests/user_scenes.py) built by the real Blender, rendered with ``blender-phong render
 --blender`` and verified; and the same scene through the add-on's operators in that Blender (the
 GUI's Apply Study and Render Study, run headless with the installed extension): the same
