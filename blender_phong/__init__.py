@@ -5,5 +5,7 @@ Never imports bpy (see docs/architecture.md); OpenImageIO is imported lazily by
 :mod:`blender_phong.imageio` only.
 """
 
+#: The project's version, its one home: pyproject.toml reads it (setuptools' ``attr``), and
+#: tools/build_extension.py writes it into the extension's manifest and its wheel's name.
 __version__ = "0.1.0"
 SCHEMA_VERSION = 1

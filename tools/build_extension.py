@@ -31,6 +31,7 @@ line on stderr on bad input.
 from __future__ import annotations
 
 import argparse
+import ast
 import base64
 import glob
 import hashlib
@@ -97,9 +98,14 @@ def _write(zf: zipfile.ZipFile, arcname: str, data: bytes) -> None:
 
 
 def core_version() -> str:
-    """``blender_phong``'s version, from pyproject.toml."""
-    with open(ROOT / "pyproject.toml", "rb") as fh:
-        return tomllib.load(fh)["project"]["version"]
+    """The project's version, from its one home: ``__version__`` in ``blender_phong/__init__.py``
+    (read from the source, as setuptools' ``attr`` reads it for pyproject.toml)."""
+    tree = ast.parse((CORE_DIR / "__init__.py").read_text(encoding="utf-8"))
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and [getattr(t, "id", None) for t in node.targets] \
+                == ["__version__"] and isinstance(node.value, ast.Constant):
+            return str(node.value.value)
+    raise BuildError(f"{CORE_DIR / '__init__.py'} has no __version__ = \"...\" line")
 
 
 def wheel_name(version: str) -> str:
@@ -142,13 +148,26 @@ def build_core_wheel(version: str) -> bytes:
     return buf.getvalue()
 
 
+#: The lines of the source manifest the build writes its generated fields at.
+_VERSION_MARK = re.compile(r"(?m)^# version: written here by tools/build_extension\.py.*\n")
+_WHEELS_MARK = re.compile(r"(?m)^# wheels: written here by tools/build_extension\.py.*\n(?:#.*\n)*")
+
+
 def read_manifest() -> dict:
+    """The source manifest, which leaves ``version``, ``wheels`` and ``platforms`` to the
+    build (:func:`manifest_text`)."""
     path = ADDON_DIR / "blender_manifest.toml"
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            manifest = tomllib.load(fh)
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise BuildError(f"cannot read {path}: {exc}") from exc
+    for key in ("version", "wheels", "platforms"):
+        if key in manifest:
+            raise BuildError(f"{path} sets {key}: the build writes it (the version from "
+                             f"blender_phong/__init__.py, the wheels it packs, each --platform "
+                             f"zip's platform): remove it")
+    return manifest
 
 
 def wheel_cache() -> Path:
@@ -195,27 +214,32 @@ def accel_wheels(platform: str, python: str) -> list[Path]:
     return wheels
 
 
-def platform_manifest(text: str, platform: str, wheels: list[str]) -> str:
-    """``blender_manifest.toml``'s text for one platform's zip: its ``wheels`` list replaced by
-    ``wheels`` (paths inside the zip) and ``platforms = [platform]`` after it."""
+def manifest_text(text: str, version: str, wheels: list[str], platform: str | None = None) -> str:
+    """``blender_manifest.toml``'s text for a zip: the source's ``text`` with ``version``, the
+    ``wheels`` it carries (paths inside the zip) and, for one platform's zip,
+    ``platforms = [platform]`` written at the source's marked lines."""
     listed = "".join(f'  "./{w}",\n' for w in wheels)
-    out, n = re.subn(r"(?m)^wheels = \[\n(?:  \"[^\"]*\",\n)*\]\n",
-                     lambda _: f"wheels = [\n{listed}]\n\nplatforms = [\"{platform}\"]\n", text)
-    if n != 1:
-        raise BuildError("blender_manifest.toml's wheels list is not in the form "
-                         "'wheels = [\\n  \"./wheels/...\",\\n]': the build cannot extend it")
+    block = f"wheels = [\n{listed}]\n"
+    if platform is not None:
+        block += f'\nplatforms = ["{platform}"]\n'
+    out, n = _VERSION_MARK.subn(lambda _: f'version = "{version}"\n', text)
+    out, m = _WHEELS_MARK.subn(lambda found: found[0] + block, out)
+    if (n, m) != (1, 1):
+        raise BuildError("blender_manifest.toml has lost the '# version: written here by "
+                         "tools/build_extension.py' or '# wheels: ...' line: the build writes "
+                         "those fields there")
     return out
 
 
-def _write_zip(target: Path, manifest_text: str | None, wheels: list[tuple[str, bytes]]) -> None:
+def _write_zip(target: Path, manifest: str, wheels: list[tuple[str, bytes]]) -> None:
     with zipfile.ZipFile(target, "w") as zf:
         for path in _files(ADDON_DIR):
             rel = path.relative_to(ADDON_DIR).as_posix()
             if rel.startswith("wheels/"):
                 continue  # only the wheels of this build travel
             data = path.read_bytes()
-            if rel == "blender_manifest.toml" and manifest_text is not None:
-                data = manifest_text.encode()
+            if rel == "blender_manifest.toml":
+                data = manifest.encode()
             _write(zf, rel, data)
         for arcname, data in wheels:
             _write(zf, arcname, data)
@@ -235,13 +259,6 @@ def build_extensions(output_dir: Path, platforms: list[str] | tuple[str, ...] = 
     manifest = read_manifest()
     version = core_version()
     wheel_arc = f"wheels/{wheel_name(version)}"
-    listed = [w.removeprefix("./") for w in manifest.get("wheels", [])]
-    if listed != [wheel_arc]:
-        raise BuildError(f"blender_manifest.toml lists wheels {listed}, but the build makes "
-                         f"['{wheel_arc}']: set wheels = [\"./{wheel_arc}\"]")
-    if "platforms" in manifest:
-        raise BuildError("blender_manifest.toml sets platforms: the portable zip runs "
-                         "anywhere, and each --platform zip gets its own")
     for name in platforms:
         if name not in PLATFORMS:
             raise BuildError(f"unknown platform {name!r}: one of {', '.join(PLATFORMS)}")
@@ -250,16 +267,16 @@ def build_extensions(output_dir: Path, platforms: list[str] | tuple[str, ...] = 
             raise BuildError(f"unsupported Python {python!r}: one of {', '.join(PYTHONS)}")
     wheel = build_core_wheel(version)
     output_dir.mkdir(parents=True, exist_ok=True)
-    base = f"{manifest['id']}-{manifest['version']}"
+    base = f"{manifest['id']}-{version}"
     targets = [output_dir / f"{base}.zip"]
-    _write_zip(targets[0], None, [(wheel_arc, wheel)])
     text = (ADDON_DIR / "blender_manifest.toml").read_text()
+    _write_zip(targets[0], manifest_text(text, version, [wheel_arc]), [(wheel_arc, wheel)])
     for name in platforms:
         extra = [path for python in pythons if python in PLATFORMS[name][1]
                  for path in accel_wheels(name, python)]
         arcs = [wheel_arc] + [f"wheels/{p.name}" for p in extra]
         target = output_dir / f"{base}-{name.replace('-', '_')}.zip"
-        _write_zip(target, platform_manifest(text, name, arcs),
+        _write_zip(target, manifest_text(text, version, arcs, name),
                    [(wheel_arc, wheel)] + [(f"wheels/{p.name}", p.read_bytes()) for p in extra])
         targets.append(target)
     return targets

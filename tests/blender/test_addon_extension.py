@@ -31,9 +31,30 @@ def test_manifest_fields():
     assert m["license"] == ["SPDX:GPL-3.0-or-later"]
     assert m["permissions"]["files"].startswith("Writes study renders")
     assert len(m["permissions"]["files"]) <= 64  # Blender's validator limit
-    with open(ROOT / "pyproject.toml", "rb") as fh:
-        version = tomllib.load(fh)["project"]["version"]
-    assert m["wheels"] == [f"./wheels/blender_phong-{version}-py3-none-any.whl"]
+    # the version has one home (blender_phong.__version__): the build writes it and the
+    # wheel's name into the zip's manifest, and the package's metadata reads it too
+    assert "version" not in m and "wheels" not in m
+    import importlib.metadata
+
+    import blender_phong
+
+    version = blender_phong.__version__
+    assert importlib.metadata.version("blender_phong") == version
+
+
+def test_the_built_manifest_carries_the_one_version(tmp_path):
+    import blender_phong
+    from tools import build_extension
+
+    version = blender_phong.__version__
+    target = build_extension.build_extension(tmp_path)
+    assert target.name == f"phong_study-{version}.zip"
+    with zipfile.ZipFile(target) as zf:
+        m = tomllib.loads(zf.read("blender_manifest.toml").decode())
+        assert m["version"] == version
+        assert m["wheels"] == [f"./wheels/blender_phong-{version}-py3-none-any.whl"]
+        assert zf.namelist().count(m["wheels"][0].removeprefix("./")) == 1
+    assert "platforms" not in m
 
 
 @pytest.mark.blender  # Blender's validator comes with the bpy wheel
