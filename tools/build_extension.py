@@ -7,7 +7,8 @@
 What goes in:
 - the add-on folder ``addon/`` at the zip's root (``blender_manifest.toml`` next to
   ``__init__.py``), without caches;
-- ``wheels/blender_phong-<version>-py3-none-any.whl``, the pure evaluator, built here;
+- ``wheels/blender_phong-<version>-py3-none-any.whl``, the pure evaluator, built here by
+  setuptools' PEP 517 backend from the core's folder alone;
 - with ``--platform``: one zip per platform (as ``blender --command extension build
   --split-platforms`` makes them: ``platforms = [that one]`` in its manifest), which also carries
   numba's and llvmlite's wheels for that platform and each Python in ``PYTHONS`` (the Pythons
@@ -18,10 +19,11 @@ What goes in:
   (``$PHONG_STUDY_WHEEL_CACHE``, default ``~/.cache/phong-study/extension-wheels``), downloaded
   once per machine; a build that cannot reach PyPI stops with one line saying so.
 
-Why build the wheel by hand rather than with pip: the project's pyproject also packages the
-add-on as ``phong_study`` (for the bpy wheel), which must not travel twice. And the wheel carries
-no ``Requires-Dist``: Blender unpacks extension wheels without resolving dependencies, and the
-two ``blender_phong`` needs (numpy, OpenImageIO) ship with Blender itself.
+Why the wheel has a pyproject of its own (``CORE_PYPROJECT``) rather than the repository's: that
+one also packages the add-on as ``phong_study`` (for the bpy wheel), the command line and the
+bench, none of which may travel in the wheel. And the wheel carries no ``Requires-Dist``: Blender
+unpacks extension wheels without resolving dependencies, and the two ``blender_phong`` needs
+(numpy, OpenImageIO) ship with Blender itself.
 
 After writing, the zip is checked with Blender's own validator (``blender_ext.py validate`` from
 the bpy wheel's bundled add-on ``bl_pkg``) when it can be found. Exit 0 on success, 2 with one
@@ -32,16 +34,15 @@ from __future__ import annotations
 
 import argparse
 import ast
-import base64
 import glob
-import hashlib
 import importlib.util
-import io
+import json
 import os
 import re
 import shutil
 import subprocess
 import sys
+import tempfile
 import tomllib
 import zipfile
 from pathlib import Path
@@ -112,40 +113,69 @@ def wheel_name(version: str) -> str:
     return f"{CORE_NAME}-{version}-py3-none-any.whl"
 
 
+#: The core's own pyproject, for the wheel the extension carries: the core alone (the
+#: repository's pyproject also packages the add-on, the command line and the bench), and no
+#: dependencies: Blender unpacks extension wheels without resolving them, and the two the core
+#: needs (numpy, OpenImageIO) ship with Blender itself.
+CORE_PYPROJECT = """\
+[build-system]
+requires = ["setuptools>=77"]
+build-backend = "setuptools.build_meta"
+
+[project]
+name = "{name}"
+version = "{version}"
+description = "Phong Study's standalone evaluator of the Phong lighting model"
+requires-python = ">=3.11"
+license = "GPL-3.0-or-later"
+
+[tool.setuptools]
+packages = ["{name}"]
+include-package-data = false
+
+[tool.setuptools.package-data]
+{name} = {data}
+"""
+
+#: Builds a wheel with the PEP 517 backend named above, in this Python (no isolated build
+#: environment, so the build needs no network): ``python -c BUILD OUT_DIR``.
+_BUILD = ("import sys\n"
+          "from setuptools import build_meta\n"
+          "print(build_meta.build_wheel(sys.argv[1]))\n")
+
+#: Every file's date in the wheel (1980-01-01, zip's epoch): two builds are byte-identical.
+_SOURCE_DATE_EPOCH = "315532800"
+
+
 def build_core_wheel(version: str) -> bytes:
-    """The pure-Python wheel of ``blender_phong`` (PEP 427 layout, RECORD with hashes)."""
-    dist_info = f"{CORE_NAME}-{version}.dist-info"
-    entries: list[tuple[str, bytes]] = []
-    for path in _files(CORE_DIR):
-        entries.append((f"{CORE_NAME}/{path.relative_to(CORE_DIR).as_posix()}",
-                        path.read_bytes()))
-    metadata = (
-        "Metadata-Version: 2.1\n"
-        f"Name: {CORE_NAME}\n"
-        f"Version: {version}\n"
-        "Summary: Phong Study's standalone evaluator of the Phong lighting model\n"
-        "License: GPL-3.0-or-later\n"
-        "Requires-Python: >=3.11\n"
-    ).encode()
-    wheel = (
-        b"Wheel-Version: 1.0\n"
-        b"Generator: phong_study tools/build_extension.py\n"
-        b"Root-Is-Purelib: true\n"
-        b"Tag: py3-none-any\n"
-    )
-    entries.append((f"{dist_info}/METADATA", metadata))
-    entries.append((f"{dist_info}/WHEEL", wheel))
-    record = io.StringIO()
-    for arcname, data in entries:
-        digest = base64.urlsafe_b64encode(hashlib.sha256(data).digest()).rstrip(b"=").decode()
-        record.write(f"{arcname},sha256={digest},{len(data)}\n")
-    record.write(f"{dist_info}/RECORD,,\n")
-    entries.append((f"{dist_info}/RECORD", record.getvalue().encode()))
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w") as zf:
-        for arcname, data in entries:
-            _write(zf, arcname, data)
-    return buf.getvalue()
+    """The pure-Python wheel of ``blender_phong``, built by setuptools' PEP 517 backend from a
+    copy of the core's folder and :data:`CORE_PYPROJECT` (every file of the folder but
+    caches, the same files whoever builds; dates fixed by ``SOURCE_DATE_EPOCH``)."""
+    files = _files(CORE_DIR)
+    data = sorted({p.relative_to(CORE_DIR).parent.as_posix() + "/*" for p in files
+                   if p.suffix != ".py" and p.parent != CORE_DIR} |
+                  {p.name for p in files if p.suffix != ".py" and p.parent == CORE_DIR})
+    with tempfile.TemporaryDirectory(prefix="phong-study-wheel-") as tmp:
+        source, out = Path(tmp) / "source", Path(tmp) / "out"
+        for path in files:
+            target = source / CORE_NAME / path.relative_to(CORE_DIR)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(path.read_bytes())
+        (source / "pyproject.toml").write_text(CORE_PYPROJECT.format(
+            name=CORE_NAME, version=version, data=json.dumps(data)))
+        out.mkdir()
+        env = {**os.environ, "SOURCE_DATE_EPOCH": _SOURCE_DATE_EPOCH}
+        proc = subprocess.run([sys.executable, "-c", _BUILD, str(out)], cwd=source, env=env,
+                              capture_output=True, text=True)
+        if proc.returncode != 0:
+            lines = [s for s in (proc.stderr + proc.stdout).strip().splitlines() if s.strip()]
+            raise BuildError(f"setuptools could not build the {CORE_NAME} wheel "
+                             f"({lines[-1] if lines else 'no output'}): it needs setuptools>=77 "
+                             f"in {sys.executable} (`pip install -e .[test]`)")
+        built = out / proc.stdout.strip().splitlines()[-1]
+        if built.name != wheel_name(version):
+            raise BuildError(f"setuptools built {built.name}, expected {wheel_name(version)}")
+        return built.read_bytes()
 
 
 #: The lines of the source manifest the build writes its generated fields at.
