@@ -36,8 +36,8 @@ DEFAULT_ROOT = Path(os.environ.get("PHONG_BLENDER_ROOT")
 BASE_ENV = {"PATH": "/usr/local/bin:/usr/bin:/bin", "HOME": "/root", "LANG": "C.UTF-8",
             "LC_ALL": "C.UTF-8", "TERM": "dumb"}
 #: Project files copied into a work folder (what the tests and demos need, not the venvs).
-PROJECT_FILES = ("addon", "blender_phong", "benchmarks", "demo_scenes", "tests", "tools",
-                 "pyproject.toml")
+PROJECT_FILES = ("addon", "blender_phong", "phong_cli", "benchmarks", "demo_scenes", "tests",
+                 "tools", "pyproject.toml")
 
 
 class RealBlenderError(RuntimeError):
