@@ -23,6 +23,10 @@ class Parser(argparse.ArgumentParser):
     """argparse prints a usage block and exits on a bad argument; every other bad input is one
     line, so its errors surface as :class:`CLIError` for the entry point to report."""
 
+    #: the subcommands' names, in the order of ``--help`` (set by the builder of a parser
+    #: with subcommands, ``cli.build_parser``)
+    commands: list[str]
+
     def error(self, message):
         raise CLIError(f"{message} (see `{self.prog} --help`)")
 

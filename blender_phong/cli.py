@@ -27,6 +27,7 @@ import sys
 import tempfile
 import time
 import traceback
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -59,7 +60,8 @@ def _handled_errors(extra=()):
     return tuple(types)
 
 
-def main(argv=None, verbs=None, handled=()):
+def main(argv: Sequence[str] | None = None, verbs: Sequence[Callable] | None = None,
+         handled: tuple[type[BaseException], ...] = ()) -> int:
     """Run the CLI; returns the exit code (the console script passes it to sys.exit).
 
     verbs : the functions that add the subcommands, in the order of ``--help`` (default
@@ -155,7 +157,7 @@ def _internal_error(exc):
 # the parser
 
 
-def build_parser(verbs=None):
+def build_parser(verbs: Sequence[Callable] | None = None) -> Parser:
     """The parser with the subcommands ``verbs`` add (default :data:`VERBS`); its
     ``commands`` are their names, in order."""
     p = Parser(prog=PROG, description="Phong Study: evaluate the lecture's Phong model and "

@@ -21,7 +21,7 @@ from . import demos, handout, render
 from .blender_runner import BlenderFailed, BlenderNotFound
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     """Run ``blender-phong``; returns the exit code (the console script passes it to
     sys.exit)."""
     return core.main(argv, verbs=VERBS, handled=(BlenderNotFound, BlenderFailed))
