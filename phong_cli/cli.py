@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import sys
+from collections.abc import Sequence
 
 from blender_phong import children, grade_cli
 from blender_phong import cli as core

@@ -29,7 +29,8 @@ def offences(folder: Path) -> list[str]:
     """``path:line: what`` for every forbidden name in the text files under ``folder``."""
     found = []
     for path in sorted(folder.rglob("*")):
-        if not path.is_file() or path.suffix in (".pyc", ".pyo"):
+        # bytecode (and the temporary files Python writes it through) is not source
+        if not path.is_file() or "__pycache__" in path.parts or path.suffix in (".pyc", ".pyo"):
             continue
         text = path.read_text(encoding="utf-8")
         for what, pattern in FORBIDDEN.items():
