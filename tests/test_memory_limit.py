@@ -1,7 +1,7 @@
 """The property tests' memory limit (tests/memory_limit.py, put on every @given test by
 tests/conftest.py): a runaway allocation fails its own test, with its example, or is refused
 by the command line in one line, instead of growing the process until the OOM killer ends
-the run (issue 16 §6)."""
+the run (docs/bad-input.md#property-based-tests-hypothesis)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from memory_limit import PROPERTY_TEST_MEMORY, address_space, limited
 from study_scenes import study_scene
 
-from blender_phong import cli
+from phong_cli import cli
 
 pytestmark = pytest.mark.skipif(address_space() is None,
                                 reason="no /proc/self/status: the limit cannot be set")

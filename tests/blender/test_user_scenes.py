@@ -1,7 +1,7 @@
-"""Users' own scenes (issue 16): every scene of the catalogue (tests/user_scenes.py) rendered with
-``blender-phong render`` either PASSes ``blender-phong verify`` or is refused with its named
-reason (exit 2, one line); a combination of render settings toggled on the base scene
-(hypothesis) does the same, never a FAIL; and deliberately wrong renders still FAIL.
+"""Users' own scenes (docs/scenes.md): every scene of the catalogue (tests/user_scenes.py) rendered
+with ``blender-phong render`` either PASSes ``blender-phong verify`` or is refused with its named
+reason (exit 2, one line); a combination of render settings toggled on the base scene (hypothesis)
+does the same, never a FAIL; and deliberately wrong renders still FAIL.
 
 Every render is a real ``blender-phong render`` child process (bpy wheel), every verdict the real
 evaluator. docs/scenes.md has the table of what the study follows, neutralises and refuses.
@@ -19,7 +19,7 @@ from console import console_script
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from blender_phong import blender_runner
+from phong_cli import blender_runner
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import user_scenes  # noqa: E402  -- tests/user_scenes.py, without bpy here

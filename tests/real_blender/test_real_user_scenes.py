@@ -1,4 +1,4 @@
-"""Users' own scenes (issue 16) in the real Blender: a few scenes of the catalogue
+"""Users' own scenes (docs/scenes.md) in the real Blender: a few scenes of the catalogue
 (tests/user_scenes.py) built by the real Blender, rendered with ``blender-phong render
 --blender`` and verified; and the same scene through the add-on's operators in that Blender (the
 GUI's Apply Study and Render Study, run headless with the installed extension): the same
@@ -22,7 +22,7 @@ SCENES = ("excluded_collection", "holdout_object", "border_crop", "collection_in
 
 def cli(real, *args, timeout=900):
     project = real.path(real.project)
-    return real.rb.run(["python3", "-m", "blender_phong.cli", *args],
+    return real.rb.run(["python3", "-m", "phong_cli", *args],
                        env={"PYTHONPATH": project, "PYTHONNOUSERSITE": "1"}, cwd=project,
                        timeout=timeout)
 
