@@ -53,7 +53,7 @@ def sphere_scene(triangles, width, height, lights, mode):
 def run_case(case):
     """In the child: build, evaluate (best of ``repeat``), report JSON on stdout."""
     os.environ["PHONG_STUDY_ACCEL"] = case.get("accel", "auto")
-    from blender_phong import accel, evaluate
+    from blender_phong import evaluate
 
     # load (or first compile) the kernels outside the timing: a process pays that once
     evaluate.evaluate(sphere_scene(200, 32, 24, 1, case["mode"]))
@@ -64,13 +64,14 @@ def run_case(case):
         t0 = time.perf_counter()
         run = evaluate.evaluate(sc)
         took = time.perf_counter() - t0
+        path = run.evaluator
         if took < best:             # keep the best run's figures, not the run: peak memory is
             best = took             # one evaluation's, as a user's process holds one
             stats = dict(covered=int(run.coverage.sum()), raster=run.timings["raster"],
                          shading=run.timings["shading"])
         del run
     out = dict(case, seconds=best, triangles_actual=int(len(sc.objects[0].triangles)),
-               path=accel.status(), **stats,
+               path=path, **stats,
                peak_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
     print(json.dumps(out))
 
@@ -146,7 +147,7 @@ def main(argv=None):
         return 0
 
     print(machine(), f"threads {threads()}, load {load()}")
-    print("paths: numba (blender_phong.accel, the optional `fast` extra) and numpy; growth "
+    print("paths: numba (blender_phong.backend, the optional `fast` extra) and numpy; growth "
           "tables on the first")
     headline = dict(width=1920, height=1080, triangles=100_000, lights=4, mode="phong")
     cases = [headline]

@@ -36,7 +36,7 @@ def main(argv=None):
                    help="grade this many submissions at once (threads sharing the handout)")
     p.add_argument("--plot", metavar="PNG", help="write the per-submission times as a figure")
     args = p.parse_args(argv)
-    from blender_phong import accel, demo, diagnosis, grading, handout, imageio
+    from blender_phong import demo, diagnosis, grading, handout, imageio
     from blender_phong.evaluate import evaluate
 
     work = Path(tempfile.mkdtemp(prefix="bench-grading-"))
@@ -45,7 +45,8 @@ def main(argv=None):
                           reference=False)
     # the submissions, made before the clock starts (a fresh handout object makes them)
     maker = handout.load_handout(folder)
-    correct = evaluate(maker.scene).image
+    reference = evaluate(maker.scene)
+    correct = reference.image
     # the mistakes this scene shows (an invisible one, specular-unlit here, passes rightly)
     models = [m for m in diagnosis.CATALOGUE if (m.applies is None or m.applies(maker.scene))
               and abs(diagnosis.expected(maker, m).image - correct).max() > 0.01]
@@ -118,7 +119,7 @@ def main(argv=None):
                       "pass_mean_s": round(sum(passes) / max(len(passes), 1), 3),
                       "wrong_diagnoses": len(wrong), "workers": args.workers,
                       "cpus": os.cpu_count(),
-                      "loadavg": [round(x, 2) for x in load], "accel": accel.status(),
+                      "loadavg": [round(x, 2) for x in load], "accel": reference.evaluator,
                       "python": sys.version.split()[0], "machine": platform.machine()}))
     if args.plot:
         _plot(args.plot, rows, total, cpu, w, hgt)

@@ -22,23 +22,20 @@ from blender_phong.scene import Scene
 CHILD = r"""
 import json, sys, time
 t0 = time.perf_counter()
-from blender_phong import accel, demo, evaluate
+from blender_phong import demo, evaluate
 from blender_phong.scene import Scene
 sc = Scene.load(sys.argv[1])
 imported = time.perf_counter() - t0
 t = time.perf_counter()
-evaluate.evaluate(demo.build("ellipsoid", (32, 24)))
-if accel.mode() == "numba":
-    accel._load()
-    evaluate.evaluate(demo.build("ellipsoid", (32, 24)))
-startup = time.perf_counter() - t
+evaluate.evaluate(demo.build("ellipsoid", (32, 24)))   # the path's start-up: numba loads
+startup = time.perf_counter() - t                       # (and compiles) on the first call
 times = []
 for _ in range(int(sys.argv[2])):
     t = time.perf_counter()
-    evaluate.evaluate(sc)
+    ev = evaluate.evaluate(sc)
     times.append(time.perf_counter() - t)
 import numpy
-print(json.dumps({"path": accel.status(), "times": times, "imported": imported,
+print(json.dumps({"path": ev.evaluator, "times": times, "imported": imported,
                   "startup": startup, "python": sys.version.split()[0],
                   "numpy": numpy.__version__, "executable": sys.executable}))
 """

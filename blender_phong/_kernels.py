@@ -1,6 +1,6 @@
-"""The compiled kernels behind :mod:`blender_phong.accel` (imported only when numba is).
+"""The compiled kernels of ``backend.NumbaBackend`` (imported only when numba is).
 
-Each mirrors a numpy function of the evaluator operation for operation (see accel's
+Each mirrors a numpy function of the evaluator operation for operation (see backend's
 docstring); numba does not contract a * b + c into a fused multiply-add without fastmath, so
 the results are the numpy path's, bit for bit, wherever the order of operations is the same.
 """
@@ -25,13 +25,13 @@ jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
 @numba.njit(inline="always")
 def _depth(key, persp):
-    """raster._key_to_depth of one finite key."""
+    """edge_functions.key_to_depth of one finite key."""
     return -1.0 / key if persp else key
 
 
 @numba.njit(inline="always")
 def _tie(key, zk, persp, depth_tie):
-    """A hit at ``key`` ties in depth with the nearest robust hit ``zk`` (raster._finish)."""
+    """A hit at ``key`` ties in depth with the nearest robust hit ``zk`` (raster._depth_ties)."""
     return _depth(key, persp) <= _depth(zk, persp) + depth_tie
 
 
@@ -58,7 +58,7 @@ def _sweep(stage, coef, ids, i0, j0, bw, bh, width, height, row0, ox, oy, key_lo
             jy = j0[s] + r
             y = jy + oy
             base = (height - 1 - row0 - jy) * width
-            # raster._Tiler.tile's plane(k): (c_k x) + (c_k+1 y + c_k+2), in that order
+            # tiles.Tiler.tile's plane(k): (c_k x) + (c_k+1 y + c_k+2), in that order
             e0 = c[1] * y + c[2]
             e1 = c[4] * y + c[5]
             e2 = c[7] * y + c[8]
@@ -109,7 +109,7 @@ def _sweep(stage, coef, ids, i0, j0, bw, bh, width, height, row0, ox, oy, key_lo
 @jit
 def raster_strip(coef, ids, i0, j0, bw, bh, width, height, row0, ox, oy, key_lo, key_hi,
                  uncertainty, widest, persp, open_edges, depth_tie, zkey, winner):
-    """raster._Tiler.tile over every triangle of one strip, in the given order.
+    """tiles.Tiler.tile over every triangle of one strip, in the given order.
 
     zkey, winner : (npix,) the strip's z-buffer of robust hits, updated in place
     returns : the band pairs (pixel, triangle, key, hit, open) and the robust hits within
@@ -131,7 +131,7 @@ def raster_strip(coef, ids, i0, j0, bw, bh, width, height, row0, ox, oy, key_lo,
 
 @jit
 def hits(weights, world, tri, pix, width, height, ox, oy):
-    """raster._barycentric then raster._mix: (barycentric (k, 3), position (k, 3))."""
+    """edge_functions.barycentric then edge_functions.mix: (barycentric (k, 3), position (k, 3))."""
     k = len(tri)
     b = np.zeros((k, 3))
     p = np.zeros((k, 3))
@@ -252,9 +252,9 @@ def phong_pixels(tri, bary, points, corner_normal, face_normal, persp, eye_at, v
                  k_a, k_d, k_s, exponent, blinn, sun, spot, position, direction, radiance,
                  attenuation, spot_cos, spot_smooth, want_ties, cam, eps, ambient, diffuse,
                  specular, n_out, e_out, tied):
-    """shading.phong_normals then lighting.shade (unit=True, no flips) for one material's
+    """hit_vectors.phong_normals then lighting.shade (unit=True, no flips) for one material's
     per-pixel hits: terms into ambient, diffuse, specular (k, 3), shading normals and eye
-    vectors into n_out, e_out (k, 3); with want_ties, shading.terminator_ties into tied
+    vectors into n_out, e_out (k, 3); with want_ties, hit_vectors.terminator_ties into tied
     (k, lights) (cam: the camera's largest coordinate, at least 1; eps: its ulps)."""
     for i in range(len(tri)):
         t = tri[i]
@@ -264,7 +264,7 @@ def phong_pixels(tri, bary, points, corner_normal, face_normal, persp, eye_at, v
         ny = b0 * cn[0, 1] + b1 * cn[1, 1] + b2 * cn[2, 1]
         nz = b0 * cn[0, 2] + b1 * cn[1, 2] + b2 * cn[2, 2]
         fx, fy, fz = face_normal[t, 0], face_normal[t, 1], face_normal[t, 2]
-        if nx * nx + ny * ny + nz * nz < DEGENERATE_NORMAL_SQ:       # shading._fallback
+        if nx * nx + ny * ny + nz * nz < DEGENERATE_NORMAL_SQ:       # hit_vectors._fallback
             nx, ny, nz = fx, fy, fz
         else:
             nx, ny, nz = _unit(nx, ny, nz)
@@ -342,9 +342,10 @@ def shade_unit(points, n, e, k_a, k_d, k_s, exponent, blinn, sun, spot, position
 
 @jit
 def bounds(cam, persp, ux, u0, uy, v0, near, far, xmin, xmax, ymin, ymax, valid):
-    """raster._bounds per triangle: the screen box of each triangle (m, 3, 3 camera-space
-    corners) clipped to near ≤ depth ≤ far, into xmin … ymax (m,), and whether anything is
-    left (valid (m,)). The same points, the same projections; min and max are exact."""
+    """edge_functions.clipped_boxes per triangle: the screen box of each triangle (m, 3, 3
+    camera-space corners) clipped to near ≤ depth ≤ far, into xmin … ymax (m,), and whether
+    anything is left (valid (m,)). The same points, the same projections; min and max are
+    exact."""
     for m in range(len(cam)):
         lo_x, hi_x, lo_y, hi_y = np.inf, -np.inf, np.inf, -np.inf
         found = False

@@ -319,11 +319,10 @@ def _compare_and_report(args, render, scene, render_path, scene_path, report_dir
     with _progress(args, "evaluating") as bar:
         metrics, evaluation, writer = judge_render(render_path, scene, tol, report_dir,
                                                    progress=bar)
-    from .accel import status  # which path evaluated: the report says (docs/performance.md)
-
+    # which backend evaluated, and why: the report says (docs/performance.md)
     doc = cmp.report(metrics, render_path=render_path, scene_path=scene_path,
                      evaluation=evaluation, engine=scene.render.engine,
-                     extra={**(extra or {}), "evaluator": status()})
+                     extra={**(extra or {}), "evaluator": evaluation.evaluator})
     if render.srgb_decoded:
         doc["note"] = "the render was an 8-bit display image, decoded from sRGB to linear"
     if writer is not None:

@@ -24,7 +24,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import accel, lighting, limits, raster, shading, transform
+from . import backend as backends
+from . import lighting, limits, raster, shading, transform
+from .candidate_kinds import CandidateKind
 from .raster import threads
 
 
@@ -32,11 +34,10 @@ class ResolutionTooLarge(MemoryError):
     """The evaluation would need more than ``limits.MEMORY_CAP``; the message says how much."""
 
 
-#: Candidate kinds (``Candidates.kind``): the raster's (BAND, BEHIND, DEPTH) and these.
-BAND, BEHIND, DEPTH = raster.BAND, raster.BEHIND, raster.DEPTH
-TIE, RANGE, ENVELOPE = 3, 4, 5
-KIND_NAMES = {BAND: "edge band", BEHIND: "behind a silhouette", TIE: "terminator tie",
-              RANGE: "float32 range", ENVELOPE: "filter envelope", DEPTH: "depth tie"}
+#: Candidate kinds (``Candidates.kind``), one home: ``candidate_kinds.CandidateKind``.
+BAND, BEHIND, DEPTH = CandidateKind.BAND, CandidateKind.BEHIND, CandidateKind.DEPTH
+TIE, RANGE, ENVELOPE = CandidateKind.TIE, CandidateKind.RANGE, CandidateKind.ENVELOPE
+KIND_NAMES = {kind: kind.label for kind in CandidateKind}
 TERM_NAMES = ("image", "ambient", "diffuse", "specular")
 
 
@@ -130,6 +131,12 @@ class Evaluation:
     evaluations: dict = field(default_factory=dict)
     context: tuple = field(default=None, repr=False, compare=False)
     row0: int = 0
+    backend: backends.Backend = field(default=backends.NUMPY, repr=False, compare=False)
+
+    @property
+    def evaluator(self):
+        """One line for reports: which backend evaluated, and why (``backend.choose``)."""
+        return self.backend.description
 
     def float32_ranges(self, pixels):
         """RANGE candidates at flat image ``pixels``: every triangle candidate there (the
@@ -157,9 +164,10 @@ class Evaluation:
             return Candidates.empty()
         base = self.row0 * np.asarray(self.triangle).shape[1]   # the image's flat indices
         bary, position = raster.hits_at(scene.camera, geom.soup, tri, pix + base, (0.5, 0.5))
-        got = shading.shade_hits(scene, geom, tri, bary, position, lights, variants=False)
+        got = shading.shade_hits(scene, geom, tri, bary, position, lights, variants=False,
+                                 backend=self.backend)
         rows = _rows(pix + base, got.terms, tri, RANGE)
-        _add_range(scene, geom, lights, rows, position, (0.5, 0.5))
+        _add_range(scene, geom, lights, rows, position, (0.5, 0.5), self.backend)
         rows.pixel = rows.pixel - base
         return rows
 
@@ -244,7 +252,7 @@ def _in_order(work, items, workers):
             yield result
 
 
-def _pass_strips(scene, geom, lights, offset, progress=None, workers=None):
+def _pass_strips(scene, geom, lights, offset, progress=None, workers=None, backend=None):
     """Rasterise and shade one sample offset strip by strip (:class:`_Strip`, top to bottom),
     with every candidate a correct renderer may show there (the nearest hit's tie variants,
     the band triangles, what lies behind open edges, depth ties): memory stays bounded by a
@@ -252,7 +260,7 @@ def _pass_strips(scene, geom, lights, offset, progress=None, workers=None):
     Yields the set-up's seconds first, then the strips."""
     workers = threads() if workers is None else workers
     t0 = time.perf_counter()
-    v = raster.view(scene.camera, geom.soup, offset, workers)
+    v = raster.view(scene.camera, geom.soup, offset, workers, backend)
     yield time.perf_counter() - t0
     w = v.width
     rows = raster.strips(v)
@@ -263,7 +271,8 @@ def _pass_strips(scene, geom, lights, offset, progress=None, workers=None):
         t0 = time.perf_counter()
         rast = raster.rasterize_rows(v, r0, r1)
         t1 = time.perf_counter()
-        terms, total, ties, parts, counts = _shade_strip(scene, geom, lights, rast, r0 * w)
+        terms, total, ties, parts, counts = _shade_strip(scene, geom, lights, rast, r0 * w,
+                                                         v.backend)
         if progress is not None:
             with lock:
                 done[0] += 1
@@ -274,7 +283,7 @@ def _pass_strips(scene, geom, lights, offset, progress=None, workers=None):
     yield from _in_order(strip, rows, workers)
 
 
-def _sample_pass(scene, geom, lights, offset, progress=None, workers=None):
+def _sample_pass(scene, geom, lights, offset, progress=None, workers=None, backend=None):
     """One sample pass as whole-image arrays (:class:`_Pass`): :func:`_pass_strips` put
     together (the anti-aliased evaluation's windows need the whole pass)."""
     w, h = transform.image_size(scene.camera)
@@ -285,7 +294,7 @@ def _sample_pass(scene, geom, lights, offset, progress=None, workers=None):
     ties = np.zeros(h * w, dtype=bool)
     counts = {"triangles": 0, "corners": 0, "pixels": 0}
     parts, t_raster, t_shading = [], 0.0, 0.0
-    stream = _pass_strips(scene, geom, lights, offset, progress, workers)
+    stream = _pass_strips(scene, geom, lights, offset, progress, workers, backend)
     t_raster = next(stream)
     for s in stream:
         a, b = s.r0 * w, s.r1 * w
@@ -302,26 +311,20 @@ def _sample_pass(scene, geom, lights, offset, progress=None, workers=None):
                  t_raster, t_shading)
 
 
-def _shade_strip(scene, geom, lights, rast, base):
+def _shade_strip(scene, geom, lights, rast, base, backend):
     """Shade one strip's raster (its pixels start at flat image index ``base``): (terms,
     total, ties) of its own pixels, (candidate parts, counts)."""
     tri_img = rast.triangle.reshape(-1)
     covered = rast.hit_pixel
     tri = tri_img[covered]
-    got = shading.shade_hits(scene, geom, tri, rast.hit_barycentric, rast.hit_position, lights)
+    got = shading.shade_hits(scene, geom, tri, rast.hit_barycentric, rast.hit_position, lights,
+                             backend=backend)
     n = len(tri_img)
     terms = lighting.Terms(*(np.zeros((n, 3)) for _ in range(3)))
     total = np.empty((n, 3))
     ties = np.zeros(n, dtype=bool)
     total[:] = scene.render.background
-    if accel.enabled():
-        accel.scatter(covered, got.terms, terms, total)
-    else:
-        for name in ("ambient", "diffuse", "specular"):
-            getattr(terms, name)[covered] = getattr(got.terms, name)
-        colour = np.add(got.terms.ambient, got.terms.diffuse)
-        colour += got.terms.specular
-        total[covered] = colour
+    backend.scatter(covered, got.terms, terms, total)
     ties[covered] = got.ties
     at = covered + base
     parts = [_rows(at[got.variant_of], got.variants, tri[got.variant_of], TIE)]
@@ -329,7 +332,7 @@ def _shade_strip(scene, geom, lights, rast, base):
     hit = np.flatnonzero(extra.triangle >= 0)
     if len(hit):
         other = shading.shade_hits(scene, geom, extra.triangle[hit], extra.barycentric[hit],
-                                   extra.position[hit], lights)
+                                   extra.position[hit], lights, backend=backend)
         parts.append(_rows(extra.pixel[hit], other.terms, extra.triangle[hit],
                            extra.kind[hit]))
         v = other.variant_of
@@ -357,7 +360,7 @@ _OCTAGON = np.array([(math.cos(a), math.sin(a)) for a in np.arange(8) * math.pi 
     / math.cos(math.pi / 8)
 
 
-def _add_range(scene, geom, lights, rows, position, offset):
+def _add_range(scene, geom, lights, rows, position, offset, backend):
     """Give ``rows`` (Candidates of triangles) the range of their colour over the disc of
     their hit's float32 uncertainty (in place)."""
     radius = raster.float32_pixels(scene.camera, geom.soup, rows.triangle, position)
@@ -370,7 +373,8 @@ def _add_range(scene, geom, lights, rows, position, offset):
     for dx, dy in _OCTAGON:
         at = (offset[0] + r * dx, offset[1] + r * dy)
         b, p = raster.hits_at(scene.camera, geom.soup, tri, pixel, at)
-        t = shading.shade_hits(scene, geom, tri, b, p, lights, variants=False).terms
+        t = shading.shade_hits(scene, geom, tri, b, p, lights, variants=False,
+                               backend=backend).terms
         for name, value in zip(TERM_NAMES, (t.total, t.ambient, t.diffuse, t.specular)):
             low[name][wide] = np.minimum(low[name][wide], value)
             high[name][wide] = np.maximum(high[name][wide], value)
@@ -385,11 +389,14 @@ def _add_range(scene, geom, lights, rows, position, offset):
 #: samples within filter_size of the centre, the evaluator's own box filter its pixel.
 AA_FOOTPRINT = {"cycles": 2.25, "eevee": 1.5, "evaluator": 0.5}
 
-def evaluate(scene, progress=None):
+def evaluate(scene, progress=None, backend=None):
     """Evaluate a :class:`blender_phong.scene.Scene`: the whole image at once (:func:`bands`
     put together, the same bit for bit).
 
     progress : optional callable(done, total), called as work completes (units are arbitrary)
+    backend : where the hot operations run, chosen once for the whole evaluation
+        (``backend.choose``): a ``backend.Backend``, "numpy", "numba" or "auto"; None for
+        ``$PHONG_STUDY_ACCEL`` (default auto: numba for large work when it loads)
     returns : :class:`Evaluation`
 
     With one sample per pixel (``render.aa_samples = 1``) every pixel centre gets the nearest
@@ -409,7 +416,7 @@ def evaluate(scene, progress=None):
     w, h = scene.camera.size  # the border's pixels when cropped
     parts = []
     one = None
-    for band in bands(scene, progress, checked=True):
+    for band in bands(scene, progress, checked=True, backend=backend):
         if band.row0 == 0 and len(band.image) == h:   # one band: the image itself
             one = band
             continue
@@ -442,10 +449,10 @@ def _empty_evaluation(scene, h, w, band):
                       triangle=np.full((h, w), -1, np.int64),
                       object=np.full((h, w), -1, np.int64), ambiguous=np.zeros((h, w), bool),
                       object_names=band.object_names, offsets=band.offsets,
-                      timings={}, evaluations={}, context=band.context)
+                      timings={}, evaluations={}, context=band.context, backend=band.backend)
 
 
-def bands(scene, progress=None, checked=False):
+def bands(scene, progress=None, checked=False, backend=None):
     """The evaluation of ``scene`` band by band, top to bottom: an :class:`Evaluation` of image
     rows ``row0`` … ``row0 + len(image) − 1`` each, its candidates' ``pixel`` flat indices
     within the band. Memory holds a few bands (``raster.STRIP_PIXELS`` pixels each, per
@@ -455,29 +462,31 @@ def bands(scene, progress=None, checked=False):
     envelopes are windows over whole sample passes, so its memory grows with the pixels
     (``limits.estimate_bytes``, bounded by ``limits.MEMORY_CAP``).
 
-    progress : optional callable(done, total); checked : the memory check is done already
+    progress : optional callable(done, total); checked : the memory check is done already;
+    backend : as for :func:`evaluate`, chosen once here for every band
     """
     if scene.camera.border is not None:
-        yield from _bordered(scene, progress, checked)
+        yield from _bordered(scene, progress, checked, backend)
         return
     if not checked:
         check_memory(scene)
     w, h = transform.image_size(scene.camera)
-    accel.prepare(w * h * scene.render.aa_samples, sum(len(ob.triangles) for ob in scene.objects))
+    backend = backends.choose(backend, w * h * scene.render.aa_samples,
+                              sum(len(ob.triangles) for ob in scene.objects))
     t_start = time.perf_counter()
     timings = {"prepare": 0.0, "raster": 0.0, "shading": 0.0}
     geom = shading.prepare(scene)
     lights = lighting.pack_lights(scene.lights)
     timings["prepare"] = time.perf_counter() - t_start
     if scene.render.aa_samples > 1:
-        yield _supersampled(scene, geom, lights, timings, t_start, progress)
+        yield _supersampled(scene, geom, lights, timings, t_start, progress, backend)
         return
 
     def strip_progress(done, total):
         if progress is not None and total:
             progress(int(100 * done / total), 100)
 
-    stream = _pass_strips(scene, geom, lights, (0.5, 0.5), strip_progress)
+    stream = _pass_strips(scene, geom, lights, (0.5, 0.5), strip_progress, backend=backend)
     timings["raster"] += next(stream)
     names = tuple(ob.name for ob in scene.objects)
     for s in stream:
@@ -497,7 +506,7 @@ def bands(scene, progress=None, checked=False):
                          ambiguous=s.ties.reshape(n, w), candidates=cand,
                          object_names=names, offsets=geom.soup.offsets, timings=timings,
                          evaluations=dict(s.counts, candidates=len(cand)),
-                         context=(scene, geom, lights), row0=s.r0)
+                         context=(scene, geom, lights), row0=s.r0, backend=backend)
         timings = {"raster": 0.0, "shading": 0.0}
     if progress is not None:
         progress(100, 100)
@@ -536,7 +545,7 @@ def expanded_camera(camera, margin):
     return window_camera(camera, -margin, -margin, w + 2 * margin, h + 2 * margin)
 
 
-def _bordered(scene, progress, checked):
+def _bordered(scene, progress, checked, backend):
     """:func:`bands` of a scene rendered with a render border (``camera.border``).
 
     Cropped, the image is the border's pixels, evaluated through the camera of that window
@@ -548,11 +557,11 @@ def _bordered(scene, progress, checked):
     inner = copy.copy(scene)
     if camera.crop_to_border:
         inner.camera = window_camera(camera, x0, y0, x1 - x0, y1 - y0)
-        yield from bands(inner, progress, checked)
+        yield from bands(inner, progress, checked, backend)
         return
     inner.camera = replace(camera, border=None, crop_to_border=False)
     h = transform.image_size(inner.camera)[1]
-    for ev in bands(inner, progress, checked):
+    for ev in bands(inner, progress, checked, backend):
         n, w = ev.triangle.shape
         rows = np.arange(ev.row0, ev.row0 + n)
         inside = np.zeros((n, w), dtype=bool)
@@ -576,7 +585,7 @@ def _bordered(scene, progress, checked):
         yield ev
 
 
-def _supersampled(scene, geom, lights, timings, t_start, progress):
+def _supersampled(scene, geom, lights, timings, t_start, progress, backend):
     """:func:`evaluate` with N > 1 samples per pixel: the grid mean and the filter envelope."""
     w, h = transform.image_size(scene.camera)
     reach = AA_FOOTPRINT.get(scene.render.engine, 0.5)
@@ -601,7 +610,7 @@ def _supersampled(scene, geom, lights, timings, t_start, progress):
                 progress(p * 100 + int(90 * done / total), passes * 100)
 
         t0 = time.perf_counter()
-        one = _sample_pass(wide, geom, lights, offset, strip_progress)
+        one = _sample_pass(wide, geom, lights, offset, strip_progress, backend=backend)
         timings["raster"] += one.raster_seconds
         for k, v in one.counts.items():
             counts[k] += v
@@ -651,7 +660,8 @@ def _supersampled(scene, geom, lights, timings, t_start, progress):
                       specular=mean["specular"], coverage=hits > 0, edge=edge,
                       triangle=triangle, object=obj, ambiguous=ambiguous, candidates=envelope,
                       object_names=tuple(ob.name for ob in scene.objects),
-                      offsets=geom.soup.offsets, timings=timings, evaluations=counts)
+                      offsets=geom.soup.offsets, timings=timings, evaluations=counts,
+                      backend=backend)
 
 
 def _reach(o, reach):

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import compare, lighting, raster, shading
+from . import compare, hit_vectors, lighting, raster
 from .evaluate import KIND_NAMES
 from .submission import encoder, evaluation_of, read_submission
 
@@ -87,7 +87,7 @@ def explain_pixel(handout, x: int, y: int, image_path=None, *, encoding=None) ->
         cn = geom.corner_normal[t]
         face = geom.face_normal[t]
         mixed = bary @ cn
-        n_pixel, e_pixel = shading.phong_normals(scene.camera, geom, np.array([t]), bary[None],
+        n_pixel, e_pixel = hit_vectors.phong_normals(scene.camera, geom, np.array([t]), bary[None],
                                                  point[None])
         local = t - int(geom.soup.offsets[o])
         # handout corner k is scene corner order[k] (a first-vertex mesh was rotated on loading)
@@ -110,12 +110,12 @@ def explain_pixel(handout, x: int, y: int, image_path=None, *, encoding=None) ->
                 p, n, where = corners[2], cn[2], "the first vertex"
             else:
                 p, n, where = corners.mean(axis=0), face, "the centroid"
-            e = shading.eye_vectors(scene.camera, p[None])[0]
+            e = hit_vectors.eye_vectors(scene.camera, p[None])[0]
             trace, _ = _point_trace(scene, material, p, n, e, 1.0)
             points.append(dict(trace, where=where))
         else:
             for k in order:
-                e = shading.eye_vectors(scene.camera, corners[k][None])[0]
+                e = hit_vectors.eye_vectors(scene.camera, corners[k][None])[0]
                 trace, _ = _point_trace(scene, material, corners[k], cn[k], e, bary[k])
                 points.append(dict(trace, where=f"corner {order.index(k)}"))
         out["shading_points"] = points

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import accel, mistakes
+from . import mistakes
 from .tolerances import LIGHT_AT_POINT, PLAIN_SQUARE_HI, PLAIN_SQUARE_LO, ZERO_LENGTH
 
 POINT, SUN, SPOT = 0, 1, 2
@@ -245,13 +245,6 @@ def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights, flip=Non
     def rows(x, sl):
         return x if x.ndim < (2 if x.shape[-1:] == (3,) else 1) else x[sl]
 
-    if unit and flip is None and p.ndim == 0 and blinn.ndim == 0 and n.ndim == 2 \
-            and e.ndim == 2 and k_a.ndim == k_d.ndim == k_s.ndim == 1 and accel.enabled() \
-            and not mistakes.active(slips):
-        # the compiled loop, one point at a time (the same operations, no temporaries)
-        accel.shade_unit(flat, n, e, k_a, k_d, k_s, float(p), bool(blinn), lights,
-                         ambient, diffuse, specular)
-        count = 0
     # Work in chunks that stay in cache: the arithmetic is memory-bound on large arrays.
     for start in range(0, count, _CHUNK):
         sl = slice(start, start + _CHUNK)

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import lighting, shading, transform
+from . import hit_vectors, lighting, shading, transform
 from .explain import _point_trace
 
 MODES = ("flat", "gouraud", "phong")
@@ -206,7 +206,7 @@ def _trace(p, o, t, bary, at):
     corners = geom.soup.world[t]
     cn, face = geom.corner_normal[t], geom.face_normal[t]
     mixed = bary @ cn
-    n_pixel, e_pixel = shading.phong_normals(scene.camera, geom, np.array([t]), bary[None],
+    n_pixel, e_pixel = hit_vectors.phong_normals(scene.camera, geom, np.array([t]), bary[None],
                                              at[None])
     lo = int(geom.soup.offsets[o])
     modes = {}
@@ -217,12 +217,12 @@ def _trace(p, o, t, bary, at):
         fp, fn, where = corners[2], cn[2], "the provoking (last) vertex"
     else:
         fp, fn, where = corners.mean(axis=0), face, "the centroid, with the face normal"
-    fe = shading.eye_vectors(scene.camera, fp[None])[0]
+    fe = hit_vectors.eye_vectors(scene.camera, fp[None])[0]
     flat, value = _point_trace(scene, material, fp, fn, fe, 1.0)
     modes["flat"] = {"value": _v(value), "where": where, "points": [flat]}
     points, value = [], np.zeros(3)
     for k in range(3):
-        e = shading.eye_vectors(scene.camera, corners[k][None])[0]
+        e = hit_vectors.eye_vectors(scene.camera, corners[k][None])[0]
         trace, colour = _point_trace(scene, material, corners[k], cn[k], e, bary[k])
         points.append(dict(trace, where=f"corner {k}"))
         value = value + bary[k] * colour

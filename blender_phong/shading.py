@@ -12,7 +12,8 @@ Follows "Shading modes, precisely" in ``docs/scene-format.md``:
 
 Normals reach world space by (M⁻¹)ᵀ and are normalised; a zero normal (or one that interpolates
 to zero) falls back to n_f. e is normalise(camera position − point) for a perspective camera and
-the camera's +Z axis for an orthographic one.
+the camera's +Z axis for an orthographic one (both in ``hit_vectors``). The formula's hot calls run
+on the evaluation's backend (``backend.Backend``: numpy when none is given).
 """
 
 from __future__ import annotations
@@ -21,9 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import accel, lighting, raster, transform
+from . import backend as backends
+from . import lighting, mistakes, raster, transform
+from .hit_vectors import eye_vectors
 from .lighting import Terms, dot, normalize
-from .tolerances import DEGENERATE_NORMAL_SQ, FLOAT32_POSITION_ULPS
+from .tolerances import DEGENERATE_NORMAL_SQ
 
 
 @dataclass
@@ -66,21 +69,6 @@ def prepare(scene, slips=None):
     return Geometry(soup, np.concatenate(fns), np.concatenate(cns), np.concatenate(mats))
 
 
-def _fallback(n, face):
-    """Normalise n (..., 3); where it is (near) zero use ``face`` (broadcastable, unit)."""
-    sq = dot(n, n)[..., None]
-    return np.where(sq < DEGENERATE_NORMAL_SQ, face, normalize(n))
-
-
-def eye_vectors(camera, points, slips=None):
-    """Unit vectors towards the viewer at world points (..., 3) (``slips.constant_eye``: the
-    camera's axis everywhere)."""
-    points = np.asarray(points, dtype=np.float64)
-    if camera.type == "ORTHO" or (slips and slips.constant_eye):
-        return np.broadcast_to(camera.view_axis, points.shape)
-    return normalize(camera.position - points)
-
-
 def _empty_terms(n):
     return Terms(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)))
 
@@ -104,10 +92,11 @@ class Shaded:
     variants: Terms
 
 
-def shade_pixels(scene, geom, rast, lights=None):
+def shade_pixels(scene, geom, rast, lights=None, backend=None):
     """Shade every covered sample of a :class:`raster.Raster`.
 
     lights : lighting.LightArrays (packed from ``scene.lights`` when None)
+    backend : a ``backend.Backend`` (numpy when None)
     returns : (Terms with each term (H, W, 3), zero where nothing is hit,
                dict of lighting evaluations {"triangles", "corners", "pixels"})
     """
@@ -115,7 +104,7 @@ def shade_pixels(scene, geom, rast, lights=None):
     tri_img = rast.triangle.reshape(-1)
     covered = rast.hit_pixel
     got = shade_hits(scene, geom, tri_img[covered], rast.hit_barycentric, rast.hit_position,
-                     lights, variants=False)
+                     lights, variants=False, backend=backend)
     out = _empty_terms(h * w)
     for name in ("ambient", "diffuse", "specular"):
         getattr(out, name)[covered] = getattr(got.terms, name)
@@ -123,24 +112,29 @@ def shade_pixels(scene, geom, rast, lights=None):
         got.counts
 
 
-def shade_hits(scene, geom, tri, bary, points, lights=None, variants=True, slips=None):
+def shade_hits(scene, geom, tri, bary, points, lights=None, variants=True, slips=None,
+               backend=None):
     """The formula at hits given as flat arrays, each with its triangle's material and mode.
 
     tri : (k,) int64 global triangle ids; bary : (k, 3) barycentrics; points : (k, 3) world
     lights : lighting.LightArrays (packed from ``scene.lights`` when None)
-    variants : also shade the terminator-tie variants (see :func:`terminator_ties`)
-    slips : optional mistakes.Slips, a student's mistake (the numpy path then)
+    variants : also shade the terminator-tie variants (see :func:`hit_vectors.terminator_ties`)
+    slips : optional mistakes.Slips, a student's mistake (the numpy backend then)
+    backend : a ``backend.Backend`` (numpy when None)
     returns : :class:`Shaded`
     """
     if lights is None:
         lights = lighting.pack_lights(scene.lights)
+    if mistakes.active(slips):
+        backend = backends.NumpyBackend("numpy (a student's mistake)", slips)
+    elif backend is None:
+        backend = backends.NUMPY
     k = len(tri)
     mat_of = geom.material[tri]
     out = _empty_terms(k)
     counts = {"triangles": 0, "corners": 0, "pixels": 0}
     ties = np.zeros(k, dtype=bool)
     variant_of, variant_terms = [], []
-    fast = accel.enabled() and not slips
     for mi, material in enumerate(scene.materials):
         sel = np.flatnonzero(mat_of == mi)
         if not len(sel):
@@ -150,53 +144,17 @@ def shade_hits(scene, geom, tri, bary, points, lights=None, variants=True, slips
         b = bary if whole else bary[sel]
         if material.shading == "phong":
             p = points if whole else points[sel]
-            want_ties = float(np.max(material.specular)) > 0
-            if fast:
-                *got, n, e, tied = accel.phong_pixels(
-                    scene.camera, geom, t, b, p, material, lights,
-                    tie_scale(scene.camera) if want_ties else None)
-                terms = Terms(*got)
-            else:
-                n, e = phong_normals(scene.camera, geom, t, b, p, slips)
-                terms = lighting.shade_material(p, n, e, material, lights, unit=True,
-                                                slips=slips)
-                tied = terminator_ties(scene.camera, p, n, lights) if want_ties else None
-            if want_ties:
-                at = np.flatnonzero(tied.any(axis=1))
-                ties[sel[at]] = True
-                if variants and len(at):
-                    for rows, flip in _flips(tied[at]):
-                        q = at[rows]
-                        variant_of.append(sel[q])
-                        variant_terms.append(lighting.shade_material(
-                            p[q], n[q], e[q], material, lights, flip=flip, unit=True,
-                            slips=slips))
+            terms, tied_at, variant_rows = _per_pixel(scene, geom, t, b, p, material, lights,
+                                                      variants, slips, backend)
+            ties[sel[tied_at]] = True
+            for rows, vterms in variant_rows:
+                variant_of.append(sel[rows])
+                variant_terms.append(vterms)
             counts["pixels"] += len(sel)
         else:
-            used = np.zeros(len(geom.material), dtype=bool)
-            used[t] = True
-            used = np.flatnonzero(used)
-            lookup = np.zeros(len(geom.material), dtype=np.int64)
-            lookup[used] = np.arange(len(used))
-            if material.shading == "flat":
-                per_tri = _flat(scene.camera, geom, used, material, lights, slips)
-                if fast:
-                    terms = Terms(*accel.take_rows(lookup, t, per_tri))
-                else:
-                    terms = Terms(*(x[lookup[t]] for x in (per_tri.ambient, per_tri.diffuse,
-                                                           per_tri.specular)))
-                counts["triangles"] += len(used)
-            else:
-                per_corner = _gouraud(scene.camera, geom, used, material, lights, slips)
-                c = lookup[t]
-                if fast:
-                    terms = Terms(*accel.gouraud_mix(c, b, per_corner))
-                else:
-                    terms = Terms(*(b[:, 0, None] * x[c, 0] + b[:, 1, None] * x[c, 1]
-                                    + b[:, 2, None] * x[c, 2] for x in
-                                    (per_corner.ambient, per_corner.diffuse,
-                                     per_corner.specular)))
-                counts["corners"] += 3 * len(used)
+            terms, key, evaluations = _per_vertex(scene, geom, t, b, material, lights, slips,
+                                                  backend)
+            counts[key] += evaluations
         if whole:
             out = terms
         else:
@@ -210,6 +168,39 @@ def shade_hits(scene, geom, tri, bary, points, lights=None, variants=True, slips
     else:
         vof, vterms = np.zeros(0, np.int64), _empty_terms(0)
     return Shaded(out, counts, ties, vof, vterms)
+
+
+def _per_pixel(scene, geom, t, b, p, material, lights, variants, slips, backend):
+    """Phong mode for one material's hits: (terms, the hits at a terminator tie, [(rows,
+    variant terms)] for the tie variants when ``variants``)."""
+    want_ties = float(np.max(material.specular)) > 0
+    terms, n, e, tied = backend.phong_pixels(scene.camera, geom, t, b, p, material, lights,
+                                             want_ties)
+    if not want_ties:
+        return terms, np.zeros(0, np.int64), []
+    at = np.flatnonzero(tied.any(axis=1))
+    rows_terms = []
+    if variants and len(at):
+        for rows, flip in _flips(tied[at]):
+            q = at[rows]
+            rows_terms.append((q, lighting.shade_material(
+                p[q], n[q], e[q], material, lights, flip=flip, unit=True, slips=slips)))
+    return terms, at, rows_terms
+
+
+def _per_vertex(scene, geom, t, b, material, lights, slips, backend):
+    """Flat or Gouraud mode for one material's hits: (terms, the counts' key, its lighting
+    evaluations)."""
+    used = np.zeros(len(geom.material), dtype=bool)
+    used[t] = True
+    used = np.flatnonzero(used)
+    lookup = np.zeros(len(geom.material), dtype=np.int64)
+    lookup[used] = np.arange(len(used))
+    if material.shading == "flat":
+        per_tri = _flat(scene.camera, geom, used, material, lights, slips, backend)
+        return backend.take_rows(lookup, t, per_tri), "triangles", len(used)
+    per_corner = _gouraud(scene.camera, geom, used, material, lights, slips, backend)
+    return backend.gouraud_mix(lookup[t], b, per_corner), "corners", 3 * len(used)
 
 
 #: More tied lights than this at one point: only "all flipped" and each one alone are tried
@@ -237,7 +228,7 @@ def _flips(tied):
             yield rows, flip
 
 
-def _flat(camera, geom, tris, material, lights, slips=None):
+def _flat(camera, geom, tris, material, lights, slips, backend):
     """One evaluation per triangle in ``tris`` → Terms (k, 3)."""
     world = geom.soup.world[tris]
     if slips and slips.flat_first_corner and material.flat_at == "centroid":
@@ -249,63 +240,12 @@ def _flat(camera, geom, tris, material, lights, slips=None):
     else:
         points = world.mean(axis=1)
         normals = geom.face_normal[tris]
-    return lighting.shade_material(points, normals, eye_vectors(camera, points, slips),
-                                   material, lights, unit=True, slips=slips)
+    return backend.shade_material(points, normals, eye_vectors(camera, points, slips),
+                                  material, lights)
 
 
-def _gouraud(camera, geom, tris, material, lights, slips=None):
+def _gouraud(camera, geom, tris, material, lights, slips, backend):
     """One evaluation per corner of the triangles in ``tris`` → Terms (k, 3, 3)."""
     points = geom.soup.world[tris]
-    return lighting.shade_material(points, geom.corner_normal[tris],
-                                   eye_vectors(camera, points, slips), material, lights,
-                                   unit=True, slips=slips)
-
-
-def phong_normals(camera, geom, tris, bary, points, slips=None):
-    """Per-pixel shading normals (n, 3), unit: interpolated corner normals, renormalised, zero →
-    n_f, flipped towards the viewer on back faces (``slips.unnormalised``: not renormalised).
-    Also returns e (n, 3)."""
-    cn = geom.corner_normal[tris]
-    n = bary[:, 0, None] * cn[:, 0] + bary[:, 1, None] * cn[:, 1] + bary[:, 2, None] * cn[:, 2]
-    face = geom.face_normal[tris]
-    if slips and slips.unnormalised:
-        n = np.where(dot(n, n)[:, None] < DEGENERATE_NORMAL_SQ, face, n)
-    else:
-        n = _fallback(n, face)
-    e = eye_vectors(camera, points, slips)
-    back = dot(face, e) < 0
-    n = np.where(back[:, None], -n, n)
-    return n, e
-
-
-def tie_scale(camera):
-    """(cam, eps) of :func:`terminator_ties`: the camera's largest coordinate (at least 1)
-    and the float32 relative noise of a hit position (FLOAT32_POSITION_ULPS ulps)."""
-    cam = max(float(np.abs(camera.matrix_world[:3, 3]).max()), 1.0)
-    return cam, FLOAT32_POSITION_ULPS * float(np.finfo(np.float32).eps)
-
-
-def terminator_ties(camera, points, n, lights):
-    """Per-pixel (phong-mode) samples where the lit test n·L > 0 is a tie at float32 precision.
-
-    A point light lying in (or within float32 noise of) a surface's tangent plane makes n·L = 0
-    there; the specular term jumps at n·L = 0 (rule 2: nothing on the unlit side), so a renderer
-    whose hit positions are rounded to float32 may land on either side. The comparison then
-    accepts both (``Shaded.variants``). Suns are not ties: their L carries no position noise.
-
-    points, n : (k, 3) world positions and unit shading normals
-    returns : (k, lights) bool, which lights are tied at which point
-    """
-    tie = np.zeros((len(points), len(lights)), dtype=bool)
-    cam, eps = tie_scale(camera)
-    point_like = np.flatnonzero(lights.kind != lighting.SUN)
-    if not len(point_like):
-        return tie
-    extent = np.abs(points).max(axis=1)
-    n_dot_p = dot(n, points)
-    for i in point_like:
-        pos = lights.position[i]
-        height = dot(n, pos) - n_dot_p              # light's distance from the tangent plane
-        scale = np.maximum(extent, max(float(np.abs(pos).max()), cam))
-        tie[:, i] = np.abs(height) <= eps * scale
-    return tie
+    return backend.shade_material(points, geom.corner_normal[tris],
+                                  eye_vectors(camera, points, slips), material, lights)

@@ -53,11 +53,11 @@ def judge_render(render_path, scene, tol, report_dir=None, pictures=True, progre
     ``pictures`` the render, reference and reference EXR besides the heat-map). The caller
     finishes the writer with the report (:meth:`compare.ReportWriter.finish`), or aborts it.
     The summary has the evaluation's ``timings`` and ``evaluations`` (for the report), summed
-    over the bands.
+    over the bands, and its ``evaluator`` (which backend, and why).
     """
     w, h = scene.camera.size  # the border's pixels when cropped
     start = time.perf_counter()
-    summary = SimpleNamespace(timings={}, evaluations={})
+    summary = SimpleNamespace(timings={}, evaluations={}, evaluator=None)
     with imageio.RenderFile(render_path) as render:
         writer = None
         try:
@@ -67,6 +67,7 @@ def judge_render(render_path, scene, tol, report_dir=None, pictures=True, progre
 
             def bands():
                 for band in evaluate.bands(scene, progress):
+                    summary.evaluator = band.evaluator     # one backend for every band
                     for key, table in (("timings", summary.timings),
                                        ("evaluations", summary.evaluations)):
                         for k, v in getattr(band, key).items():

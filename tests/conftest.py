@@ -84,6 +84,46 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(skip)
 
 
+#: The backends every closed-form and hard-case test runs on (``backend`` fixture), as mitsuba3
+#: runs each test on every variant.
+BACKENDS = ("numpy", "numba")
+
+
+@pytest.fixture(scope="session", params=BACKENDS)
+def backend(request):
+    """The backend under test (``blender_phong.backend``), each one explicitly: a test that
+    takes this runs once on numpy and once on numba. numba is skipped only when it is not
+    installed; installed but not loading is a failure, not a silent numpy run."""
+    from blender_phong import backend as backends
+
+    if request.param == "numba":
+        pytest.importorskip("numba", reason="numba (the `fast` extra) is not installed")
+    chosen = backends.choose(request.param)
+    assert chosen.name == request.param, chosen.description
+    return chosen
+
+
+@pytest.fixture(scope="session")
+def shade(backend):
+    """``lighting.shade`` on the backend under test. On numpy it is ``lighting.shade`` itself
+    (the definition); on numba the compiled formula on the same inputs, n and e normalised
+    first as ``lighting.shade`` does when they are not promised unit (the compiled formula
+    takes one set of coefficients, one exponent and model, and no flips)."""
+    from blender_phong import lighting
+
+    if backend.name == "numpy":
+        return lighting.shade
+
+    def compiled(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights, flip=None,
+                 unit=False, slips=None):
+        assert flip is None and slips is None, "the compiled formula has no flips or slips"
+        if not unit:
+            normals, eye = lighting.normalize(normals), lighting.normalize(eye)
+        return backend.shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights)
+
+    return compiled
+
+
 #: (property tests, examples run): summed from the statistics hypothesis's pytest plugin
 #: leaves on every item (its "N passing, M failing, and K invalid test cases" per phase).
 _HYPOTHESIS = {"tests": 0, "examples": 0}

@@ -1,10 +1,11 @@
-"""The compiled kernels (blender_phong.accel, numba) give the numpy path's evaluation.
+"""The compiled kernels (``backend.NumbaBackend``) give the numpy backend's evaluation.
 
 docs/performance.md ("Against the goals"): an accelerator may ship only if it gives "bit for bit
 the same or within 1e-12"
 results as numpy. Each scene below is evaluated twice in one process, once with
-``$PHONG_STUDY_ACCEL=numpy`` (the reference: the numpy code the rest of the suite checks against
-closed forms and a long-double ray caster) and once compiled, and every output is compared:
+``backend="numpy"`` (the reference: the numpy code the rest of the suite checks against
+closed forms and a long-double ray caster) and once with ``backend="numba"``, and every output
+is compared:
 the ids and candidate sets exactly, the colours and terms to 1e-12 (relative above 1).
 The scenes are the whole hard-case catalogue in every mode, the verdict's edge-heavy scenes, an
 orthographic camera, spot lights with attenuation, the Blinn model, several materials, and an
@@ -25,7 +26,8 @@ from hard_cases import catalogue
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from blender_phong import accel, lighting
+from blender_phong import backend as backends
+from blender_phong import lighting
 from blender_phong.evaluate import TERM_NAMES, evaluate
 from blender_phong.scene import Light
 
@@ -35,13 +37,10 @@ pytest.importorskip("numba", reason="the optional accelerator (pip install numba
 AGREE = 1e-12
 
 
-def _both(monkeypatch, scene):
-    monkeypatch.setenv("PHONG_STUDY_ACCEL", "numpy")
-    assert not accel.enabled()
-    ref = evaluate(scene)
-    monkeypatch.setenv("PHONG_STUDY_ACCEL", "numba")
-    assert accel.enabled()
-    return ref, evaluate(scene)
+def _both(scene):
+    ref, got = evaluate(scene, backend="numpy"), evaluate(scene, backend="numba")
+    assert (ref.backend.name, got.backend.name) == ("numpy", "numba"), got.evaluator
+    return ref, got
 
 
 def _close(a, b, what):
@@ -79,14 +78,14 @@ def assert_same_evaluation(ref, got):
 
 @pytest.mark.parametrize("mode", catalogue.MODES)
 @pytest.mark.parametrize("case", catalogue.CASES, ids=lambda c: c.name)
-def test_hard_cases_agree(case, mode, monkeypatch):
-    assert_same_evaluation(*_both(monkeypatch, case.scene(mode)))
+def test_hard_cases_agree(case, mode):
+    assert_same_evaluation(*_both(case.scene(mode)))
 
 
 @pytest.mark.parametrize("mode", verdict_scenes.MODES)
 @pytest.mark.parametrize("name", verdict_scenes.NAMES)
-def test_edge_heavy_scenes_agree(name, mode, monkeypatch):
-    assert_same_evaluation(*_both(monkeypatch, verdict_scenes.scene(name, (64, 48), mode)))
+def test_edge_heavy_scenes_agree(name, mode):
+    assert_same_evaluation(*_both(verdict_scenes.scene(name, (64, 48), mode)))
 
 
 def _variety(mode, blinn=False, ortho=False, aa=1):
@@ -110,10 +109,10 @@ def _variety(mode, blinn=False, ortho=False, aa=1):
 
 @pytest.mark.parametrize("mode", verdict_scenes.MODES)
 @pytest.mark.parametrize("variant", ["phong", "blinn", "ortho", "aa4"])
-def test_lights_models_cameras_agree(variant, mode, monkeypatch):
+def test_lights_models_cameras_agree(variant, mode):
     scene = _variety(mode, blinn=variant == "blinn", ortho=variant == "ortho",
                      aa=4 if variant == "aa4" else 1)
-    assert_same_evaluation(*_both(monkeypatch, scene))
+    assert_same_evaluation(*_both(scene))
 
 
 _finite = st.floats(-1e6, 1e6, allow_nan=False)
@@ -145,37 +144,57 @@ def test_formula_agrees_at_random_and_extreme_inputs(data):
     blinn = data.draw(st.booleans())
     k_a, k_d, k_s = (np.array(data.draw(st.tuples(*[st.floats(0.0, 1.0)] * 3)))
                      for _ in range(3))
-    got = {}
-    for path in ("numpy", "numba"):
-        os.environ["PHONG_STUDY_ACCEL"] = path
-        try:
-            got[path] = lighting.shade(points, n, e, k_a, k_d, k_s, p, blinn, lights, unit=True)
-        finally:
-            os.environ.pop("PHONG_STUDY_ACCEL")
+    got = {path: backends.choose(path).shade(points, n, e, k_a, k_d, k_s, p, blinn, lights)
+           for path in ("numpy", "numba")}
     for name in ("ambient", "diffuse", "specular"):
         _close(getattr(got["numpy"], name), getattr(got["numba"], name), name)
 
 
-def test_the_switch_and_the_report():
-    """$PHONG_STUDY_ACCEL=numpy selects the numpy path and says so; "auto" (the default)
-    loads numba only for a large evaluation; "numba" always (each in a fresh process: nothing
-    compiled or imported yet)."""
-    code = ("import sys; from blender_phong import accel; accel.prepare(*map(int, sys.argv[1:]));"
-            "print(accel.enabled(), accel.status(), 'numba' in sys.modules)")
+def test_the_choice_and_the_report():
+    """``backend.choose``: $PHONG_STUDY_ACCEL=numpy selects the numpy backend and says so;
+    "auto" (the default) loads numba only for a large evaluation; "numba" always; an explicit
+    ``backend=`` wins over the environment (each in a fresh process: nothing compiled or
+    imported yet)."""
+    code = ("import sys; from blender_phong import backend as b;"
+            "arg = None if sys.argv[1] == '-' else sys.argv[1];"
+            "c = b.choose(arg, *map(int, sys.argv[2:]));"
+            "print(c.name, '|', c.description, '|', 'numba' in sys.modules)")
 
-    def run(value, *work):
+    def run(value, arg, *work):
         env = {k: v for k, v in os.environ.items() if k != "PHONG_STUDY_ACCEL"}
         if value is not None:
             env["PHONG_STUDY_ACCEL"] = value
-        return subprocess.run([sys.executable, "-c", code, *map(str, work)],
+        return subprocess.run([sys.executable, "-c", code, arg, *map(str, work)],
                               capture_output=True, text=True, env=env, check=True).stdout.strip()
 
-    assert run(None, 320 * 240, 2000) == \
-        "False numpy (auto: numba is loaded only for large evaluations) False"
-    assert run(None, 1920 * 1080, 100_000).startswith("True numba ")
-    assert run("auto", 0, accel.AUTO_WORK // accel.TRIANGLE_WORK).startswith("True numba ")
-    assert run("numba", 1, 1).startswith("True numba ")
-    assert run("numpy", 1920 * 1080, 100_000) == "False numpy ($PHONG_STUDY_ACCEL=numpy) False"
+    assert run(None, "-", 320 * 240, 2000) == \
+        "numpy | numpy (auto: numba is loaded only for large evaluations) | False"
+    assert run(None, "-", 1920 * 1080, 100_000).startswith("numba | numba ")
+    work = backends.AUTO_WORK // backends.TRIANGLE_WORK
+    assert run("auto", "-", 0, work).startswith("numba | numba ")
+    assert run("auto", "-", 0, work - 1).startswith("numpy | numpy (auto")
+    assert run("numba", "-", 1, 1).startswith("numba | numba ")
+    assert run("numpy", "-", 1920 * 1080, 100_000) == \
+        "numpy | numpy ($PHONG_STUDY_ACCEL=numpy) | False"
+    assert run("numpy", "numba", 1, 1).startswith("numba | numba ")
+    assert run("numba", "numpy", 1920 * 1080, 100_000) == "numpy | numpy (backend=numpy) | False"
+    with pytest.raises(ValueError, match="backend: expected one of auto, numpy, numba"):
+        backends.choose("cuda")
+
+
+def test_no_evaluation_inherits_an_earlier_ones_backend(monkeypatch):
+    """The choice is per evaluation: after a large one ran on numba in auto mode, a small one
+    in the same process runs on numpy again (before, loading numba switched every later call
+    of the process to the kernels)."""
+    from blender_phong import demo
+
+    large, small = demo.build("ellipsoid", (160, 120)), demo.build("ellipsoid", (16, 12))
+    triangles = sum(len(ob.triangles) for ob in large.objects)
+    monkeypatch.delenv("PHONG_STUDY_ACCEL", raising=False)
+    monkeypatch.setattr(backends, "AUTO_WORK", 160 * 120 + backends.TRIANGLE_WORK * triangles)
+    large, small = evaluate(large), evaluate(small)
+    assert large.backend.name == "numba", large.evaluator
+    assert small.evaluator == "numpy (auto: numba is loaded only for large evaluations)"
 
 
 @pytest.mark.parametrize("raise_, reason", [
@@ -192,9 +211,9 @@ def test_a_numba_that_does_not_load_falls_back_to_numpy_and_says_why(tmp_path, r
     traceback. A stand-in numba package first on the path raises as the real one would."""
     (tmp_path / "numba").mkdir()
     (tmp_path / "numba" / "__init__.py").write_text(f"raise {raise_}\n")
-    code = ("from blender_phong import accel, demo, evaluate\n"
+    code = ("from blender_phong import demo, evaluate\n"
             "ev = evaluate.evaluate(demo.build('ellipsoid', (32, 24)))\n"
-            "print(accel.enabled(), bool(ev.coverage.any()), accel.status())")
+            "print(ev.backend.name == 'numba', bool(ev.coverage.any()), ev.evaluator)")
     env = dict(os.environ, PHONG_STUDY_ACCEL="numba",
                PYTHONPATH=os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]))
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)

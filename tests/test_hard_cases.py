@@ -1,6 +1,6 @@
 """Evaluator side of the hard cases (docs/hard-cases.md): for every case of
-tests/hard_cases/catalogue.py
-and every shading mode, the evaluation has no NaN or inf, every term lies within its bound
+tests/hard_cases/catalogue.py, every shading mode and each backend (numpy, numba: the
+``backend`` fixture), the evaluation has no NaN or inf, every term lies within its bound
 Σ_l c_l k, the sampled pixels agree with an independent longdouble ray caster and formula
 (tests/hard_cases/reference.py) within tolerances.HIGH_PRECISION_AGREEMENT, and the case's own
 right answer holds (its ``check``).
@@ -17,7 +17,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from blender_phong.evaluate import evaluate
-from blender_phong.lighting import shade
 from blender_phong.scene import Light
 from blender_phong.tolerances import HIGH_PRECISION_AGREEMENT
 
@@ -29,11 +28,11 @@ def hard_report(request):
 
 @pytest.mark.parametrize("mode", catalogue.MODES)
 @pytest.mark.parametrize("case", catalogue.CASES, ids=lambda c: c.name)
-def test_hard_case_on_the_evaluator(case, mode, hard_report):
+def test_hard_case_on_the_evaluator(case, mode, backend, hard_report):
     scene = case.scene(mode)
-    row = {"case": case.name, "mode": mode, "passed": False}
+    row = {"case": case.name, "mode": mode, "backend": backend.name, "passed": False}
     try:
-        ev = evaluate(scene)
+        ev = evaluate(scene, backend=backend)
         checks.check_finite_and_bounds(scene, ev)
         pixels = checks.sample_pixels(ev, case.probes)
         worst, n_obj, n_bg = checks.compare_with_reference(scene, ev, pixels)
@@ -85,7 +84,7 @@ def _sun_towards(v):
 
 @settings(max_examples=300, deadline=None)
 @given(eps=st.floats(1e-12, 1e-3), p=exponents, ks=st.floats(0.0, 10.0))
-def test_grazing_sun_diffuse_is_exactly_linear_in_n_dot_L(eps, p, ks):
+def test_grazing_sun_diffuse_is_exactly_linear_in_n_dot_L(eps, p, ks, shade):
     light = _sun_towards((math.sqrt(1 - eps * eps), 0.0, eps))
     t = shade([[0.0, 0.0, 0.0]], [[0.0, 0.0, 1.0]], [[-0.6, 0.0, 0.8]], 0.0, 1.0, ks, p, False,
               [light])
@@ -96,7 +95,7 @@ def test_grazing_sun_diffuse_is_exactly_linear_in_n_dot_L(eps, p, ks):
 
 @settings(max_examples=300, deadline=None)
 @given(z=st.floats(-1.0, -1e-9), p=exponents, ks=st.floats(0.0, 1e3))
-def test_light_behind_never_leaks_specular(z, p, ks):
+def test_light_behind_never_leaks_specular(z, p, ks, shade):
     light = _sun_towards((0.3, 0.1, z))
     t = shade([[0.0, 0.0, 0.0]], [[0.0, 0.0, 1.0]], [[-0.3, -0.1, 0.9]], 0.1, 1.0, ks, p, False,
               [light])
@@ -105,7 +104,7 @@ def test_light_behind_never_leaks_specular(z, p, ks):
 
 @settings(max_examples=200, deadline=None)
 @given(intensity=st.floats(0.0, 1e6), p=exponents)
-def test_intensity_scales_every_term_linearly(intensity, p):
+def test_intensity_scales_every_term_linearly(intensity, p, shade):
     M = np.eye(4)
     M[:3, 3] = (0.5, -0.3, 2.0)
     one = Light(matrix_world=M, intensity=1.0)

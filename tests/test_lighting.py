@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from blender_phong.lighting import length, normalize, shade
+from blender_phong.lighting import length, normalize
 from blender_phong.scene import Light
 
 
@@ -43,7 +43,7 @@ def one(terms):
     return terms.ambient[0], terms.diffuse[0], terms.specular[0]
 
 
-def test_lambert_at_normal_incidence_and_specular_peak_where_R_equals_e():
+def test_lambert_at_normal_incidence_and_specular_peak_where_R_equals_e(shade):
     # Light and eye straight above: n·L = 1 and R = n = e, so every term is at its maximum.
     a, d, s = one(shade(ORIGIN, UP, UP, KA, KD, KS, 20.0, False, [point_light([0, 0, 3])]))
     np.testing.assert_allclose(a, KA, rtol=0, atol=1e-15)
@@ -51,14 +51,14 @@ def test_lambert_at_normal_incidence_and_specular_peak_where_R_equals_e():
     np.testing.assert_allclose(s, KS, rtol=0, atol=1e-15)
 
 
-def test_lambert_cosine_law_at_60_degrees():
+def test_lambert_cosine_law_at_60_degrees(shade):
     light = sun([math.sin(math.radians(60)), 0.0, math.cos(math.radians(60))])
     _, d, s = one(shade(ORIGIN, UP, UP, KA, KD, (0, 0, 0), 8.0, False, [light]))
     np.testing.assert_allclose(d, np.array(KD) * 0.5, atol=1e-15)
     np.testing.assert_array_equal(s, 0.0)
 
 
-def test_phong_specular_off_peak_closed_form():
+def test_phong_specular_off_peak_closed_form(shade):
     # L at 30° from n in the xz-plane, e at 10° on the other side: R is at −30°,
     # so R·e = cos(20°).
     t30, t10 = math.radians(30), math.radians(10)
@@ -69,7 +69,7 @@ def test_phong_specular_off_peak_closed_form():
     np.testing.assert_allclose(s, np.array(KS) * math.cos(math.radians(20)) ** p, rtol=1e-13)
 
 
-def test_blinn_versus_phong_on_a_known_configuration():
+def test_blinn_versus_phong_on_a_known_configuration(shade):
     # L at 40°, e at 0° (straight up): Phong's R·e = cos(40°); Blinn's h is at 20°,
     # so n·h = cos(20°). Blinn's highlight is wider at the same exponent.
     t = math.radians(40)
@@ -82,14 +82,14 @@ def test_blinn_versus_phong_on_a_known_configuration():
     assert np.all(s_blinn > s_phong)
 
 
-def test_ambient_alone_when_the_light_is_behind():
+def test_ambient_alone_when_the_light_is_behind(shade):
     a, d, s = one(shade(ORIGIN, UP, UP, KA, KD, KS, 1.0, False, [point_light([0, 0, -2])]))
     np.testing.assert_allclose(a, KA, atol=1e-15)
     np.testing.assert_array_equal(d, 0.0)
     np.testing.assert_array_equal(s, 0.0)
 
 
-def test_sum_over_lights_and_light_colour_times_intensity():
+def test_sum_over_lights_and_light_colour_times_intensity(shade):
     l1 = point_light([0, 0, 1], color=(1.0, 0.5, 0.0), intensity=2.0)
     l2 = sun([0, 0, 1], color=(0.0, 1.0, 1.0), intensity=0.5)
     t = shade(ORIGIN, UP, UP, KA, KD, KS, 4.0, False, [l1, l2])
@@ -98,7 +98,7 @@ def test_sum_over_lights_and_light_colour_times_intensity():
     np.testing.assert_allclose(t.total[0], expect, atol=1e-14)
 
 
-def test_attenuation_scales_the_whole_light():
+def test_attenuation_scales_the_whole_light(shade):
     light = point_light([0, 0, 2], attenuation=(1.0, 0.5, 0.25))
     t = shade(ORIGIN, UP, UP, KA, KD, KS, 4.0, False, [light])
     factor = 1.0 / (1.0 + 0.5 * 2 + 0.25 * 4)
@@ -110,7 +110,7 @@ def test_attenuation_scales_the_whole_light():
 # ---- stability rules -----------------------------------------------------------------------
 
 
-def test_rule_fractional_exponent_with_negative_base_is_zero_not_nan():
+def test_rule_fractional_exponent_with_negative_base_is_zero_not_nan(shade):
     # L at 60° and e at 60° on the same side: R·e = cos(120°) < 0; p = 0.5 would be NaN unclamped.
     t = math.radians(60)
     light = sun([math.sin(t), 0, math.cos(t)])
@@ -119,7 +119,7 @@ def test_rule_fractional_exponent_with_negative_base_is_zero_not_nan():
     np.testing.assert_array_equal(s, 0.0)
 
 
-def test_rule_no_specular_on_unlit_side_even_with_huge_ks():
+def test_rule_no_specular_on_unlit_side_even_with_huge_ks(shade):
     # Light just below the horizon, eye placed at its mirror: R·e would be ≈ 1.
     t = math.radians(95)
     light = sun([math.sin(t), 0, math.cos(t)])
@@ -129,7 +129,7 @@ def test_rule_no_specular_on_unlit_side_even_with_huge_ks():
     np.testing.assert_array_equal(s, 0.0)
 
 
-def test_rule_exponent_zero_gives_ks_on_the_whole_lit_side():
+def test_rule_exponent_zero_gives_ks_on_the_whole_lit_side(shade):
     # R·e < 0 here, yet x^0 = 1: the lit side gets k_s, the unlit side nothing.
     t = math.radians(60)
     lit = sun([math.sin(t), 0, math.cos(t)])
@@ -140,21 +140,21 @@ def test_rule_exponent_zero_gives_ks_on_the_whole_lit_side():
     np.testing.assert_array_equal(s, 0.0)
 
 
-def test_rule_light_at_the_shading_point_contributes_ambient_only():
+def test_rule_light_at_the_shading_point_contributes_ambient_only(shade):
     a, d, s = one(shade(ORIGIN, UP, UP, KA, KD, KS, 8.0, False, [point_light([0, 0, 0])]))
     np.testing.assert_allclose(a, KA, atol=0)
     np.testing.assert_array_equal(d, 0.0)
     np.testing.assert_array_equal(s, 0.0)
 
 
-def test_rule_zero_normal_and_zero_eye_are_finite():
+def test_rule_zero_normal_and_zero_eye_are_finite(shade):
     t = shade(ORIGIN, [[0.0, 0, 0]], [[0.0, 0, 0]], KA, KD, KS, 3.0, False,
               [point_light([0, 0, 1])])
     assert np.all(np.isfinite(t.total))
     np.testing.assert_array_equal(t.diffuse, 0.0)
 
 
-def test_huge_exponents_stay_finite_and_peak_is_exact():
+def test_huge_exponents_stay_finite_and_peak_is_exact(shade):
     for p in (1e4, 1e6):
         _, _, s = one(shade(ORIGIN, UP, UP, KA, KD, KS, p, False, [point_light([0, 0, 1])]))
         np.testing.assert_allclose(s, KS, atol=1e-12)
@@ -164,7 +164,7 @@ def test_huge_exponents_stay_finite_and_peak_is_exact():
         np.testing.assert_allclose(s, np.array(KS) * expect, rtol=1e-6, atol=1e-300)
 
 
-def test_grazing_light():
+def test_grazing_light(shade):
     light = sun([1.0, 0.0, 1e-7])
     _, d, _ = one(shade(ORIGIN, UP, UP, KA, KD, KS, 8.0, False, [light]))
     np.testing.assert_allclose(d, np.array(KD) * 1e-7, rtol=1e-6)
@@ -179,7 +179,7 @@ def test_normalize_and_length_are_safe_at_extremes():
     np.testing.assert_allclose(length(v), [math.sqrt(2) * 1e200, 1e-200, 0.0, 5.0], rtol=1e-15)
 
 
-def test_a_tiny_vector_keeps_its_direction_whatever_its_neighbours():
+def test_a_tiny_vector_keeps_its_direction_whatever_its_neighbours(shade):
     """Rule 5 for a vector whose square underflows to 0 (|v| < 1e-162): alone, or beside
     ordinary vectors, it is pre-scaled, not taken for zero (found by tests/test_accel.py: the
     answer depended on whether another vector in the same array needed scaling)."""
@@ -197,7 +197,7 @@ def test_a_tiny_vector_keeps_its_direction_whatever_its_neighbours():
     assert t.specular[0, 0] == pytest.approx(math.sqrt(math.sqrt(0.5)), rel=1e-12)
 
 
-def test_shapes_broadcast_over_leading_dimensions():
+def test_shapes_broadcast_over_leading_dimensions(shade):
     pts = np.zeros((4, 5, 3))
     t = shade(pts, [0, 0, 1], [0, 0, 1], KA, KD, KS, 2.0, False, [point_light([0, 0, 1])])
     assert t.total.shape == (4, 5, 3)
@@ -221,7 +221,7 @@ exponents = st.one_of(st.floats(0, 1e6, allow_nan=False),
 @given(P=vec3, n=vec3, e=vec3, light_pos=vec3, sun_dir=vec3, ka=colour, kd=colour, ks=colour,
        p=exponents, blinn=st.booleans(), intensity=st.floats(0, 1e4, allow_nan=False))
 def test_no_nan_and_every_term_within_its_bound(P, n, e, light_pos, sun_dir, ka, kd, ks, p,
-                                                blinn, intensity):
+                                                blinn, intensity, shade):
     lights = [point_light(light_pos, intensity=intensity)]
     if np.linalg.norm(sun_dir) > 1e-100:
         lights.append(sun(sun_dir, intensity=intensity))

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from blender_phong import demo, meshgen, raster, transform
+from blender_phong import demo, meshgen, raster, tiles, transform
 from blender_phong.scene import Camera, MeshObject
 from blender_phong.tolerances import EDGE_PIXELS
 
@@ -36,8 +36,14 @@ def quad_object(corners, name="quad"):
                       corner_normals=normals)
 
 
-def run(camera, objects):
-    return raster.rasterize(camera, raster.soup(objects))
+@pytest.fixture(scope="session")
+def run(backend):
+    """Rasterise ``objects`` as ``camera`` sees them on the backend under test (each test that
+    takes this runs on numpy and on numba: conftest's ``backend``)."""
+    def rasterize(camera, objects):
+        return raster.rasterize(camera, raster.soup(objects), backend=backend)
+
+    return rasterize
 
 
 def pixel_rays_by_inverse(camera):
@@ -64,7 +70,7 @@ def shoelace(xy):
 
 
 @pytest.mark.parametrize("kind", ["PERSP", "ORTHO"])
-def test_quad_pixel_count_matches_projected_area(kind):
+def test_quad_pixel_count_matches_projected_area(kind, run):
     cam = Camera(matrix_world=look_at((0.3, -4.0, 3.2), (0.0, 0.0, 0.0)), type=kind,
                  resolution_x=320, resolution_y=240, lens=40.0, ortho_scale=4.4)
     corners = np.array([[-1.7, -1.3, 0.0], [1.9, -1.1, 0.0], [1.5, 1.6, 0.0], [-1.2, 1.4, 0.0]])
@@ -81,7 +87,7 @@ def test_quad_pixel_count_matches_projected_area(kind):
     assert set(np.unique(r.triangle)) == {-1, 0, 1}
 
 
-def test_screen_filling_quad_covers_every_pixel():
+def test_screen_filling_quad_covers_every_pixel(run):
     cam = down_camera(resolution_x=64, resolution_y=48)
     s = 50.0
     r = run(cam, [quad_object([[-s, -s, 0], [s, -s, 0], [s, s, 0], [-s, s, 0]])])
@@ -90,7 +96,7 @@ def test_screen_filling_quad_covers_every_pixel():
 
 
 @pytest.mark.parametrize("kind", ["ORTHO", "PERSP"])
-def test_sphere_silhouette_between_inscribed_and_circumscribed_discs(kind):
+def test_sphere_silhouette_between_inscribed_and_circumscribed_discs(kind, run):
     """The polygonal silhouette of a sphere mesh lies between the discs of its inscribed sphere
     (nearest face plane) and its circumscribed sphere (the vertices), both analytic."""
     mesh = meshgen.uv_sphere(48, 24)
@@ -117,7 +123,7 @@ def test_sphere_silhouette_between_inscribed_and_circumscribed_discs(kind):
         assert math.pi * (r_in * px - 1) ** 2 <= r.coverage.sum() <= math.pi * (px + 1) ** 2
 
 
-def test_edge_mask_small_for_low_poly_sphere():
+def test_edge_mask_small_for_low_poly_sphere(run):
     mesh = meshgen.uv_sphere(16, 8)
     cam = Camera(matrix_world=look_at((0, -4, 1), (0, 0, 0)), resolution_x=256,
                  resolution_y=256, sensor_fit="HORIZONTAL", lens=50.0)
@@ -126,7 +132,7 @@ def test_edge_mask_small_for_low_poly_sphere():
     assert 0 < r.edge.sum() < 0.01 * r.coverage.sum()
 
 
-def test_edge_mask_marks_pixels_at_exact_edges():
+def test_edge_mask_marks_pixels_at_exact_edges(run):
     """With the quad's edge exactly through a column of pixel centres, that column is an edge
     column on both the inside and the outside and no other column is."""
     cam = down_camera(type="ORTHO", ortho_scale=10.0, resolution_x=10, resolution_y=10)
@@ -143,7 +149,7 @@ def test_edge_mask_marks_pixels_at_exact_edges():
 
 
 @pytest.mark.parametrize("kind", ["PERSP", "ORTHO"])
-def test_barycentrics_sum_to_one_and_hits_lie_on_pixel_rays(kind):
+def test_barycentrics_sum_to_one_and_hits_lie_on_pixel_rays(kind, run):
     mesh = meshgen.icosphere(2)
     M = np.diag([1.3, 0.7, 1.0, 1.0])
     M[:3, 3] = (0.2, 0.1, 0.0)
@@ -171,7 +177,7 @@ def test_barycentrics_sum_to_one_and_hits_lie_on_pixel_rays(kind):
     assert np.abs(off).max() < 1e-12
 
 
-def test_interpolation_is_perspective_correct():
+def test_interpolation_is_perspective_correct(run):
     """An attribute linear in world space, interpolated with the raster's barycentrics, equals
     its value at the ray's hit (screen-space barycentrics would bend it)."""
     corners = np.array([[-2.0, 0.0, 0.0], [2.0, 0.0, 0.0], [2.0, 12.0, 0.0], [-2.0, 12.0, 0.0]])
@@ -197,7 +203,7 @@ def test_interpolation_is_perspective_correct():
 # --- clipping ------------------------------------------------------------------------------------
 
 
-def test_floor_crossing_the_near_plane():
+def test_floor_crossing_the_near_plane(run):
     """A floor that passes under and behind the camera: covered exactly where the pixel ray hits
     it at a depth inside [clip_start, clip_end]; depth is planar (camera-space −z)."""
     s = 100.0
@@ -219,7 +225,7 @@ def test_floor_crossing_the_near_plane():
                                rtol=1e-9)
 
 
-def test_triangle_with_a_vertex_behind_the_camera():
+def test_triangle_with_a_vertex_behind_the_camera(run):
     cam = Camera(matrix_world=look_at((0, 0, 1.0), (0, 10, 1.0)), resolution_x=40,
                  resolution_y=30, clip_start=0.1)
     # one corner far ahead, two behind the camera at y = -5: only its front part is visible
@@ -244,14 +250,14 @@ def test_triangle_with_a_vertex_behind_the_camera():
     assert np.array_equal(r.coverage[ok], expect[ok])
 
 
-def test_far_plane_clips_planar_depth():
+def test_far_plane_clips_planar_depth(run):
     cam = down_camera(10.0, resolution_x=16, resolution_y=16, clip_end=9.0)
     s = 50.0
     r = run(cam, [quad_object([[-s, -s, 0], [s, -s, 0], [s, s, 0], [-s, s, 0]])])
     assert not r.coverage.any()
 
 
-def test_nearest_hit_wins():
+def test_nearest_hit_wins(run):
     cam = down_camera(10.0, resolution_x=20, resolution_y=20)
     s = 5.0
     low = quad_object([[-s, -s, 0], [s, -s, 0], [s, s, 0], [-s, s, 0]], "low")
@@ -270,7 +276,7 @@ def test_nearest_hit_wins():
 # --- the camera: sensor fit, shift, pixel aspect --------------------------------------------
 
 
-def test_vertical_fit_shift_and_pixel_aspect_against_hand_projection():
+def test_vertical_fit_shift_and_pixel_aspect_against_hand_projection(run):
     """By hand: with a VERTICAL fit the sensor height spans the image height, so at depth 1 a
     pixel is sensor_height / (lens · H) tall and (pixel_aspect_x / pixel_aspect_y) times that
     wide; the shift moves the view by shift × (the fitted dimension's extent)."""
@@ -293,7 +299,7 @@ def test_vertical_fit_shift_and_pixel_aspect_against_hand_projection():
     np.testing.assert_allclose(r.position[rows, cols, 1], 10.0 * tan_y, atol=1e-9)
 
 
-def test_orthographic_scale_and_shift_by_hand():
+def test_orthographic_scale_and_shift_by_hand(run):
     """ORTHO, horizontal fit: ortho_scale BU span the image width; shift in units of it."""
     W, H = 50, 30
     cam = down_camera(10.0, type="ORTHO", ortho_scale=5.0, shift_x=0.2, shift_y=0.1,
@@ -321,7 +327,7 @@ def test_sample_offset_moves_the_sample():
     assert not centre.coverage[:, 5].any() and left.coverage[4:6, 5].all()
 
 
-def test_empty_scene_and_invisible_triangles():
+def test_empty_scene_and_invisible_triangles(run):
     cam = down_camera(resolution_x=8, resolution_y=6)
     r = run(cam, [])
     assert r.triangle.shape == (6, 8) and (r.triangle == -1).all() and not r.edge.any()
@@ -334,14 +340,14 @@ def test_empty_scene_and_invisible_triangles():
     assert not r.coverage.any()
 
 
-def test_chunking_does_not_change_the_result(monkeypatch):
+def test_chunking_does_not_change_the_result(monkeypatch, run):
     mesh = meshgen.icosphere(3)
     cam = Camera(matrix_world=look_at((0, -3, 1), (0, 0, 0)), resolution_x=120,
                  resolution_y=90)
     big = quad_object([[-9, -9, -1.5], [9, -9, -1.5], [9, 9, -1.5], [-9, 9, -1.5]], "floor")
     objects = [mesh_object(mesh), big]
     ref = run(cam, objects)
-    monkeypatch.setattr(raster, "CHUNK", 257)
+    monkeypatch.setattr(tiles, "CHUNK", 257)   # the numpy sweep's batch
     small = run(cam, objects)
     assert np.array_equal(ref.triangle, small.triangle)
     assert np.array_equal(ref.edge, small.edge)

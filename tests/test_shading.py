@@ -47,11 +47,17 @@ def one_triangle(corner_normals=None, M=None):
                       triangles=[[0, 1, 2]], corner_normals=np.array([corner_normals]))
 
 
-def run(scene):
-    geom = shading.prepare(scene)
-    r = raster.rasterize(scene.camera, geom.soup)
-    terms, counts = shading.shade_pixels(scene, geom, r)
-    return geom, r, terms, counts
+@pytest.fixture(scope="session")
+def run(backend):
+    """Rasterise and shade ``scene`` on the backend under test (each test that takes this
+    runs on numpy and on numba: conftest's ``backend``)."""
+    def shade(scene):
+        geom = shading.prepare(scene)
+        r = raster.rasterize(scene.camera, geom.soup, backend=backend)
+        terms, counts = shading.shade_pixels(scene, geom, r, backend=backend)
+        return geom, r, terms, counts
+
+    return shade
 
 
 LIGHT_POS = np.array([1.0, -2.0, 3.0])
@@ -65,7 +71,7 @@ def scene_with(ob, mode, flat_at="centroid", camera=None, light=None):
                  materials=[Material(shading=mode, flat_at=flat_at, **MAT)], objects=[ob])
 
 
-def test_flat_every_pixel_equals_the_formula_at_the_centroid():
+def test_flat_every_pixel_equals_the_formula_at_the_centroid(run):
     ob = one_triangle()
     sc = scene_with(ob, "flat")
     _, r, terms, counts = run(sc)
@@ -84,7 +90,7 @@ def test_flat_every_pixel_equals_the_formula_at_the_centroid():
     assert (terms.diffuse[~cov] == 0).all()
 
 
-def test_flat_provoking_uses_the_last_corner_and_its_normal():
+def test_flat_provoking_uses_the_last_corner_and_its_normal(run):
     ob = one_triangle()
     sc = scene_with(ob, "flat", flat_at="provoking")
     _, r, terms, _ = run(sc)
@@ -99,7 +105,7 @@ def test_flat_provoking_uses_the_last_corner_and_its_normal():
                                rtol=1e-12, atol=1e-15)
 
 
-def test_gouraud_is_the_barycentric_mix_of_the_corner_colours():
+def test_gouraud_is_the_barycentric_mix_of_the_corner_colours(run):
     ob = one_triangle()
     sc = scene_with(ob, "gouraud")
     _, r, terms, counts = run(sc)
@@ -115,7 +121,7 @@ def test_gouraud_is_the_barycentric_mix_of_the_corner_colours():
         np.testing.assert_allclose(got[cov], want, rtol=1e-12, atol=1e-15)
 
 
-def test_phong_under_a_point_light_over_a_plane_is_ka_plus_kd_plus_ks():
+def test_phong_under_a_point_light_over_a_plane_is_ka_plus_kd_plus_ks(run):
     """Camera and light straight above the plane's centre: at the centre pixel n = L = e, so
     R = e and the formula gives exactly k_a + k_d + k_s."""
     plane = meshgen.plane(4.0, 3)
@@ -133,7 +139,7 @@ def test_phong_under_a_point_light_over_a_plane_is_ka_plus_kd_plus_ks():
     assert counts["pixels"] == r.coverage.sum() == 33 * 33
 
 
-def test_phong_matches_hand_formula_at_every_pixel():
+def test_phong_matches_hand_formula_at_every_pixel(run):
     ob = one_triangle()
     sc = scene_with(ob, "phong")
     _, r, terms, _ = run(sc)
@@ -150,7 +156,7 @@ def test_phong_matches_hand_formula_at_every_pixel():
         np.testing.assert_allclose(terms.specular[y, x], want[2], rtol=1e-11, atol=1e-15)
 
 
-def test_normal_matrix_under_non_uniform_scale():
+def test_normal_matrix_under_non_uniform_scale(run):
     """A plane tilted by shearing-free non-uniform scale: normals follow (M⁻¹)ᵀ, not M."""
     ob = one_triangle(M=np.diag([3.0, 0.5, 1.0, 1.0]))
     sc = scene_with(ob, "phong")
@@ -163,7 +169,7 @@ def test_normal_matrix_under_non_uniform_scale():
                                rtol=1e-12)
 
 
-def test_back_faces_flip_the_phong_normal_towards_the_viewer():
+def test_back_faces_flip_the_phong_normal_towards_the_viewer(run):
     """The inside of an open hemisphere (normals point outwards, away from a viewer inside the
     bowl): with the flip every visible pixel is lit by a light at the camera."""
     sphere = meshgen.uv_sphere(24, 12)
@@ -192,7 +198,7 @@ def test_back_faces_flip_the_phong_normal_towards_the_viewer():
 
 
 @pytest.mark.parametrize("mode", ["flat", "gouraud"])
-def test_flat_and_gouraud_do_not_flip(mode):
+def test_flat_and_gouraud_do_not_flip(mode, run):
     ob = one_triangle()
     # seen from below: the back of the triangle; a light below too
     C = np.diag([1.0, -1.0, -1.0, 1.0])
@@ -206,7 +212,7 @@ def test_flat_and_gouraud_do_not_flip(mode):
     assert (terms.ambient[r.coverage] > 0).all()
 
 
-def test_zero_corner_normals_fall_back_to_the_face_normal():
+def test_zero_corner_normals_fall_back_to_the_face_normal(run):
     ob = one_triangle(corner_normals=np.zeros((3, 3)))
     sc = scene_with(ob, "phong")
     geom, r, terms, _ = run(sc)
@@ -220,7 +226,7 @@ def test_zero_corner_normals_fall_back_to_the_face_normal():
     np.testing.assert_allclose(terms.diffuse[y, x], want[1], rtol=1e-12)
 
 
-def test_orthographic_eye_is_the_camera_axis():
+def test_orthographic_eye_is_the_camera_axis(run):
     """ORTHO: e = camera +Z everywhere, so with a sun along +Z over a flat plane the specular
     term is k_s at every pixel (R = e)."""
     plane = meshgen.plane(4.0, 2)
@@ -236,7 +242,7 @@ def test_orthographic_eye_is_the_camera_axis():
                                    np.broadcast_to(MAT["specular"], (400, 3)), rtol=1e-12)
 
 
-def test_material_per_triangle():
+def test_material_per_triangle(run):
     plane = meshgen.plane(4.0, 1)
     ob = MeshObject(name="two", matrix_world=np.eye(4), positions=plane.positions,
                     triangles=plane.triangles, corner_normals=plane.corner_normals,

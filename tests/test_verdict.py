@@ -16,7 +16,7 @@ import sys
 import numpy as np
 import pytest
 
-from blender_phong import cli, compare, imageio, meshgen, raster, transform
+from blender_phong import cli, compare, edge_functions, imageio, meshgen, raster, transform
 from blender_phong.demo import look_at
 from blender_phong.evaluate import evaluate
 from blender_phong.scene import Camera, Light, Material, MeshObject, RenderInfo, Scene
@@ -95,7 +95,7 @@ def test_a_grid_plane_seen_from_above_is_open_only_along_its_boundary():
     soup = raster.soup([ob])
     cam = ortho_camera(40)
     C_inv = transform.camera_inverse(cam.matrix_world)
-    coef, _, ok = raster._setup(cam, transform.transform_points(C_inv, soup.world))
+    coef, _, ok = edge_functions.setup(cam, transform.transform_points(C_inv, soup.world))
     opened = raster.open_edges(soup, coef, ok)
     # by hand: 4 × 4 quads have 16 boundary edges; an edge is on the boundary when both its
     # ends lie on the same side of the square |x| = 1 or |y| = 1
@@ -119,7 +119,7 @@ def test_a_closed_mesh_is_open_exactly_along_its_silhouette(kind):
                  ortho_scale=3.0, resolution_x=64, resolution_y=48)
     soup = raster.soup([ob])
     C_inv = transform.camera_inverse(cam.matrix_world)
-    coef, _, ok = raster._setup(cam, transform.transform_points(C_inv, soup.world))
+    coef, _, ok = edge_functions.setup(cam, transform.transform_points(C_inv, soup.world))
     opened = raster.open_edges(soup, coef, ok)
     p = soup.world
     n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
@@ -152,7 +152,7 @@ def test_split_vertices_at_one_place_still_close_their_edge():
         soup = raster.soup([o])
         cam = ortho_camera()
         C_inv = transform.camera_inverse(cam.matrix_world)
-        coef, _, ok = raster._setup(cam, transform.transform_points(C_inv, soup.world))
+        coef, _, ok = edge_functions.setup(cam, transform.transform_points(C_inv, soup.world))
         opened = raster.open_edges(soup, coef, ok)
         # 4 triangles × 3 edges = 12; closed: the two diagonals and the shared edge, both sides
         assert opened.sum() == 12 - 6

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from blender_phong import meshgen, raster, shading, transform
+from blender_phong import hit_vectors, meshgen, raster, shading, transform
 from blender_phong.demo import look_at, sun_matrix, trs
 from blender_phong.imageio import srgb_encode, write_png
 from blender_phong.lighting import Terms, dot, normalize
@@ -94,7 +94,7 @@ def _geometry(scene, normals):
 
 def _eye(scene, points, eye):
     if eye == "per_point":
-        return shading.eye_vectors(scene.camera, points)
+        return hit_vectors.eye_vectors(scene.camera, points)
     if eye != "constant":
         raise ValueError(f"eye: {eye!r}")
     # the mistake: one e for the whole image, the camera's axis (as if the viewer were far)
@@ -128,7 +128,7 @@ def render(scene, **switches):
                        scene.lights, **formula_switches).total
 
     if material.shading == "phong":
-        n, _ = shading.phong_normals(cam, geom, tri, bary, rast.hit_position)
+        n, _ = hit_vectors.phong_normals(cam, geom, tri, bary, rast.hit_position)
         colour = shade(rast.hit_position, n)
     elif material.shading == "gouraud":
         corner = shade(geom.soup.world[tri].reshape(-1, 3),

@@ -61,16 +61,19 @@ def render(runs):
         key = "✗: failed; known: a listed add-on defect, below" if known else "✗: failed"
         lines += ["", f"## Measured: Python {doc['python']}, Blender {version}", "",
                   f"Evaluator: {counts['evaluator_passed']}/{counts['evaluator_total']} case × "
-                  f"mode passed. Blender: {counts['blender_passed']}/{counts['blender_total']} "
+                  f"mode{' × backend' * _by_backend(doc)} passed. Blender: "
+                  f"{counts['blender_passed']}/{counts['blender_total']} "
                   "case × variant × engine passed. Cells: max abs error over every object "
                   f"pixel, each to its best candidate ({key}).", ""]
-        ev = {(r["case"], r["mode"]): r for r in doc["evaluator"]}
+        ev = {}                     # (case, mode) → its rows, one per backend
+        for r in doc["evaluator"]:
+            ev.setdefault((r["case"], r["mode"]), []).append(r)
         bl = {(r["case"], r["engine"], r["backend"], r["mode"]): r for r in doc["blender"]}
         head = ["case", "evaluator vs longdouble (max over modes)"] + \
             [f"{e} {b.lower()} {m.lower()}" for e, b, m in VARIANTS]
         lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for c in catalogue.CASES:
-            diffs = [ev.get((c.name, m)) for m in catalogue.MODES]
+            diffs = [d for m in catalogue.MODES for d in ev.get((c.name, m), [None])]
             ok = all(d is not None and d["passed"] for d in diffs)
             worst = max((d.get("reference_max_diff", 0.0) for d in diffs if d), default=0.0)
             cells = [f"`{c.name}`", f"{worst:.1e}" + ("" if ok else " ✗")]
@@ -86,6 +89,11 @@ def render(runs):
             lines += ["", "### Known failures (add-on defects, measured)", ""]
             lines += [f"- {k}" for k in known]
     return "\n".join(lines) + "\n"
+
+
+def _by_backend(doc):
+    """The run's evaluator rows name their backend (numpy and numba, each case × mode)."""
+    return any("backend" in r for r in doc["evaluator"])
 
 
 def main(argv):

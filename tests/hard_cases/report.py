@@ -56,7 +56,7 @@ class HardCaseReport:
         c = self.counts()
         terminalreporter.write_line(
             f"hard cases: {c['cases']} cases; evaluator {c['evaluator_passed']}/"
-            f"{c['evaluator_total']} case × mode passed; Blender "
+            f"{c['evaluator_total']} case × mode × backend passed; Blender "
             f"{c['blender_passed']}/{c['blender_total']} case × variant × engine passed "
             f"({self.blender_version or 'no Blender run'}); figures in {path}")
 

@@ -66,7 +66,7 @@ def test_the_platform_zip_carries_numba_for_this_blenders_python(accel_install):
 
 
 def test_verify_runs_the_compiled_kernels_and_passes(real, accel_install):
-    from blender_phong import accel
+    from blender_phong import backend as backends
 
     _, _, env = accel_install
     sys.path.insert(0, str(REPO / "benchmarks"))
@@ -74,7 +74,7 @@ def test_verify_runs_the_compiled_kernels_and_passes(real, accel_install):
 
     w, h = SIZE
     sc = sphere_scene(20000, w, h, 2, "phong")
-    assert w * h + accel.TRIANGLE_WORK * len(sc.objects[0].triangles) >= accel.AUTO_WORK
+    assert w * h + backends.TRIANGLE_WORK * len(sc.objects[0].triangles) >= backends.AUTO_WORK
     folder = real.folder("accel")
     sc.save(folder / "scene.json")
     out = folder / "study"

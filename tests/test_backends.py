@@ -1,0 +1,39 @@
+"""The evaluator's results are bit for bit those of the code before the backend object existed:
+every hard case in every mode, on the numpy and on the numba backend, against the fingerprints
+recorded from main's code at 7c0207c (``tests/hard_cases/fingerprint.py``: SHA-256 of every
+image, term, id, mask, candidate and count), each backend against its own record.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from hard_cases import fingerprint
+
+from blender_phong.evaluate import evaluate
+
+RECORDED = json.loads(fingerprint.STORE.read_text())
+CASES = list(fingerprint.cases())
+
+
+def test_the_record_covers_every_case_on_both_backends():
+    assert len(CASES) == 90
+    for name in ("numpy", "numba"):
+        assert sorted(RECORDED[name]) == sorted(key for key, _ in CASES)
+
+
+@pytest.mark.parametrize("key, scene", CASES, ids=[key for key, _ in CASES])
+def test_the_evaluation_is_the_recorded_one_bit_for_bit(key, scene, backend):
+    got = fingerprint.fingerprint(evaluate(scene, backend=backend))
+    want = RECORDED[backend.name][key]
+    assert [k for k in want if got[k] != want[k]] == []
+
+
+def test_a_changed_bit_changes_the_fingerprint():
+    key, scene = CASES[0]
+    ev = evaluate(scene, backend="numpy")
+    before = fingerprint.fingerprint(ev)
+    ev.specular.reshape(-1)[ev.coverage.reshape(-1).argmax() * 3] += 2.0 ** -52
+    after = fingerprint.fingerprint(ev)
+    assert [k for k in before if before[k] != after[k]] == ["specular"]
