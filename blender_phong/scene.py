@@ -2,21 +2,43 @@
 
 Serialised as one JSON document plus one NPZ of arrays; every field is described, with units, in
 ``docs/scene-format.md``. Validation raises :class:`SceneError` naming the field and what was
-expected, so a bad file gives one clear message rather than a NaN image.
+expected, so a bad file gives one clear message rather than a NaN image (the validators:
+``scene_checks``; reading the files safely: ``scene_files``).
 """
 
 from __future__ import annotations
 
 import json
 import math
-import zipfile
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from . import SCHEMA_VERSION, limits, variants
+from .scene_checks import (
+    SceneError,
+    _choice,
+    _fields,
+    _floats,
+    _integer,
+    _mat_list,
+    _matrix,
+    _named_fields,
+    _number,
+    _rgb,
+    _string,
+    _vec_list,
+    _world_bound,
+)
+from .scene_files import (
+    MAX_JSON_BYTES,
+    MESH_ARRAYS,
+    _arrays_path,
+    _DuplicateKey,
+    _load_npz,
+    _unique_keys,
+)
 
 SCHEMA_NAME = "phong-study-scene"
 
@@ -28,136 +50,6 @@ SPECULAR_MODELS = ("phong", "blinn")
 FLAT_AT = ("centroid", "provoking")
 #: Which engine rendered the scene (its tolerance); "evaluator" for scenes made without Blender.
 ENGINES = variants.ENGINE_NAMES + ("evaluator",)
-
-
-class SceneError(ValueError):
-    """A scene file or scene value is invalid. The message names the field."""
-
-
-# ---------------------------------------------------------------------------------------------
-# small validators: each returns the cleaned value or raises SceneError naming the field
-
-
-def _number(value, name, *, minimum=None, maximum=None, strict_min=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise SceneError(f"{name}: expected a number, got {_shown(value)}")
-    try:
-        value = float(value)
-    except OverflowError:
-        raise SceneError(f"{name}: expected a finite number, got an integer of "
-                         f"{len(str(abs(int(value))))} digits") from None
-    if not math.isfinite(value):
-        raise SceneError(f"{name}: expected a finite number, got {value}")
-    if minimum is not None and (value <= minimum if strict_min else value < minimum):
-        op = ">" if strict_min else ">="
-        raise SceneError(f"{name}: expected a number {op} {minimum}, got {value}")
-    if maximum is not None and value > maximum:
-        raise SceneError(f"{name}: expected a number <= {maximum}, got {value}")
-    return value
-
-
-def _integer(value, name, *, minimum=None, maximum=None):
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise SceneError(f"{name}: expected an integer, got {_shown(value)}")
-    value = int(value)
-    if minimum is not None and value < minimum:
-        raise SceneError(f"{name}: expected an integer >= {minimum}, got {value}")
-    if maximum is not None and value > maximum:
-        raise SceneError(f"{name}: expected an integer <= {maximum}, got {value}")
-    return value
-
-
-def _choice(value, name, choices):
-    if isinstance(value, (dict, list)) or value not in choices:
-        raise SceneError(f"{name}: expected one of {', '.join(map(repr, choices))}, got "
-                         f"{_shown(value)}")
-    return value
-
-
-def _string(value, name):
-    if not isinstance(value, str):
-        raise SceneError(f"{name}: expected a string, got {_shown(value)}")
-    return value
-
-
-def _shown(value, limit=60):
-    """``value`` for a message: its repr, cut short (a file may hold anything, any length)."""
-    try:
-        text = repr(value)
-    except (ValueError, RecursionError):  # an int too long to print, a deep structure
-        text = f"a {type(value).__name__}"
-    return text if len(text) <= limit else text[:limit - 3] + "..."
-
-
-def _floats(value, name, n, what):
-    """(n,) float64 from a list of n numbers, or SceneError naming ``what`` they are."""
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError, OverflowError):
-        raise SceneError(f"{name}: expected {what} ({n} numbers), got {_shown(value)}") from None
-    if arr.shape != (n,):
-        raise SceneError(f"{name}: expected {what} ({n} numbers), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise SceneError(f"{name}: expected finite numbers for {what}, got {arr.tolist()}")
-    if np.any(arr < 0):
-        raise SceneError(f"{name}: expected {what} >= 0, got {arr.tolist()}")
-    return arr
-
-
-def _rgb(value, name):
-    return _floats(value, name, 3, "[r, g, b] (linear RGB)")
-
-
-def _matrix(value, name):
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError, OverflowError):
-        raise SceneError(f"{name}: expected a 4x4 matrix of numbers") from None
-    if arr.shape != (4, 4):
-        raise SceneError(f"{name}: expected a 4x4 matrix, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise SceneError(f"{name}: expected finite matrix entries (found NaN or inf)")
-    if not np.allclose(arr[3], (0.0, 0.0, 0.0, 1.0)):
-        raise SceneError(f"{name}: expected an affine matrix (last row 0 0 0 1), got {arr[3]}")
-    if limits.is_singular(arr[:3, :3]):
-        raise SceneError(f"{name}: the matrix is singular (zero scale): cannot transform normals")
-    return arr
-
-
-def _world_bound(name, points):
-    """SceneError when world-space ``points`` lie beyond :data:`limits.MAX_COORDINATE`."""
-    if (msg := limits.coordinate_refusal(name, points)) is not None:
-        raise SceneError(msg)
-
-
-def _fields(data, name, required, optional=(), *, doc="docs/scene-format.md",
-            error=SceneError):
-    """``data`` must be an object with every ``required`` key and no key beyond ``optional``;
-    else ``error`` naming the field (and ``doc``, where the keys are listed)."""
-    if not isinstance(data, dict):
-        raise error(f"{name}: expected an object, got {type(data).__name__}")
-    missing = [k for k in required if k not in data]
-    if missing:
-        raise error(f"{name}: missing field(s) {', '.join(missing)}")
-    unknown = [k for k in data if k not in required and k not in optional]
-    if unknown:
-        raise error(f"{name}: unknown field(s) {', '.join(unknown)} (see {doc})")
-
-
-def _named_fields(data, kind, i, required, optional=()):
-    """``data`` (the i-th entry of the scene's ``kind`` list) checked by :func:`_fields`, as a
-    new dict whose ``name`` defaults to ``#i``."""
-    name = data.get("name", f"#{i}") if isinstance(data, dict) else f"#{i}"
-    _fields(data, f"{kind}[{name!r}]", required, ("name",) + tuple(optional))
-    return {"name": name, **data}
-
-
-def _vec_list(arr):
-    return [float(x) for x in arr]
-
-
-def _mat_list(arr):
-    return [[float(x) for x in row] for row in arr]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -627,120 +519,3 @@ class Scene:
                     render=render)
         scene.files = (npz_path,) if entries else ()
         return scene
-
-
-#: The NPZ arrays of one mesh object, each stored as ``<key>.<name>``.
-MESH_ARRAYS = ("positions", "triangles", "corner_normals", "material_index")
-
-#: A scene.json holds only the description; its largest real use is a few kB per object. A file
-#: over this size is refused before it is parsed.
-MAX_JSON_BYTES = 64 * 2**20
-
-
-class _DuplicateKey(ValueError):
-    pass
-
-
-def _unique_keys(pairs):
-    """``object_pairs_hook`` for json.load: a key given twice is an error, not a silent last
-    wins."""
-    out = {}
-    for key, value in pairs:
-        if key in out:
-            raise _DuplicateKey(key)
-        out[key] = value
-    return out
-
-
-def _arrays_path(name, folder):
-    """The scene's NPZ: a file name beside the JSON (no folder part, no link leading elsewhere),
-    a regular file."""
-    name = _string(name, "arrays")
-    if not name or name in (".", "..") or "/" in name or "\\" in name or "\x00" in name:
-        raise SceneError(f"arrays: expected the name of a file beside the scene file (like "
-                         f"'scene.npz'), got {_shown(name)}")
-    folder = Path(folder)
-    path = folder / name
-    if not path.exists():
-        raise SceneError(f"{path}: the scene's array file is missing")
-    if path.resolve().parent != folder.resolve():
-        raise SceneError(f"arrays: {path} leads outside the scene's folder (a link): put the "
-                         f"NPZ itself beside the scene file")
-    if not path.is_file():
-        raise SceneError(f"arrays: {path} is not a regular file: expected the scene's NPZ")
-    return path
-
-
-def _load_npz(path, wanted):
-    """The arrays named ``wanted`` (those present) from the NPZ at ``path``.
-
-    Each member's header (dtype, shape) is read before its data, so an array that would need
-    pickle, or more memory than there is, is refused before anything is allocated; members the
-    scene does not use are never read.
-    """
-    try:
-        with zipfile.ZipFile(path) as zf:
-            members = {info.filename: info for info in zf.infolist()}
-            chosen = {name: members[name + ".npy"] for name in wanted
-                      if name + ".npy" in members}
-            for info in chosen.values():
-                _readable_member(info, path)
-            headers = {name: _npy_header(zf, info, path) for name, info in chosen.items()}
-            need = sum(int(np.prod(shape, dtype=object)) * dtype.itemsize
-                       for dtype, shape in headers.values())
-            if (msg := limits.memory_refusal(f"{path}: its arrays", need)) is not None:
-                raise SceneError(msg)
-            with np.load(path, allow_pickle=False) as npz:
-                return {name: npz[name] for name in chosen}
-    except ValueError as exc:
-        if isinstance(exc, SceneError):
-            raise
-        raise SceneError(f"{path}: not a valid NPZ ({exc})") from None
-    except (OSError, zipfile.BadZipFile, EOFError, KeyError) as exc:
-        raise SceneError(f"{path}: not a valid NPZ ({exc})") from None
-    except (NotImplementedError, RuntimeError, zlib.error, *_LZMA_ERROR) as exc:
-        if isinstance(exc, RecursionError):  # what else zipfile cannot read, but not a bug
-            raise
-        raise SceneError(f"{path}: not a readable NPZ ({exc})") from None
-
-
-try:  # a corrupt lzma member's error is not an OSError (bzip2's and zlib's are caught above)
-    from lzma import LZMAError
-    _LZMA_ERROR = (LZMAError,)
-except ImportError:  # a Python built without lzma: zipfile cannot read such members at all
-    _LZMA_ERROR = ()
-
-#: The zip compression methods Python's zipfile reads (np.savez writes 0, savez_compressed 8).
-READABLE_ZIP_METHODS = {zipfile.ZIP_STORED: "stored", zipfile.ZIP_DEFLATED: "deflate",
-                        zipfile.ZIP_BZIP2: "bzip2", zipfile.ZIP_LZMA: "lzma"}
-
-
-def _readable_member(info, path):
-    """Refuse, by name, an NPZ member zipfile cannot read: encrypted, or compressed with a
-    method it does not know."""
-    if info.flag_bits & 0x1:
-        raise SceneError(f"{path}: member {info.filename!r} is encrypted, and the scene's "
-                         f"arrays are read without a password: re-export the scene (np.savez)")
-    if info.compress_type not in READABLE_ZIP_METHODS:
-        raise SceneError(f"{path}: member {info.filename!r} uses zip compression method "
-                         f"{info.compress_type}, which cannot be read (only "
-                         f"{', '.join(READABLE_ZIP_METHODS.values())}): re-export the scene "
-                         f"(np.savez)")
-
-
-def _npy_header(zf, info, path):
-    """(dtype, shape) of one .npy member, from its header only."""
-    with zf.open(info) as f:
-        try:
-            version = np.lib.format.read_magic(f)
-            if version == (1, 0):
-                shape, _, dtype = np.lib.format.read_array_header_1_0(f)
-            else:
-                shape, _, dtype = np.lib.format.read_array_header_2_0(f)
-        except ValueError as exc:
-            raise SceneError(f"{path}: member {info.filename!r} is not a valid .npy array "
-                             f"({exc})") from None
-    if dtype.hasobject:
-        raise SceneError(f"{path}: member {info.filename!r} holds Python objects, which would "
-                         f"need pickle to load; refusing it (re-export the scene)")
-    return dtype, shape
