@@ -296,8 +296,9 @@ def phong_pixels(tri, bary, points, corner_normal, face_normal, persp, eye_at, v
 
 @jit
 def scatter(at, ambient, diffuse, specular, out_a, out_d, out_s, out_total):
-    """evaluate._shade_strip's writes: the terms of hits at flat pixels ``at`` into the pass's
-    images, and their sum (ambient + diffuse, then + specular) into the colour image."""
+    """backend.Backend.scatter (passes._shade_strip's writes): the terms of hits at flat
+    pixels ``at`` into the pass's images, and their sum (ambient + diffuse, then + specular)
+    into the colour image."""
     for i in range(len(at)):
         p = at[i]
         for c in range(3):

@@ -254,9 +254,9 @@ def _expected(handout, mistake):
     if mistake.slips.normals_by_model:
         geom = shading.prepare(scene, mistake.slips)
     if mistake.offset != (0.5, 0.5):
-        from . import evaluate as evaluation
+        from .passes import sample_pass
 
-        one = evaluation._sample_pass(scene, geom, lights, mistake.offset)
+        one = sample_pass(scene, geom, lights, mistake.offset)
         out = Expected(one.total.reshape(h, w, 3), one.candidates.pixel,
                        one.candidates.image, one.coverage)
     else:

@@ -33,7 +33,8 @@ from blender_phong.scene import Light
 
 pytest.importorskip("numba", reason="the optional accelerator (pip install numba) is absent")
 
-#: The issue's bound for an accelerator against the numpy path (relative above 1).
+#: The bound for an accelerator against the numpy path (relative above 1): docs/performance.md,
+#: "Against the goals".
 AGREE = 1e-12
 
 
