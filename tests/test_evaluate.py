@@ -1,4 +1,5 @@
-"""Whole-image evaluation: composition of the terms, supersampling, memory refusal, demos."""
+"""Whole-image evaluation: composition of the terms, supersampling, memory refusal, demos; each
+test that evaluates runs on the numpy and on the numba backend (conftest's ``backend``)."""
 
 from __future__ import annotations
 
@@ -29,9 +30,9 @@ def ambient_quad(x0, x1, y0=-3.0, y1=3.0, aa=1, colour=(0.2, 0.4, 0.6), bg=(0.0,
 
 
 @pytest.mark.parametrize("name", demo.NAMES)
-def test_demo_scenes_evaluate(name):
+def test_demo_scenes_evaluate(name, backend):
     sc = demo.build(name, resolution=(96, 54))
-    ev = evaluate.evaluate(sc)
+    ev = evaluate.evaluate(sc, backend=backend)
     assert ev.image.shape == (54, 96, 3) and ev.image.dtype == np.float64
     assert np.isfinite(ev.image).all() and ev.coverage.any() and (~ev.coverage).any()
     cov = ev.coverage
@@ -55,9 +56,9 @@ def test_sphere_demo_has_the_promised_parts():
         demo.build("nope")
 
 
-def test_evaluations_count_each_mode():
+def test_evaluations_count_each_mode(backend):
     sc = demo.build("modes", resolution=(120, 60))
-    ev = evaluate.evaluate(sc)
+    ev = evaluate.evaluate(sc, backend=backend)
     # one evaluation per visible flat triangle, three per visible gouraud triangle, one per
     # phong pixel
     flat_obj, gouraud_obj, phong_obj = 0, 1, 2
@@ -66,13 +67,13 @@ def test_evaluations_count_each_mode():
     assert ev.evaluations["pixels"] == (ev.object == phong_obj).sum()
 
 
-def test_supersampling_averages_a_regular_grid():
+def test_supersampling_averages_a_regular_grid(backend):
     """A quad edge through the pixel centres of column 5 (window x = 5.5): with 2×2 samples at
     x = 5.25 and 5.75 exactly half of each pixel's samples hit, so the pixel is the mean of the
     colour and the background; fully covered and empty pixels keep their values."""
     colour, bg = np.array([0.2, 0.4, 0.6]), np.array([0.0, 0.1, 0.0])
-    ev1 = evaluate.evaluate(ambient_quad(-3.0, 0.5, aa=1, colour=colour, bg=bg))
-    ev4 = evaluate.evaluate(ambient_quad(-3.0, 0.5, aa=4, colour=colour, bg=bg))
+    ev1 = evaluate.evaluate(ambient_quad(-3.0, 0.5, aa=1, colour=colour, bg=bg), backend=backend)
+    ev4 = evaluate.evaluate(ambient_quad(-3.0, 0.5, aa=4, colour=colour, bg=bg), backend=backend)
     rows = slice(3, 7)                                     # away from the horizontal edges
     np.testing.assert_allclose(ev4.image[rows, 5], np.broadcast_to(0.5 * (colour + bg), (4, 3)),
                                rtol=1e-15)
@@ -91,45 +92,45 @@ def test_sample_offsets_pattern():
                                   for k in range(3) for q in range(3))
 
 
-def test_refuses_a_resolution_that_cannot_fit_before_allocating():
+def test_refuses_a_resolution_that_cannot_fit_before_allocating(backend):
     sc = ambient_quad(-3.0, 0.5)
     sc.camera.resolution_x = sc.camera.resolution_y = 200_000
     with pytest.raises(MemoryError) as info:
-        evaluate.evaluate(sc)
+        evaluate.evaluate(sc, backend=backend)
     msg = str(info.value)
     assert isinstance(info.value, evaluate.ResolutionTooLarge)
     assert "200000x200000" in msg and "GiB" in msg
 
 
-def test_progress_is_reported_up_to_the_total():
+def test_progress_is_reported_up_to_the_total(backend):
     calls = []
     sc = ambient_quad(-3.0, 0.5, aa=4)
-    evaluate.evaluate(sc, progress=lambda done, total: calls.append((done, total)))
+    evaluate.evaluate(sc, progress=lambda done, total: calls.append((done, total)), backend=backend)
     assert calls and calls[-1][0] == calls[-1][1]
     assert all(b[0] >= a[0] for a, b in zip(calls, calls[1:]))
 
 
-def test_scene_without_objects_is_background():
+def test_scene_without_objects_is_background(backend):
     sc = ambient_quad(-3.0, 0.5)
     sc = Scene(camera=sc.camera, lights=[], materials=[], objects=[],
                render=RenderInfo(background=[0.3, 0.2, 0.1]))
-    ev = evaluate.evaluate(sc)
+    ev = evaluate.evaluate(sc, backend=backend)
     assert not ev.coverage.any() and not ev.edge.any()
     np.testing.assert_array_equal(ev.image, np.broadcast_to([0.3, 0.2, 0.1], (10, 10, 3)))
 
 
-def test_image_rows_are_top_first():
+def test_image_rows_are_top_first(backend):
     """A quad in the upper half of the view appears in the first rows of the image."""
-    ev = evaluate.evaluate(ambient_quad(-5.0, 5.0, y0=0.0, y1=5.0))
+    ev = evaluate.evaluate(ambient_quad(-5.0, 5.0, y0=0.0, y1=5.0), backend=backend)
     assert ev.coverage[:5].all() and not ev.coverage[5:].any()
 
 
-def test_lights_off_is_black():
+def test_lights_off_is_black(backend):
     mesh = meshgen.icosphere(1)
     ob = MeshObject(name="s", matrix_world=np.eye(4), positions=mesh.positions,
                     triangles=mesh.triangles, corner_normals=mesh.corner_normals)
     sc = Scene(camera=down_ortho(16, 3.0), lights=[], materials=[Material()], objects=[ob])
-    ev = evaluate.evaluate(sc)
+    ev = evaluate.evaluate(sc, backend=backend)
     assert ev.coverage.any() and (ev.image == 0).all()
 
 
@@ -146,13 +147,13 @@ def _floor_scene(light_height, k_s=0.5, shading="phong"):
                                      m.corner_normals)])
 
 
-def test_a_point_light_in_the_surface_plane_makes_every_pixel_a_terminator_tie():
+def test_a_point_light_in_the_surface_plane_makes_every_pixel_a_terminator_tie(backend):
     # n·L = 0 exactly on the whole floor: the lit test is a float32 coin toss for a renderer,
     # so every per-pixel floor pixel accepts both answers, and only those two
     from blender_phong import compare
 
     sc = _floor_scene(0.0)
-    ev = evaluate.evaluate(sc)
+    ev = evaluate.evaluate(sc, backend=backend)
     assert ev.ambiguous[ev.coverage].all()
     np.testing.assert_array_equal(ev.specular, 0.0)      # the evaluator's own answer: unlit
     # the other answer, by hand: a renderer that calls n·L = 0 lit adds k_s c max(R·e, 0)^1
@@ -177,12 +178,12 @@ def test_a_point_light_in_the_surface_plane_makes_every_pixel_a_terminator_tie()
     lit[rows, cols] += 0.3                                # neither answer: fails
     assert compare.compare(lit, ev, 1e-4).rule() == "beyond_tolerance"
     # a light above the floor is no tie; nor is flat or Gouraud, lit at exact vertices
-    assert not evaluate.evaluate(_floor_scene(1.0)).ambiguous.any()
-    assert not evaluate.evaluate(_floor_scene(0.0, shading="gouraud")).ambiguous.any()
-    assert not evaluate.evaluate(_floor_scene(0.0, k_s=0.0)).ambiguous.any()   # no jump without k_s
+    for scene in (_floor_scene(1.0), _floor_scene(0.0, shading="gouraud"),
+                  _floor_scene(0.0, k_s=0.0)):                  # no jump without k_s
+        assert not evaluate.evaluate(scene, backend=backend).ambiguous.any()
 
 
-def test_strips_and_threads_do_not_change_the_evaluation(monkeypatch):
+def test_strips_and_threads_do_not_change_the_evaluation(monkeypatch, backend):
     """The image is evaluated in strips of rows on worker threads, after a per-triangle set-up
     in chunks on those threads: any strip height and any number of threads give the same
     evaluation, bit for bit (candidates included)."""
@@ -190,13 +191,13 @@ def test_strips_and_threads_do_not_change_the_evaluation(monkeypatch):
 
     sc = demo.build("ellipsoid", resolution=(96, 72))
     monkeypatch.setenv("PHONG_STUDY_THREADS", "1")
-    whole = evaluate.evaluate(sc)
+    whole = evaluate.evaluate(sc, backend=backend)
     monkeypatch.setattr(raster, "STRIP_PIXELS", 96 * 5)          # 15 strips of 5 rows
     monkeypatch.setattr(raster, "_PARALLEL_SETUP", 50)          # the set-up in chunks too
     assert sum(len(ob.triangles) for ob in sc.objects) > 150
     for workers in ("1", "2", "3"):
         monkeypatch.setenv("PHONG_STUDY_THREADS", workers)
-        ev = evaluate.evaluate(sc)
+        ev = evaluate.evaluate(sc, backend=backend)
         for name in ("image", "ambient", "diffuse", "specular", "triangle", "object", "edge",
                      "coverage", "ambiguous"):
             np.testing.assert_array_equal(getattr(ev, name), getattr(whole, name), name)
