@@ -206,7 +206,7 @@ def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights, flip=Non
     lights : LightArrays or a list of scene.Light
     flip : optional (..., k) bool, one column per light: where True the lit test n·L > 0 of
         that light is inverted (a float32 renderer at a terminator tie may land on the other
-        side; see ``shading.terminator_ties``): a flipped unlit point gets the specular of R =
+        side; see ``hit_vectors.terminator_ties``): a flipped unlit point gets the specular of R =
         2(n·L)n − L with no diffuse, a flipped lit one neither
     unit : the caller promises unit (or zero) normals and eye vectors: they are used as given
     slips : optional mistakes.Slips: the formula with a student's mistake (the grader's

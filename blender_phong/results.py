@@ -85,7 +85,7 @@ class Evaluation:
     coverage : object pixels (any sample hit)
     edge : pixels with more than one candidate colour (``candidates``): a pixel centre in the
         edge band of a visible triangle, on a silhouette, or at a float32 terminator tie
-    ambiguous : the terminator ties alone (see :func:`shading.terminator_ties`), for reports
+    ambiguous : the terminator ties alone (see :func:`hit_vectors.terminator_ties`), for reports
     candidates : :class:`Candidates`, the other colours a correct render may show
     triangle, object : ids of the hit at the (centre) sample, −1 for none
     object_names : the scene's object names; offsets : (objects + 1,) int64, object o owns

@@ -66,26 +66,8 @@ def supersampled(scene, geom, lights, timings, t_start, progress, backend):
         timings["raster"] += one.raster_seconds
         for k, v in one.counts.items():
             counts[k] += v
-        values = {"image": one.total, "ambient": one.terms.ambient,
-                  "diffuse": one.terms.diffuse, "specular": one.terms.specular}
+        _add_pass(one, offset, reach, step, margin, (h, w), sums, low, high)
         cand = one.candidates
-        for name in TERM_NAMES:
-            value = values[name]
-            sums[name] += value.reshape(H, W, 3)[inner]
-            lo, hi = value.copy(), value.copy()
-            if len(cand):
-                c_lo, c_hi = cand.bounds(name)
-                np.minimum.at(lo, cand.pixel, c_lo)
-                np.maximum.at(hi, cand.pixel, c_hi)
-            # between grid samples a colour moves by up to half a step of its gradient
-            slack = _half_step(value.reshape(H, W, 3), step)
-            lo = lo.reshape(H, W, 3) - slack
-            hi = hi.reshape(H, W, 3) + slack
-            (x0, x1), (y0, y1) = (_reach(offset[0], reach), _reach(offset[1], reach))
-            low[name] = np.minimum(low[name], _window(lo, np.minimum, x0, x1, y0, y1, margin,
-                                                      h, w))
-            high[name] = np.maximum(high[name], _window(hi, np.maximum, x0, x1, y0, y1,
-                                                        margin, h, w))
         cov = one.coverage[inner]
         hits += cov
         ambiguous |= one.ties.reshape(H, W)[inner]
@@ -114,6 +96,36 @@ def supersampled(scene, geom, lights, timings, t_start, progress, backend):
                       object_names=tuple(ob.name for ob in scene.objects),
                       offsets=geom.soup.offsets, timings=timings, evaluations=counts,
                       backend=backend)
+
+
+def _add_pass(one, offset, reach, step, margin, size, sums, low, high):
+    """Add one sample pass (``passes._Pass`` of the image expanded by ``margin``) into the
+    per-term ``sums`` and the envelopes ``low`` / ``high`` of the inner (h, w) = ``size``
+    pixels (in place): every candidate of every sample within ``reach`` of a pixel's centre,
+    widened by half a grid ``step`` of the local gradient."""
+    h, w = size
+    H, W = h + 2 * margin, w + 2 * margin
+    inner = (slice(margin, margin + h), slice(margin, margin + w))
+    values = {"image": one.total, "ambient": one.terms.ambient,
+              "diffuse": one.terms.diffuse, "specular": one.terms.specular}
+    cand = one.candidates
+    for name in TERM_NAMES:
+        value = values[name]
+        sums[name] += value.reshape(H, W, 3)[inner]
+        lo, hi = value.copy(), value.copy()
+        if len(cand):
+            c_lo, c_hi = cand.bounds(name)
+            np.minimum.at(lo, cand.pixel, c_lo)
+            np.maximum.at(hi, cand.pixel, c_hi)
+        # between grid samples a colour moves by up to half a step of its gradient
+        slack = _half_step(value.reshape(H, W, 3), step)
+        lo = lo.reshape(H, W, 3) - slack
+        hi = hi.reshape(H, W, 3) + slack
+        (x0, x1), (y0, y1) = (_reach(offset[0], reach), _reach(offset[1], reach))
+        low[name] = np.minimum(low[name], _window(lo, np.minimum, x0, x1, y0, y1, margin,
+                                                  h, w))
+        high[name] = np.maximum(high[name], _window(hi, np.maximum, x0, x1, y0, y1,
+                                                    margin, h, w))
 
 
 def _reach(o, reach):

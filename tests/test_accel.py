@@ -17,7 +17,6 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -89,31 +88,10 @@ def test_edge_heavy_scenes_agree(name, mode):
     assert_same_evaluation(*_both(verdict_scenes.scene(name, (64, 48), mode)))
 
 
-def _variety(mode, blinn=False, ortho=False, aa=1):
-    """Two objects with their own materials under a point light with attenuation, a sun and
-    two soft spot lights."""
-    sc = verdict_scenes.scene("overlap", (80, 60), mode)
-    lights = list(sc.lights)
-    lights.append(Light(name="Spot", type="SPOT",
-                        matrix_world=sc.camera.matrix_world.copy(), intensity=2.0,
-                        spot_size=0.6, spot_blend=0.4, attenuation=(0.5, 0.2, 0.05)))
-    lights.append(Light(name="Hard", type="SPOT", matrix_world=lights[0].matrix_world.copy(),
-                        intensity=1.5, spot_size=0.9, spot_blend=0.0))
-    lights[0] = replace(lights[0], attenuation=(1.0, 0.3, 0.1))
-    mats = [replace(m, exponent=[0.0, 7.5, 64.0][i % 3],
-                    specular_model="blinn" if blinn else "phong")
-            for i, m in enumerate(sc.materials)]
-    cam = replace(sc.camera, type="ORTHO", ortho_scale=4.0) if ortho else sc.camera
-    return replace(sc, camera=cam, lights=lights, materials=mats,
-                   render=replace(sc.render, aa_samples=aa))
-
-
 @pytest.mark.parametrize("mode", verdict_scenes.MODES)
-@pytest.mark.parametrize("variant", ["phong", "blinn", "ortho", "aa4"])
+@pytest.mark.parametrize("variant", verdict_scenes.VARIETY)
 def test_lights_models_cameras_agree(variant, mode):
-    scene = _variety(mode, blinn=variant == "blinn", ortho=variant == "ortho",
-                     aa=4 if variant == "aa4" else 1)
-    assert_same_evaluation(*_both(scene))
+    assert_same_evaluation(*_both(verdict_scenes.variety(mode, variant)))
 
 
 _finite = st.floats(-1e6, 1e6, allow_nan=False)

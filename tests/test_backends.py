@@ -1,7 +1,9 @@
 """The evaluator's results are bit for bit those of the code before the backend object existed:
-every hard case in every mode, on the numpy and on the numba backend, against the fingerprints
-recorded from main's code at 7c0207c (``tests/hard_cases/fingerprint.py``: SHA-256 of every
-image, term, id, mask, candidate and count), each backend against its own record.
+every hard case in every mode (90), the verdict's edge-heavy scenes (18) and the spot-light,
+Blinn, orthographic and anti-aliased variety (12), on the numpy and on the numba backend,
+against the fingerprints recorded from main's code at 7c0207c (``tests/hard_cases/
+fingerprint.py``: SHA-256 of every image, term, id, mask, candidate and count), each backend
+against its own record.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ CASES = list(fingerprint.cases())
 
 
 def test_the_record_covers_every_case_on_both_backends():
-    assert len(CASES) == 90
+    assert len(CASES) == 90 + 18 + 12
     for name in ("numpy", "numba"):
         assert sorted(RECORDED[name]) == sorted(key for key, _ in CASES)
 

@@ -205,3 +205,29 @@ def scene(name, size, mode):
     for m in sc.materials:
         m.shading = mode
     return sc
+
+
+#: The variants of :func:`variety`.
+VARIETY = ("phong", "blinn", "ortho", "aa4")
+
+
+def variety(mode, variant="phong"):
+    """Two objects with their own materials (exponents 0, 7.5 and 64) under a point light with
+    attenuation, a sun and two spot lights (one soft, one hard), as ``variant`` says: the
+    Phong or the Blinn model, an orthographic camera, or 4 samples per pixel."""
+    from dataclasses import replace
+
+    sc = scene("overlap", (80, 60), mode)
+    lights = list(sc.lights)
+    lights.append(Light(name="Spot", type="SPOT",
+                        matrix_world=sc.camera.matrix_world.copy(), intensity=2.0,
+                        spot_size=0.6, spot_blend=0.4, attenuation=(0.5, 0.2, 0.05)))
+    lights.append(Light(name="Hard", type="SPOT", matrix_world=lights[0].matrix_world.copy(),
+                        intensity=1.5, spot_size=0.9, spot_blend=0.0))
+    lights[0] = replace(lights[0], attenuation=(1.0, 0.3, 0.1))
+    mats = [replace(m, exponent=[0.0, 7.5, 64.0][i % 3],
+                    specular_model="blinn" if variant == "blinn" else "phong")
+            for i, m in enumerate(sc.materials)]
+    cam = replace(sc.camera, type="ORTHO", ortho_scale=4.0) if variant == "ortho" else sc.camera
+    return replace(sc, camera=cam, lights=lights, materials=mats,
+                   render=replace(sc.render, aa_samples=4 if variant == "aa4" else 1))

@@ -3,10 +3,12 @@
 ``fingerprint(evaluation)`` hashes (SHA-256) every output of an evaluation: the images and terms,
 the ids and masks, the candidates (sorted by pixel, triangle and kind, so an order of rows that
 does not matter does not count) with their ranges, and the lighting-evaluation counts.
-``tests/hard_cases/fingerprints.json`` holds the fingerprint of every case in every mode, on the
-numpy and on the numba backend, recorded from the code before the backend object existed
-(``python tests/hard_cases/fingerprint.py numpy`` and ``… numba``, each in a fresh process
-with ``$PHONG_STUDY_ACCEL`` set); ``tests/test_backends.py`` checks the code of now against it.
+``tests/hard_cases/fingerprints.json`` holds the fingerprint of every case in every mode (and of
+the verdict's scenes, see :func:`cases`), on the numpy and on the numba backend, recorded from
+main's code at 7c0207c, before the backend object existed (that tree's ``blender_phong`` first
+on ``$PYTHONPATH``, then ``python tests/hard_cases/fingerprint.py numpy`` and ``… numba``, each
+in a fresh process with ``$PHONG_STUDY_ACCEL`` set); ``tests/test_backends.py`` checks the code
+of now against it.
 """
 
 from __future__ import annotations
@@ -47,12 +49,21 @@ def fingerprint(ev):
 
 
 def cases():
-    """(key, scene) for every hard case in every mode."""
+    """(key, scene) for every hard case in every mode, then the verdict's edge-heavy scenes
+    and ``verdict_scenes.variety`` (spot lights with attenuation, Blinn, an orthographic
+    camera, 4 samples per pixel) in every mode."""
+    import verdict_scenes
+
     from hard_cases import catalogue
 
     for case in catalogue.CASES:
         for mode in catalogue.MODES:
             yield f"{case.name}/{mode}", case.scene(mode)
+    for mode in verdict_scenes.MODES:
+        for name in verdict_scenes.NAMES:
+            yield f"verdict-{name}/{mode}", verdict_scenes.scene(name, (64, 48), mode)
+        for variant in verdict_scenes.VARIETY:
+            yield f"variety-{variant}/{mode}", verdict_scenes.variety(mode, variant)
 
 
 def record(backend):
