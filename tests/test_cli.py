@@ -116,6 +116,22 @@ def test_compare_json_is_one_line_with_the_keys_the_addon_reads(capsys, study, t
     assert Path(doc["report_path"]).is_file()
 
 
+@pytest.mark.parametrize("accel", ["numpy", "numba"])
+def test_the_report_names_the_backend_that_evaluated(capsys, study, tmp_path, monkeypatch, accel):
+    """The report's ``evaluator`` is the evaluation's own backend, chosen as
+    $PHONG_STUDY_ACCEL says when the command runs (two commands in one process, each its own
+    choice)."""
+    if accel == "numba":
+        pytest.importorskip("numba", reason="numba (the `fast` extra) is not installed")
+    monkeypatch.setenv("PHONG_STUDY_ACCEL", accel)
+    code, out, err = run(capsys, "compare", study / "render.exr", study / "scene.json", "--json",
+                         "--report", tmp_path / "r")
+    assert code == 0, err
+    evaluator = json.loads(out.strip().splitlines()[-1])["evaluator"]
+    want = "numpy ($PHONG_STUDY_ACCEL=numpy)" if accel == "numpy" else "numba "
+    assert evaluator.startswith(want), evaluator
+
+
 def test_compare_tolerance_defaults_from_the_engine(capsys, tmp_path):
     from blender_phong.evaluate import evaluate
 
