@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import accel, mistakes
+from . import mistakes
 from .tolerances import LIGHT_AT_POINT, PLAIN_SQUARE_HI, PLAIN_SQUARE_LO, ZERO_LENGTH
 
 POINT, SUN, SPOT = 0, 1, 2
@@ -206,7 +206,7 @@ def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights, flip=Non
     lights : LightArrays or a list of scene.Light
     flip : optional (..., k) bool, one column per light: where True the lit test n·L > 0 of
         that light is inverted (a float32 renderer at a terminator tie may land on the other
-        side; see ``shading.terminator_ties``): a flipped unlit point gets the specular of R =
+        side; see ``hit_vectors.terminator_ties``): a flipped unlit point gets the specular of R =
         2(n·L)n − L with no diffuse, a flipped lit one neither
     unit : the caller promises unit (or zero) normals and eye vectors: they are used as given
     slips : optional mistakes.Slips: the formula with a student's mistake (the grader's
@@ -245,13 +245,6 @@ def shade(points, normals, eye, k_a, k_d, k_s, exponent, blinn, lights, flip=Non
     def rows(x, sl):
         return x if x.ndim < (2 if x.shape[-1:] == (3,) else 1) else x[sl]
 
-    if unit and flip is None and p.ndim == 0 and blinn.ndim == 0 and n.ndim == 2 \
-            and e.ndim == 2 and k_a.ndim == k_d.ndim == k_s.ndim == 1 and accel.enabled() \
-            and not mistakes.active(slips):
-        # the compiled loop, one point at a time (the same operations, no temporaries)
-        accel.shade_unit(flat, n, e, k_a, k_d, k_s, float(p), bool(blinn), lights,
-                         ambient, diffuse, specular)
-        count = 0
     # Work in chunks that stay in cache: the arithmetic is memory-bound on large arrays.
     for start in range(0, count, _CHUNK):
         sl = slice(start, start + _CHUNK)
