@@ -396,6 +396,7 @@ def render_pixel(judged: RenderJudged, x: int, y: int) -> dict:
            if judged.candidates is not None else 0}
     if t >= 0:
         o = int(ev.object[y, x])
+        assert ev.offsets is not None  # an evaluation with hits has its objects' offsets
         out["hit"] = {"object": ev.object_names[o], "triangle": t - int(ev.offsets[o]),
                       "global_triangle": t}
     return out

@@ -75,8 +75,8 @@ class Soup:
     world: np.ndarray
     object: np.ndarray
     offsets: np.ndarray
-    corner: np.ndarray = None
-    positions: np.ndarray = None
+    corner: np.ndarray | None = None
+    positions: np.ndarray | None = None
 
     def __len__(self):
         return len(self.world)

@@ -17,7 +17,7 @@ from .candidate_kinds import CandidateKind
 #: Candidate kinds (``Candidates.kind``), one home: ``candidate_kinds.CandidateKind``.
 BAND, BEHIND, DEPTH = CandidateKind.BAND, CandidateKind.BEHIND, CandidateKind.DEPTH
 TIE, RANGE, ENVELOPE = CandidateKind.TIE, CandidateKind.RANGE, CandidateKind.ENVELOPE
-KIND_NAMES = {kind: kind.label for kind in CandidateKind}
+KIND_NAMES: dict[int, str] = {int(kind): kind.label for kind in CandidateKind}
 TERM_NAMES = ("image", "ambient", "diffuse", "specular")
 
 
@@ -103,13 +103,13 @@ class Evaluation:
     edge: np.ndarray
     triangle: np.ndarray
     object: np.ndarray
-    ambiguous: np.ndarray = None
+    ambiguous: np.ndarray | None = None
     candidates: Candidates = field(default_factory=Candidates.empty)
     object_names: tuple = ()
-    offsets: np.ndarray = None
+    offsets: np.ndarray | None = None
     timings: dict = field(default_factory=dict)
     evaluations: dict = field(default_factory=dict)
-    context: tuple = field(default=None, repr=False, compare=False)
+    context: tuple | None = field(default=None, repr=False, compare=False)
     row0: int = 0
     backend: backends.Backend = field(default=backends.NUMPY, repr=False, compare=False)
 

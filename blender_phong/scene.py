@@ -77,7 +77,7 @@ class Camera:
     pixel_aspect_y: float = 1.0
     #: Blender's render border (``use_border``) in pixels of the full image, (x0, y0, x1, y1)
     #: with x0 <= x < x1 from the left and y0 <= y < y1 from the bottom, or None
-    border: tuple = None
+    border: tuple | None = None
     #: with a border: the image is the border's pixels alone (``use_crop_to_border``); without
     #: crop it is the full image, 0 outside the border
     crop_to_border: bool = False

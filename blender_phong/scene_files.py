@@ -91,7 +91,7 @@ def _load_npz(path, wanted):
 
 try:  # a corrupt lzma member's error is not an OSError (bzip2's and zlib's are caught above)
     from lzma import LZMAError
-    _LZMA_ERROR = (LZMAError,)
+    _LZMA_ERROR: tuple[type[Exception], ...] = (LZMAError,)
 except ImportError:  # a Python built without lzma: zipfile cannot read such members at all
     _LZMA_ERROR = ()
 
