@@ -23,37 +23,29 @@ from bpy.props import (
 )
 from bpy.types import PropertyGroup
 
-from blender_phong import variants
+from blender_phong import material_defaults, variants
 
 from .builders import build_study
 
 # --- enum items: (identifier, UI name, description) -------------------------------------------
 
-# Modes, backends and engines are named once, in blender_phong.variants.
+# Modes, backends, engines and specular models are named once, in blender_phong.variants.
 SHADING_MODES = variants.enum_items(variants.MODES)
 BACKENDS = variants.enum_items(variants.BACKENDS)
 ENGINES = variants.enum_items(variants.ENGINES)
 
-SPECULAR_MODELS = (
-    ("PHONG", "Phong", "Specular term k_s · max(R·e, 0)^p with R the light direction mirrored "
-     "about the normal"),
-    ("BLINN", "Blinn-Phong", "Specular term k_s · max(n·h, 0)^p with h the half vector of the "
-     "light and eye directions"),
-)
+SPECULAR_MODELS = variants.enum_items(variants.SPECULAR_MODELS)
 
 SLOT_LINKS = (
     ("OBJECT", "Object", "The slot's material was linked to the object"),
     ("DATA", "Data", "The slot's material was linked to the mesh data"),
 )
 
-#: Default ambient coefficient k_a: a dim grey so unlit sides are not pitch black.
-DEFAULT_AMBIENT = (0.05, 0.05, 0.05)
-#: Default diffuse k_d when the original material has no colour to inherit.
-DEFAULT_DIFFUSE = (0.8, 0.8, 0.8)
-#: Default specular k_s.
-DEFAULT_SPECULAR = (0.5, 0.5, 0.5)
-#: Default Phong exponent p.
-DEFAULT_EXPONENT = 32.0
+# The material defaults are the evaluator's (blender_phong.material_defaults).
+DEFAULT_AMBIENT = material_defaults.AMBIENT
+DEFAULT_DIFFUSE = material_defaults.DIFFUSE
+DEFAULT_SPECULAR = material_defaults.SPECULAR
+DEFAULT_EXPONENT = material_defaults.EXPONENT
 
 
 # --- update callbacks ---------------------------------------------------------------------------
@@ -96,15 +88,31 @@ def rebuild_material(material, scene):
     return len(users)
 
 
+def _should_build(settings, context):
+    if _deferred[0] or not settings.is_study or context is None or context.scene is None:
+        return False
+    # Without OSL there is nothing to build with: the material keeps its tree, the panels say
+    # OSL is unavailable and a render is refused with the reason (study.check_render).
+    return settings.backend != "OSL" or bpy.app.build_options.cycles_osl
+
+
 def _material_update(self, context):
-    material = self.id_data
-    if _deferred[0] or not self.is_study or context is None or context.scene is None:
+    if _should_build(self, context):
+        rebuild_material(self.id_data, context.scene)
+
+
+def _value_update(self, context):
+    # k_a, k_d, k_s, p: set into the built tree's sockets (no rebuild, no OSL recompile) unless
+    # the change alters what the tree holds (builders.values).
+    if not _should_build(self, context):
         return
-    if self.backend == "OSL" and not bpy.app.build_options.cycles_osl:
-        # Nothing to build with: the material keeps its tree, the panels say OSL is unavailable
-        # and a render is refused with the reason (study.check_render).
-        return
-    rebuild_material(material, context.scene)
+    from . import livelinks
+    from .builders import values
+
+    material, scene = self.id_data, context.scene
+    if not values.set_values(material, objects_using(material, scene),
+                             len(livelinks.study_lights(scene))):
+        rebuild_material(material, scene)
 
 
 def _light_structure_update(self, context):
@@ -138,31 +146,32 @@ class PHONG_MaterialSettings(PropertyGroup):
         name="Ambient k_a",
         description="Ambient coefficient k_a per light (linear RGB)",
         subtype="COLOR", size=3, min=0.0, soft_max=1.0,
-        default=DEFAULT_AMBIENT, update=_material_update,
+        default=DEFAULT_AMBIENT, update=_value_update,
     )
     diffuse: FloatVectorProperty(
         name="Diffuse k_d",
         description="Diffuse coefficient k_d (linear RGB); taken from the original material's "
                     "base colour when the study is applied",
         subtype="COLOR", size=3, min=0.0, soft_max=1.0,
-        default=DEFAULT_DIFFUSE, update=_material_update,
+        default=DEFAULT_DIFFUSE, update=_value_update,
     )
     specular: FloatVectorProperty(
         name="Specular k_s",
         description="Specular coefficient k_s (linear RGB)",
         subtype="COLOR", size=3, min=0.0, soft_max=1.0,
-        default=DEFAULT_SPECULAR, update=_material_update,
+        default=DEFAULT_SPECULAR, update=_value_update,
     )
     exponent: FloatProperty(
         name="Exponent p",
         description="Phong exponent p: larger gives a smaller, sharper highlight",
         min=0.0, max=1e6, soft_min=0.0, soft_max=1000.0,
-        default=DEFAULT_EXPONENT, update=_material_update,
+        default=DEFAULT_EXPONENT, update=_value_update,
     )
     specular_model: EnumProperty(
         name="Highlight",
         description="How the specular term measures closeness to the mirror direction",
-        items=SPECULAR_MODELS, default="PHONG", update=_material_update,
+        items=SPECULAR_MODELS, default=material_defaults.SPECULAR_MODEL.upper(),
+        update=_material_update,
     )
     shading_mode: EnumProperty(
         name="Shading Mode",

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import SCHEMA_VERSION, limits, variants
+from . import SCHEMA_VERSION, limits, material_defaults, variants
 
 SCHEMA_NAME = "phong-study-scene"
 
@@ -24,7 +24,7 @@ CAMERA_TYPES = ("PERSP", "ORTHO")
 SENSOR_FITS = ("AUTO", "HORIZONTAL", "VERTICAL")
 LIGHT_TYPES = ("POINT", "SUN", "SPOT")
 SHADING_MODES = variants.MODE_NAMES
-SPECULAR_MODELS = ("phong", "blinn")
+SPECULAR_MODELS = variants.SPECULAR_MODEL_NAMES
 FLAT_AT = ("centroid", "provoking")
 #: Which engine rendered the scene (its tolerance); "evaluator" for scenes made without Blender.
 ENGINES = variants.ENGINE_NAMES + ("evaluator",)
@@ -363,11 +363,11 @@ class Material:
     """k_a, k_d, k_s (linear RGB), exponent p, specular model and shading mode."""
 
     name: str = "Material"
-    ambient: np.ndarray = field(default_factory=lambda: np.full(3, 0.05))
-    diffuse: np.ndarray = field(default_factory=lambda: np.full(3, 0.8))
-    specular: np.ndarray = field(default_factory=lambda: np.full(3, 0.5))
-    exponent: float = 32.0
-    specular_model: str = "phong"
+    ambient: np.ndarray = field(default_factory=lambda: np.array(material_defaults.AMBIENT))
+    diffuse: np.ndarray = field(default_factory=lambda: np.array(material_defaults.DIFFUSE))
+    specular: np.ndarray = field(default_factory=lambda: np.array(material_defaults.SPECULAR))
+    exponent: float = material_defaults.EXPONENT
+    specular_model: str = material_defaults.SPECULAR_MODEL
     shading: str = "phong"
     flat_at: str = "centroid"
 

@@ -17,6 +17,11 @@ PLAIN_SQUARE_LO, PLAIN_SQUARE_HI = 1e-290, 1e290
 #: (1e-7)² carries no direction.
 DEGENERATE_NORMAL_SQ = 1e-14
 
+#: An interpolated per-pixel normal shorter than this has no direction: the renderer's shader
+#: (node and OSL backends) falls back to the true normal Ng there, as Cycles does for a zero
+#: smooth normal. Far below float32 noise of unit corner normals, far above float32 denormals.
+ZERO_NORMAL_LENGTH = 1e-30
+
 #: Distance (BU) under which a light counts as sitting on the shading point: it then contributes
 #: ambient only, since L is undefined.
 LIGHT_AT_POINT = 1e-12

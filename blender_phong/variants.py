@@ -43,9 +43,22 @@ ENGINES = (
     Choice("eevee", "EEVEE", "Render studies with EEVEE (half-float film), verified within 2e-3"),
 )
 
+#: The specular models: how the specular term measures closeness to the mirror direction
+#: (blender_phong.lighting evaluates both; scene.json's ``specular_model``).
+SPECULAR_MODELS = (
+    Choice("phong", "Phong", "Specular term k_s · max(R·e, 0)^p with R the light direction "
+           "mirrored about the normal"),
+    Choice("blinn", "Blinn-Phong", "Specular term k_s · max(n·h, 0)^p with h the half vector of "
+           "the light and eye directions"),
+)
+
 MODE_NAMES = tuple(c.name for c in MODES)
 BACKEND_NAMES = tuple(c.name for c in BACKENDS)
 ENGINE_NAMES = tuple(c.name for c in ENGINES)
+SPECULAR_MODEL_NAMES = tuple(c.name for c in SPECULAR_MODELS)
+
+#: The formula's three terms, in the order of its sum, the AOVs and ``lighting.Terms``.
+TERMS = ("ambient", "diffuse", "specular")
 
 #: The built-in Blender scenes of ``blender-phong render --demo NAME`` (the add-on's headless
 #: entry builds them in bpy; ``blender_phong.demo`` holds the evaluator's own scenes).

@@ -12,8 +12,10 @@ multiplies component-wise; they are converted to colour sockets only at the AOV/
 
 import bpy
 
+from blender_phong import tolerances, variants
+
 #: The three Phong terms, in the order of the AOVs and of the formula's sum.
-TERMS = ("ambient", "diffuse", "specular")
+TERMS = variants.TERMS
 
 
 
@@ -28,7 +30,7 @@ def attribute_name(term, mode):
 NORMAL_ATTRIBUTE = "phong_study_normal"
 
 #: An interpolated normal shorter than this is zero: the shading falls back to the true normal.
-ZERO_NORMAL_LENGTH = 1e-30
+ZERO_NORMAL_LENGTH = tolerances.ZERO_NORMAL_LENGTH
 
 #: Name of the geometry-nodes modifier (docs/architecture.md, builder contract).
 MODIFIER_NAME = "Phong Study"
@@ -111,9 +113,11 @@ class Graph:
 
     # -- math ----------------------------------------------------------------------------------
 
-    def math(self, operation, a, b=None, label=None):
-        """Scalar Math node; returns its output socket."""
+    def math(self, operation, a, b=None, label=None, clamp=False):
+        """Scalar Math node (its result clamped to [0, 1] with ``clamp``); returns its output
+        socket."""
         node = self.node("ShaderNodeMath", (a, b), label=label, operation=operation)
+        node.use_clamp = clamp
         self.set_input(node.inputs[0], a)
         if b is not None:
             self.set_input(node.inputs[1], b)
@@ -162,7 +166,25 @@ def drive_radiance(node, light_obj):
     livelinks.drive_light_intensity(node.inputs[3], "default_value", light_obj)
 
 
-def light_terms(g, P, N, E, light, coeffs, terms, specular_model, exponent):
+#: Custom properties on the nodes that hold a material's values (``tag_value``): which value
+#: (a ``material.phong_study`` property name) and whose (the material's name).
+VALUE_KEY = "phong_study_value"
+OWNER_KEY = "phong_study_owner"
+
+#: The material values a node tree holds as socket values (input 1 of the tagged node), so a
+#: change of one sets sockets instead of rebuilding (``builders.values``).
+VALUES = TERMS + ("exponent",)
+
+
+def tag_value(socket, value, owner):
+    """Mark the node of output ``socket`` as holding ``value`` (in its input 1) of material
+    ``owner``; returns ``socket``."""
+    socket.node[VALUE_KEY] = value
+    socket.node[OWNER_KEY] = owner
+    return socket
+
+
+def light_terms(g, P, N, E, light, coeffs, terms, specular_model, exponent, owner=""):
     """One light's contribution to each present term, as vector sockets.
 
     g : Graph
@@ -177,6 +199,12 @@ def light_terms(g, P, N, E, light, coeffs, terms, specular_model, exponent):
     terms : the present terms (a subset of TERMS)
     specular_model : 'PHONG' (max(R·e,0)^p) or 'BLINN' (max(n·h,0)^p)
     exponent : p ≥ 0
+    owner : the material's name, tagged on the nodes holding k_a, k_d, k_s and p (``tag_value``)
+
+    The stability rules of ``blender_phong.lighting`` hold here too: the specular base is
+    clamped to [0, 1] before pow (rule 1), nothing specular where n·L ≤ 0 (rule 2), Blender's
+    power gives 0⁰ = 1 (rule 3), a point light nearer than ``tolerances.LIGHT_AT_POINT`` gives
+    L = 0, so ambient only (rule 4), and Normalize keeps a zero vector zero (rule 5).
 
     Returns dict term → socket. The whole light (ambient too) is scaled by attenuation, as
     OpenGL does; the specular term only lights the side facing the light (n·L > 0), as in the
@@ -187,8 +215,12 @@ def light_terms(g, P, N, E, light, coeffs, terms, specular_model, exponent):
         dist = None
     else:
         to_light = g.vmath("SUBTRACT", light["position"], P, label="light − P")
-        L = g.vmath("NORMALIZE", to_light, label="L")
-        dist = g.vmath("LENGTH", to_light, label="d") if light.get("attenuation") else None
+        dist = g.vmath("LENGTH", to_light, label="d")
+        # Rule 4: L = 0 (so ambient only) where d < LIGHT_AT_POINT; 1 − [d < X] as one node.
+        away = g.math("MULTIPLY_ADD", g.math("LESS_THAN", dist, tolerances.LIGHT_AT_POINT),
+                      -1.0, label="d ≥ LIGHT_AT_POINT")
+        away.node.inputs[2].default_value = 1.0
+        L = g.vmath("SCALE", g.vmath("NORMALIZE", to_light), scale=away, label="L")
 
     # c: the light's colour after attenuation (a scalar factor on c_l).
     c = light["radiance"]
@@ -204,12 +236,14 @@ def light_terms(g, P, N, E, light, coeffs, terms, specular_model, exponent):
 
     out = {}
     if "ambient" in terms:
-        out["ambient"] = g.vmath("MULTIPLY", c, coeffs["ambient"], label="c_l k_a")
+        out["ambient"] = tag_value(g.vmath("MULTIPLY", c, coeffs["ambient"], label="c_l k_a"),
+                                   "ambient", owner)
     need_ndl = "diffuse" in terms or "specular" in terms
     ndl = g.vmath("DOT_PRODUCT", N, L, label="n·L") if need_ndl else None
     if "diffuse" in terms:
         lam = g.math("MAXIMUM", ndl, 0.0, label="max(n·L, 0)")
-        kd_c = g.vmath("MULTIPLY", c, coeffs["diffuse"], label="c_l k_d")
+        kd_c = tag_value(g.vmath("MULTIPLY", c, coeffs["diffuse"], label="c_l k_d"),
+                         "diffuse", owner)
         out["diffuse"] = g.vmath("SCALE", kd_c, scale=lam, label="diffuse")
     if "specular" in terms:
         if specular_model == "BLINN":
@@ -220,11 +254,15 @@ def light_terms(g, P, N, E, light, coeffs, terms, specular_model, exponent):
             neg_L = g.vmath("SCALE", L, scale=-1.0, label="−L")
             R = g.vmath("REFLECT", neg_L, N, label="R")
             cos_s = g.vmath("DOT_PRODUCT", R, E, label="R·e")
-        base = g.math("MAXIMUM", cos_s, 0.0)
-        lobe = g.math("POWER", base, float(exponent), label="max(·,0)^p")
+        # Rule 1: clamp before pow, to [0, 1] as lighting.py does: float32 rounding can put a
+        # unit R·e a few ulps above 1, which a large p would raise far above 1.
+        base = g.math("MAXIMUM", cos_s, 0.0, label="clamp(·, 0, 1)", clamp=True)
+        lobe = tag_value(g.math("POWER", base, float(exponent), label="clamp(·, 0, 1)^p"),
+                         "exponent", owner)
         lit = g.math("GREATER_THAN", ndl, 0.0, label="lit side (n·L > 0)")
         lobe = g.math("MULTIPLY", lobe, lit)
-        ks_c = g.vmath("MULTIPLY", c, coeffs["specular"], label="c_l k_s")
+        ks_c = tag_value(g.vmath("MULTIPLY", c, coeffs["specular"], label="c_l k_s"),
+                         "specular", owner)
         out["specular"] = g.vmath("SCALE", ks_c, scale=lobe, label="specular")
     return out
 

@@ -336,7 +336,7 @@ def _material_terms(g, shared, N, material, n_lights):
     coeffs = common.material_coefficients(settings)
     for light in shared["lights"]:
         out = common.light_terms(g, shared["P"], N, shared["E"], light, coeffs, terms,
-                                 settings.specular_model, settings.exponent)
+                                 settings.specular_model, settings.exponent, material.name)
         for term in terms:
             per_term[term].append(out[term])
     return {t: g.add_all(per_term[t], label=f"Σ {t} {material.name}") for t in terms}

@@ -84,7 +84,7 @@ def build_light_group(material, light_obj, terms):
         light["axis"] = rot.outputs["Vector"]
     out = common.light_terms(g, ins["Position"], N, ins["Incoming"], light,
                              common.material_coefficients(settings), terms,
-                             settings.specular_model, settings.exponent)
+                             settings.specular_model, settings.exponent, material.name)
     gout = tree.nodes.new("NodeGroupOutput")
     g.place(gout, max(g._depth.values()) + 1)
     for term in terms:

@@ -25,7 +25,6 @@ which 5.x interpolates at reduced precision.
 
 import contextlib
 import os
-import re
 import shutil
 import sys
 import tempfile
@@ -41,9 +40,7 @@ from .common import (
     present_terms,
     set_triangulate_methods,
 )
-
-#: The folder of the shipped .osl templates.
-OSL_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "osl")
+from .osl_source import COEFFICIENT, OUTPUTS, generate_source
 
 #: The geometry-nodes modifier and node group the Gouraud shader reads its corners from. Distinct
 #: from the node backend's "Phong Study" modifier so the two never overwrite each other.
@@ -54,151 +51,14 @@ PREP_GROUP_NAME = "Phong Study OSL prep"
 CORNER_POSITION_ATTRIBUTES = ("phong_study_p0", "phong_study_p1", "phong_study_p2")
 CORNER_NORMAL_ATTRIBUTES = ("phong_study_n0", "phong_study_n1", "phong_study_n2")
 
+#: The Script node's name in a study material (``values`` sets its inputs).
+SCRIPT_NODE = "Phong Study OSL"
+
 #: Prefix of the generated shader text datablocks (one per material).
 TEXT_PREFIX = "Phong Study OSL "
 
-_MODE_TEMPLATES = {"FLAT": "phong_study_flat.osl", "GOURAUD": "phong_study_gouraud.osl",
-                   "PHONG": "phong_study_phong.osl"}
-_LIB_TEMPLATE = "phong_study_lib.osl"
-
-#: Outputs every generated shader has (Script node sockets).
-OUTPUTS = ("Color",) + TERMS
-
-#: Below this distance (BU) a light sits on the point: ambient only (tolerances.LIGHT_AT_POINT).
-_LIGHT_AT_POINT = "1e-12"
-
-
 class OSLBuildError(RuntimeError):
     """The OSL material cannot be built; the message names the material and what to do."""
-
-
-# --- source generation (no Blender data touched) -----------------------------------------------
-
-def read_template(name):
-    """Text of a shipped template in ``addon/osl/``."""
-    with open(os.path.join(OSL_DIR, name), encoding="utf-8") as f:
-        return f.read()
-
-
-def _lib_blocks(lib_text):
-    """dict function name → its block's text, in file order."""
-    blocks = {}
-    for m in re.finditer(r"^//@ begin (\w+)\n(.*?)^//@ end\n", lib_text, re.S | re.M):
-        blocks[m.group(1)] = m.group(2)
-    return blocks
-
-
-def _used_blocks(body, blocks):
-    """The header blocks ``body`` calls, directly or through another block, in header order."""
-    used = set()
-    pending = [body]
-    while pending:
-        text = pending.pop()
-        for name, block in blocks.items():
-            if name not in used and re.search(rf"\b{name}\s*\(", text):
-                used.add(name)
-                pending.append(block)
-    return [blocks[name] for name in blocks if name in used]
-
-
-def _light_block(i, light, terms, specular_model, exponent_zero):
-    """OSL lines (8-space indent) adding light ``i``'s terms to amb / dif / spe.
-
-    light : dict with 'name', 'type' ('POINT'/'SUN'), 'attenuation' (bool)
-    """
-    pre = f"L{i}_"
-    kind = light["type"]
-    lit_terms = [t for t in terms if t in ("diffuse", "specular")]
-    need_L = bool(lit_terms)
-    lines = [f"// light {i}: '{light['name']}' ({kind})", "{"]
-    body = []
-    if kind == "SUN":
-        if need_L:
-            body.append(f"vector L = normalize(phong_study_euler_z({pre}rotation));")
-    else:
-        if need_L or light["attenuation"]:
-            body.append(f"vector to_light = {pre}position - Pe;")
-            body.append("float d = length(to_light);")
-        if need_L:
-            body.append(f"vector L = d > {_LIGHT_AT_POINT} ? to_light / d : vector(0);")
-    body.append(f"color c = {pre}color * {pre}intensity;")
-    if light["attenuation"]:
-        body.append(f"c *= phong_study_attenuation(d, {pre}attenuation);")
-    if "ambient" in terms:
-        body.append("amb += c * k_a;")
-    if lit_terms:
-        body.append("float ndl = dot(n, L);")
-    if "diffuse" in terms:
-        body.append("dif += c * k_d * phong_study_diffuse(n, L);")
-    if "specular" in terms:
-        # No highlight on the unlit side (n·L ≤ 0), as in the lecture.
-        if exponent_zero:
-            lobe = ""
-        else:
-            base = ("phong_study_blinn_base" if specular_model == "BLINN"
-                    else "phong_study_phong_base")
-            lobe = f" * pow({base}(n, L, e), exponent)"
-        body.append(f"if (ndl > 0.0) spe += c * k_s{lobe};")
-    lines += ["    " + b for b in body] + ["}"]
-    return lines
-
-
-def _parameters(lights, terms, exponent_zero):
-    """Shader parameter declarations (one per line, each ending with a comma)."""
-    params = []
-    if "ambient" in terms:
-        params.append("color k_a = 0,")
-    if "diffuse" in terms:
-        params.append("color k_d = 0,")
-    if "specular" in terms:
-        params.append("color k_s = 0,")
-        if not exponent_zero:
-            params.append("float exponent = 1,")
-    for i, light in enumerate(lights):
-        pre = f"L{i}_"
-        if light["type"] == "POINT":
-            params.append(f"point {pre}position = 0,")
-        else:
-            params.append(f"vector {pre}rotation = 0,")
-        params.append(f"color {pre}color = 1,")
-        params.append(f"float {pre}intensity = 1,")
-        if light["attenuation"]:
-            params.append(f"vector {pre}attenuation = vector(1, 0, 0),")
-    return params
-
-
-def generate_source(mode, terms, specular_model, exponent_zero, lights, title=""):
-    """The complete OSL text for one study material.
-
-    mode : 'FLAT' | 'GOURAUD' | 'PHONG'
-    terms : the present terms, a subset of ('ambient', 'diffuse', 'specular')
-    specular_model : 'PHONG' | 'BLINN'
-    exponent_zero : True when p = 0 (then the lobe is 1 on the lit side: no pow, no parameter)
-    lights : list of dicts {'name', 'type', 'attenuation' (bool)}, in shader order
-    title : a comment line naming the material
-    """
-    template = read_template(_MODE_TEMPLATES[mode])
-    blocks = _lib_blocks(read_template(_LIB_TEMPLATE))
-    out = []
-    for line in template.splitlines():
-        stripped = line.strip()
-        indent = line[: len(line) - len(line.lstrip())]
-        if stripped == "//@ PARAMETERS":
-            out += [indent + p for p in _parameters(lights, terms, exponent_zero)]
-        elif stripped == "//@ LIGHTS":
-            for i, light in enumerate(lights):
-                out += [indent + x for x in
-                        _light_block(i, light, terms, specular_model, exponent_zero)]
-        else:
-            out.append(line)
-    body = "\n".join(out) + "\n"
-    header = [f"// Generated by the Phong Study add-on{': ' + title if title else ''}.",
-              f"// mode {mode.lower()}, terms {', '.join(terms) or 'none'}, "
-              f"specular model {specular_model.lower()}, {len(lights)} light(s).",
-              "// Edit the templates in the add-on's osl/ folder, not this text: a rebuild "
-              "replaces it.", ""]
-    functions = _used_blocks(body, blocks)
-    return "\n".join(header) + "\n".join(functions) + ("\n" if functions else "") + body
 
 
 # --- Blender side ------------------------------------------------------------------------------
@@ -316,15 +176,14 @@ def _wire_light(node, i, light_obj):
 def _build_tree(material, text, settings, terms, lights):
     tree = new_material_tree(material)
     script = tree.nodes.new("ShaderNodeScript")
-    script.name = script.label = "Phong Study OSL"
+    script.name = script.label = SCRIPT_NODE
     script.mode = "INTERNAL"
     script.script = text
     script.location = (0.0, 0.0)
     compile_script_node(script, material.name)
 
-    coefficient = {"ambient": "k_a", "diffuse": "k_d", "specular": "k_s"}
     for term in terms:
-        _set_color(script.inputs[coefficient[term]], getattr(settings, term))
+        _set_color(script.inputs[COEFFICIENT[term]], getattr(settings, term))
     if "exponent" in script.inputs:
         script.inputs["exponent"].default_value = float(settings.exponent)
     for i, light_obj in enumerate(lights):

@@ -39,6 +39,17 @@ def study_material(ambient, diffuse, specular, exponent):
     return mat
 
 
+def node_identities(ob, materials):
+    """Every node of the materials' trees, their groups and the object's modifier group, as
+    (tree name, node name, pointer): equal lists mean nothing was rebuilt."""
+    trees = [m.node_tree for m in materials]
+    trees += [n.node_tree for t in list(trees) for n in t.nodes if n.type == "GROUP"]
+    mod = ob.modifiers.get("Phong Study")
+    if mod is not None:
+        trees.append(mod.node_group)
+    return sorted([t.name, n.name, n.as_pointer()] for t in trees for n in t.nodes)
+
+
 def add(ob):
     bpy.context.scene.collection.objects.link(ob)
     return ob
@@ -163,10 +174,19 @@ elif CASE == "mixed":
     for mat in mats:
         build_study(ball, mat, scene)
     result["first"] = render.render_study(scene, os.path.join(OUT, "first"), ENGINE)
-    # A property edit rebuilds the material (update callback); the modifier must keep the other
-    # two materials' faces right.
+    result["nodes_before"] = node_identities(ball, mats)
+    # Value-only edits (update callbacks) set sockets, no rebuild; the modifier must keep the
+    # other two materials' faces right.
     mats[0].phong_study.diffuse = (0.9, 0.6, 0.1)
+    mats[1].phong_study.exponent = 3.5
+    mats[2].phong_study.exponent = 40.0
+    mats[2].phong_study.specular = (0.6, 0.2, 0.3)
+    result["nodes_after"] = node_identities(ball, mats)
     result["edited"] = render.render_study(scene, os.path.join(OUT, "edited"), ENGINE)
+    # A term that goes (k_s = 0) changes what the tree holds: that one is rebuilt.
+    mats[2].phong_study.specular = (0.0, 0.0, 0.0)
+    result["nodes_rebuilt"] = node_identities(ball, mats)
+    result["rebuilt"] = render.render_study(scene, os.path.join(OUT, "rebuilt"), ENGINE)
     mod = ball.modifiers.get("Phong Study")
     result["stored"] = sorted(n.inputs["Name"].default_value for n in mod.node_group.nodes
                               if n.bl_idname == "GeometryNodeStoreNamedAttribute")

@@ -8,7 +8,8 @@ SPEC keys: mesh {vertices, faces, smooth, custom_normals (per face corner, optio
 matrix_world (4×4 rows), material {ambient, diffuse, specular, exponent, specular_model,
 shading_mode}, lights [{name, type, matrix_world, color, intensity, attenuation|null}],
 camera {type, matrix_world, ortho_scale, lens, sensor_width}, resolution [w, h],
-renders: list of light edits applied before each render ({light_index: {matrix_world, ...}}).
+renders: list of light edits applied before each render ({light_index: {matrix_world, ...}}),
+and material edits through its properties ({"material": {exponent, diffuse, ...}}).
 
 OUT_DIR receives render_K.exr per render, shader.osl (the generated text), mesh.npz (the
 evaluated mesh: object-space positions, loop triangles, object-space corner normals, the OSL
@@ -179,8 +180,14 @@ def _study(spec, out_dir):
         f.write(text.as_string())
     _export_mesh(ob, os.path.join(out_dir, "mesh.npz"))
 
+    built = []
     for k, edits in enumerate(spec.get("renders", [{}])):
         for index, changes in edits.items():
+            if index == "material":
+                # Through the properties, as the UI sets them (their update callbacks).
+                for name, value in changes.items():
+                    setattr(ps, name, value)
+                continue
             light = lights[int(index)]
             if "matrix_world" in changes:
                 light.matrix_world = Matrix(changes["matrix_world"])
@@ -192,12 +199,16 @@ def _study(spec, out_dir):
                 set_study_intensity(light.data, changes["intensity"])
         scene.render.filepath = os.path.join(out_dir, f"render_{k}.exr")
         bpy.ops.render.render(write_still=True)
+        script = material.node_tree.nodes["Phong Study OSL"]
+        built.append({"node": script.as_pointer(), "bytecode_hash": script.bytecode_hash,
+                      "source": text.as_string()})
 
     info = {"blender": bpy.app.version_string,
             "modifiers": [(md.name, md.type) for md in ob.modifiers],
             "inputs": [s.name for s in material.node_tree.nodes["Phong Study OSL"].inputs],
             "drivers": len(material.node_tree.animation_data.drivers)
-            if material.node_tree.animation_data else 0}
+            if material.node_tree.animation_data else 0,
+            "built": built}
     with open(os.path.join(out_dir, "info.json"), "w", encoding="utf-8") as f:
         json.dump(info, f)
 

@@ -173,7 +173,8 @@ def test_zero_specular_leaves_its_nodes_out(tmp_path, mode):
 
 def test_three_modes_on_one_object_each_face_its_own_material(tmp_path):
     """Flat, Gouraud and per-pixel materials on one object: each face lit with its own
-    material's coefficients and mode; editing one material keeps the others right."""
+    material's coefficients and mode; editing one material keeps the others right, and a
+    value-only edit (k_d, k_s, p) sets sockets: the same nodes render the new values."""
     res = run_case("mixed", "FLAT", "CYCLES", tmp_path)
     assert res["stored"] == sorted(
         [f"phong_study_flat_{t}" for t in ("ambient", "diffuse", "specular")]
@@ -181,12 +182,18 @@ def test_three_modes_on_one_object_each_face_its_own_material(tmp_path):
         + ["phong_study_normal"])
     from blender_phong.scene import Scene
 
-    for key in ("first", "edited"):
+    # k_d and p edits set socket values: the same nodes (names and pointers) before and after
+    assert res["nodes_after"] == res["nodes_before"]
+    # k_s = 0 drops the specular term: that material is rebuilt
+    assert res["nodes_rebuilt"] != res["nodes_after"]
+    for key in ("first", "edited", "rebuilt"):
         out = Path(res[key]["render"]).parent
         scene = Scene.load(out / "scene.json")
         assert [m.shading for m in scene.materials] == ["flat", "gouraud", "phong"]
         expected_kd = [0.7, 0.2, 0.2] if key == "first" else [0.9, 0.6, 0.1]
         assert np.allclose(scene.materials[0].diffuse, expected_kd)
+        expected_p = [12.0, 12.0, 12.0] if key == "first" else [12.0, 3.5, 40.0]
+        assert [m.exponent for m in scene.materials] == expected_p
         metrics = _evaluate_and_compare(out, "CYCLES")
         assert metrics.max_abs <= CYCLES_MAX_ABS, (key, metrics)
         assert metrics.passed(), (key, metrics.summary())

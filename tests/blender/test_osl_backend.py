@@ -324,6 +324,31 @@ def test_phong_interpolates_normals_per_pixel(tmp_path):
     assert source.count("// light ") == 2
 
 
+def test_value_changes_set_shader_inputs_without_recompiling(tmp_path):
+    """k_d, k_s and p edited through the material's properties reach the same Script node's
+    inputs: no new node, no new source, no recompile, and the render shows the new values. p
+    reaching 0 drops the pow (x⁰ = 1), a new source: that one recompiles."""
+    spec = sphere_scene("PHONG")
+    edits = [{"diffuse": [0.2, 0.6, 0.3], "specular": [0.7, 0.5, 0.2], "exponent": 40.0},
+             {"exponent": 0.0}]
+    spec["renders"] = [{}] + [{"material": e} for e in edits]
+    images, _, mesh = render(tmp_path, spec)
+    built = json.loads((tmp_path / "info.json").read_text())["built"]
+    assert built[1] == built[0]
+    assert built[2]["source"] != built[1]["source"] and "pow(" not in built[2]["source"]
+    tris = world_triangles(mesh)
+    normals = unit(mesh["corner_normals"] @ normal_matrix(mesh).T)
+    pts = ortho_pixel_points(spec["camera"], *spec["resolution"])
+    index, bary, hit = ortho_raycast(pts, tris)
+    mask = index >= 0
+    n = unit(np.einsum("hwk,hwkd->hwd", bary, normals[np.maximum(index, 0)]))
+    eye = np.broadcast_to([0.0, 0.0, 1.0], hit.shape)
+    mat = dict(spec["material"])
+    for image, edit in zip(images[1:], edits):
+        mat.update(edit)
+        check(image.rgb, sum(phong_terms(hit, n, eye, mat, spec["lights"])), mask)
+
+
 def render_triangle(tmp_path, mode, verts, normals):
     """One smooth triangle with hand-set corner normals under a sun, seen from above by an
     orthographic camera at 24²: returns (spec, images, mesh) after checking that Blender kept
