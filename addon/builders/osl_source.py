@@ -69,8 +69,10 @@ def _used_blocks(body, blocks):
     return [blocks[name] for name in blocks if name in used]
 
 
-def _light_block(i, light, terms, specular_model, exponent_zero):
-    """OSL lines (8-space indent) adding light ``i``'s terms to amb / dif / spe.
+def light_block(i, light, terms, specular_model, exponent_zero):
+    """OSL lines adding light ``i``'s terms to ``amb`` / ``dif`` / ``spe``: the formula for
+    one light, at ``Pe`` with unit normal ``n`` and eye vector ``e``, from the parameters
+    ``k_a``, ``k_d``, ``k_s``, ``exponent`` and ``L{i}_*``.
 
     light : dict with 'name', 'type' ('POINT'/'SUN'), 'attenuation' (bool)
     """
@@ -146,7 +148,6 @@ def generate_source(mode, terms, specular_model, exponent_zero, lights, title=""
     title : a comment line naming the material
     """
     template = read_template(_MODE_TEMPLATES[mode])
-    blocks = _lib_blocks(read_template(_LIB_TEMPLATE))
     out = []
     for line in template.splitlines():
         stripped = line.strip()
@@ -156,7 +157,7 @@ def generate_source(mode, terms, specular_model, exponent_zero, lights, title=""
         elif stripped == "//@ LIGHTS":
             for i, light in enumerate(lights):
                 out += [indent + x for x in
-                        _light_block(i, light, terms, specular_model, exponent_zero)]
+                        light_block(i, light, terms, specular_model, exponent_zero)]
         else:
             out.append(line)
     body = "\n".join(out) + "\n"
@@ -164,6 +165,13 @@ def generate_source(mode, terms, specular_model, exponent_zero, lights, title=""
               f"// mode {mode.lower()}, terms {', '.join(terms) or 'none'}, "
               f"specular model {specular_model.lower()}, {len(lights)} light(s).",
               "// Edit the templates in the add-on's osl/ folder, not this text: a rebuild "
-              "replaces it.", *constants_header(), ""]
-    functions = _used_blocks(body, blocks)
-    return "\n".join(header) + "\n".join(functions) + ("\n" if functions else "") + body
+              "replaces it."]
+    return assemble(header, body)
+
+
+def assemble(header, body):
+    """The shader text: ``header`` lines with the constants' ``#define`` lines, then the
+    library functions ``body`` calls (only those), then ``body``."""
+    functions = _used_blocks(body, _lib_blocks(read_template(_LIB_TEMPLATE)))
+    return ("\n".join(header + constants_header() + [""]) + "\n".join(functions)
+            + ("\n" if functions else "") + body)
