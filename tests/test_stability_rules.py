@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from stability_cases import CASES, K_A, K_D, K_S, RULES
 
 from blender_phong import blender_runner, lighting
 from blender_phong.tolerances import CYCLES_MAX_ABS, HIGH_PRECISION_AGREEMENT
-from stability_cases import CASES, K_A, K_D, K_S, RULES
 
 PROBE = Path(__file__).parent / "blender" / "rules_probe.py"
 TERMS = ("ambient", "diffuse", "specular")

@@ -23,7 +23,6 @@ import os
 import sys
 
 import bpy
-
 from phong_study import headless
 from phong_study.builders import common, osl_source
 
@@ -112,7 +111,8 @@ def osl_shader(cases):
             lines.append(f"        color {name} = {_osl(K[term], 'color')};")
         lines.append(f"        float exponent = {float(case['exponent'])!r};")
         if light["type"] == "SUN":
-            lines.append(f"        vector L0_rotation = {_osl(_euler(light['direction']), 'vector')};")
+            euler = _osl(_euler(light["direction"]), "vector")
+            lines.append(f"        vector L0_rotation = {euler};")
         else:
             lines.append(f"        point L0_position = {_osl(light['position'], 'point')};")
         lines += [f"        color L0_color = {_osl(C, 'color')};",
