@@ -47,25 +47,42 @@ def label_height(tile_height):
     return max(20, tile_height // 10)
 
 
+def grid(rows, band, title_band=0):
+    """The one sheet layout (Render Comparison's and the demos'): rows of tiles, each row left
+    to right, ``GAP`` between tiles and around them, a label band of ``band`` px above every
+    row's tiles and a title band of ``title_band`` px above the first row.
+
+    rows : lists of top-down (H, W, 3) linear arrays; tiles of different sizes are top-aligned
+    Returns (sheet, origins): the top-down (H, W, 3) display-referred sheet (sRGB) and, per row,
+    each tile's top-left (x, y).
+    """
+    heights = [max(t.shape[0] for t in row) for row in rows]
+    width = max(GAP + sum(t.shape[1] + GAP for t in row) for row in rows)
+    height = GAP + title_band + sum(band + h + GAP for h in heights)
+    sheet = np.full((height, width, 3), BACKGROUND, dtype=np.float32)
+    origins = []
+    y = GAP + title_band + band
+    for row, h in zip(rows, heights):
+        x, row_origins = GAP, []
+        for tile in row:
+            sheet[y:y + tile.shape[0], x:x + tile.shape[1]] = srgb_encode(tile)
+            row_origins.append((x, y))
+            x += tile.shape[1] + GAP
+        origins.append(row_origins)
+        y += h + GAP + band
+    return sheet, origins
+
+
 def compose(tiles, lines=1):
-    """Lay ``tiles`` (top-down (H, W, 3) linear arrays) out left to right, with room for
-    ``lines`` lines of label above each.
+    """Lay ``tiles`` (top-down (H, W, 3) linear arrays) out left to right (:func:`grid`), with
+    room for ``lines`` lines of label above each.
 
     Returns (sheet, origins, band): the top-down (H, W, 3) display-referred sheet, each tile's
     top-left (x, y) and the label band height. Tiles of different sizes are top-aligned.
     """
     band = lines * label_height(max(t.shape[0] for t in tiles))
-    height = GAP + band + max(t.shape[0] for t in tiles) + GAP
-    width = GAP + sum(t.shape[1] + GAP for t in tiles)
-    sheet = np.full((height, width, 3), BACKGROUND, dtype=np.float32)
-    origins = []
-    x = GAP
-    for tile in tiles:
-        y = GAP + band
-        sheet[y:y + tile.shape[0], x:x + tile.shape[1]] = srgb_encode(tile)
-        origins.append((x, y))
-        x += tile.shape[1] + GAP
-    return sheet, origins, band
+    sheet, origins = grid([tiles], band)
+    return sheet, origins[0], band
 
 
 def save_png(sheet, path):

@@ -16,7 +16,7 @@ import numpy as np
 
 from blender_phong.scene import Camera, Light, Material, MeshObject, RenderInfo, Scene
 
-from . import render_settings, visibility
+from . import render_settings, scene_fields, visibility
 from .livelinks import study_color, study_intensity, study_lights
 
 #: The material of a holdout in the scene file: the formula gives 0 there, as Blender's hole.
@@ -38,14 +38,7 @@ def _camera(scene, depsgraph):
     border = render_settings.border_pixels(r)
     return Camera(
         border=border, crop_to_border=border is not None and r.use_crop_to_border,
-        matrix_world=_matrix(cam.matrix_world),
-        type=data.type, lens=data.lens, sensor_width=data.sensor_width,
-        sensor_height=data.sensor_height, sensor_fit=data.sensor_fit,
-        shift_x=data.shift_x, shift_y=data.shift_y, ortho_scale=data.ortho_scale,
-        clip_start=data.clip_start, clip_end=data.clip_end,
-        resolution_x=r.resolution_x, resolution_y=r.resolution_y,
-        resolution_percentage=r.resolution_percentage,
-        pixel_aspect_x=r.pixel_aspect_x, pixel_aspect_y=r.pixel_aspect_y)
+        matrix_world=_matrix(cam.matrix_world), **scene_fields.camera_fields(data, r))
 
 
 def _light(ob, depsgraph):
@@ -63,12 +56,8 @@ def _light(ob, depsgraph):
 
 
 def _material(mat):
-    st = mat.phong_study
-    return Material(name=mat.name, ambient=np.array(st.ambient, dtype=np.float64),
-                    diffuse=np.array(st.diffuse, dtype=np.float64),
-                    specular=np.array(st.specular, dtype=np.float64),
-                    exponent=st.exponent, specular_model=st.specular_model.lower(),
-                    shading=st.shading_mode.lower(), flat_at="centroid")
+    return Material(name=mat.name, flat_at="centroid",
+                    **scene_fields.material_fields(mat.phong_study))
 
 
 def _cycles_uses_face_normals(mesh):

@@ -9,6 +9,7 @@ build it here, so Blender and the evaluator start from the same numbers.
 import bpy
 from mathutils import Matrix
 
+from . import scene_fields
 from .builders import build_study
 from .livelinks import LIGHT_UNITS, set_study_intensity
 
@@ -24,18 +25,8 @@ def _link(scene, ob):
 
 def build_camera(scene, cam):
     """The scene's camera and render size from a ``blender_phong.scene.Camera``."""
-    r = scene.render
-    r.resolution_x, r.resolution_y = cam.resolution_x, cam.resolution_y
-    r.resolution_percentage = cam.resolution_percentage
-    r.pixel_aspect_x, r.pixel_aspect_y = cam.pixel_aspect_x, cam.pixel_aspect_y
     data = bpy.data.cameras.new("Camera")
-    data.type = cam.type
-    data.lens, data.sensor_width, data.sensor_height = cam.lens, cam.sensor_width, \
-        cam.sensor_height
-    data.sensor_fit = cam.sensor_fit
-    data.shift_x, data.shift_y = cam.shift_x, cam.shift_y
-    data.ortho_scale = cam.ortho_scale
-    data.clip_start, data.clip_end = cam.clip_start, cam.clip_end
+    scene_fields.set_camera_fields(data, scene.render, cam)
     ob = _link(scene, bpy.data.objects.new("Camera", data))
     ob.matrix_world = _matrix(cam.matrix_world)
     scene.camera = ob
@@ -76,11 +67,7 @@ def build_material(m, backend="NODES"):
     by :func:`build_study`, once it is on an object)."""
     mat = bpy.data.materials.new(m.name)
     s = mat.phong_study
-    s.ambient, s.diffuse, s.specular = (tuple(map(float, getattr(m, k)))
-                                        for k in ("ambient", "diffuse", "specular"))
-    s.exponent = float(m.exponent)
-    s.specular_model = m.specular_model.upper()
-    s.shading_mode = m.shading.upper()
+    scene_fields.set_material_fields(s, m)
     s.backend = backend
     s.is_study = True          # last: the update callbacks rebuild only study materials
     return mat

@@ -29,9 +29,6 @@ import numpy as np
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
-#: Gap between tiles and around the sheet (px); sheet background (display value).
-GAP = 8
-BACKGROUND = 0.12
 #: Exit codes: every verification passed / one failed / bad command line.
 OK, NOT_VERIFIED, BAD_INPUT = 0, 1, 2
 #: How sheets are labelled (set by :func:`parse_args` from ``--slides`` / ``--no-labels``).
@@ -369,12 +366,6 @@ def covered(rgb):
 
 # --- sheets: tiles with labels ------------------------------------------------------------------
 
-def srgb_encode(linear):
-    """sRGB transfer on values clipped to [0, 1] (display only; EXRs stay linear)."""
-    x = np.clip(linear, 0.0, 1.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
-
-
 def font_size(tile_width):
     """Label font size (px) for a tile: legible at 96 px, not shouting at 480; with ``--slides``
     a twentieth of the tile's width (at least 24 px), so a 640-px tile shown on a third of a
@@ -405,22 +396,19 @@ def write_sheet(path, rows, title=None, log=None):
     band = max(len(lines) for row in rows for _, lines in row) * line
     band += 2 if band else 0
     columns = max(len(row) for row in rows)
-    width = GAP + columns * (tile_w + GAP)
-    height = GAP + title_band + len(rows) * (band + tile_h + GAP)
-    sheet = np.full((height, width, 3), BACKGROUND, dtype=np.float32)
+    comparison = addon("comparison")
+    gap = comparison.GAP
+    sheet, origins = comparison.grid([[img for img, _ in row] for row in rows], band,
+                                     title_band)
+    height, width = sheet.shape[:2]
     texts = []
     if title:
-        texts.append((title, GAP, GAP, width - 2 * GAP, size + 2))
-    y = GAP + title_band
-    for row in rows:
-        for k, (img, lines) in enumerate(row):
-            x = GAP + k * (tile_w + GAP)
-            sheet[y + band:y + band + tile_h, x:x + tile_w] = (
-                img if img.dtype == np.uint8 else srgb_encode(img))
+        texts.append((title, gap, gap, width - 2 * gap, size + 2))
+    for row, row_origins in zip(rows, origins):
+        for (_, lines), (x, y) in zip(row, row_origins):
             for i, text in enumerate(lines):
-                texts.append((text, x, y + i * line, tile_w, size))
-        y += band + tile_h + GAP
-    addon("comparison").save_png(sheet, path)
+                texts.append((text, x, y - band + i * line, tile_w, size))
+    comparison.save_png(sheet, path)
     if texts:
         _draw_texts(path, texts, height)
     if log is not None:
