@@ -46,10 +46,9 @@ def _light(ob, depsgraph):
     ``study_color``: the same mapping the materials' drivers compute), attenuation from the
     study's light settings."""
     data = ob.evaluated_get(depsgraph).data
-    st = getattr(ob.data, "phong_study", None)
-    attenuation = None
-    if st is not None and st.use_attenuation and data.type != "SUN":
-        attenuation = np.array(st.attenuation, dtype=np.float64)
+    attenuation = scene_fields.light_attenuation(ob.data)
+    if attenuation is not None:
+        attenuation = np.array(attenuation, dtype=np.float64)
     return Light(matrix_world=_matrix(ob.evaluated_get(depsgraph).matrix_world), type=data.type,
                  name=ob.name, color=np.array(study_color(data), dtype=np.float64),
                  intensity=study_intensity(data), attenuation=attenuation)

@@ -21,6 +21,25 @@ MATERIAL_VALUES = {"ambient": "ambient", "diffuse": "diffuse", "specular": "spec
 MATERIAL_CHOICES = {"specular_model": "specular_model", "shading": "shading_mode"}
 
 
+def light_attenuation(light_data):
+    """A light's (k_c, k_l, k_q) when it uses the study's attenuation, else None (a SUN never
+    does): ``light.data.phong_study``'s ``use_attenuation`` and ``attenuation``."""
+    if light_data.type == "SUN":
+        return None
+    settings = getattr(light_data, "phong_study", None)
+    if settings is None or not settings.use_attenuation:
+        return None
+    return tuple(float(x) for x in settings.attenuation)
+
+
+def set_light_attenuation(light_data, attenuation):
+    """``light.data.phong_study`` from a ``scene.Light``'s attenuation (None: left off, and
+    untouched: its update callback rebuilds the scene's study materials)."""
+    if attenuation is not None:
+        light_data.phong_study.use_attenuation = True
+        light_data.phong_study.attenuation = tuple(map(float, attenuation))
+
+
 def camera_fields(data, render):
     """dict field → value of a ``scene.Camera`` from Blender's camera data and render
     settings."""

@@ -39,9 +39,7 @@ def build_light(scene, light):
     data = bpy.data.lights.new(light.name, light.type)
     data.color = tuple(map(float, light.color))
     set_study_intensity(data, light.intensity)
-    if light.attenuation is not None:
-        data.phong_study.use_attenuation = True
-        data.phong_study.attenuation = tuple(map(float, light.attenuation))
+    scene_fields.set_light_attenuation(data, light.attenuation)
     ob = _link(scene, bpy.data.objects.new(light.name, data))
     ob.matrix_world = _matrix(light.matrix_world)
     return ob

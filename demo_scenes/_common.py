@@ -163,9 +163,7 @@ def point_light(scene, name, location, colour=(1.0, 1.0, 1.0), intensity=1.0,
     ob.location = location
     ob.data.color = colour
     addon("livelinks").set_study_intensity(ob.data, intensity)
-    if attenuation is not None:
-        ob.data.phong_study.use_attenuation = True
-        ob.data.phong_study.attenuation = attenuation
+    addon("scene_fields").set_light_attenuation(ob.data, attenuation)
     return ob
 
 

@@ -269,12 +269,9 @@ def light_terms(g, P, N, E, light, coeffs, terms, specular_model, exponent, owne
 
 def light_attenuation(light_data):
     """(k_c, k_l, k_q) if the light uses study attenuation, else None (SUN never does)."""
-    if light_data.type == "SUN":
-        return None
-    settings = getattr(light_data, "phong_study", None)
-    if settings is None or not settings.use_attenuation:
-        return None
-    return tuple(float(x) for x in settings.attenuation)
+    from .. import scene_fields
+
+    return scene_fields.light_attenuation(light_data)
 
 
 def material_coefficients(settings):

@@ -15,8 +15,10 @@ Live data: the light's world location, world rotation (Euler XYZ), and c_l's col
 (from Blender's Color, Temperature, Power and Exposure) reach the group node's inputs through
 drivers Blender evaluates without Python (livelinks), so moving, recolouring or dimming a light
 needs no rebuild and works with Python auto-execution disabled and without the extension.
-Material coefficients and attenuation are constants inside the group: changing them re-runs the
-builder (property update callbacks), which is how a zero coefficient drops its nodes.
+Material coefficients and the exponent are socket values inside the group, tagged for
+``builders.values``: editing one sets them in place; a coefficient reaching or leaving zero
+re-runs the builder (property update callbacks), which is how a zero coefficient drops its
+nodes. Attenuation is a constant: changing it rebuilds.
 """
 
 import bpy
