@@ -40,6 +40,8 @@ def lights_of(case):
 
 
 def material(case):
+    """k_a, k_d, k_s: the same for every case (stability_cases.K_*)."""
+    del case
     return np.array(K_A), np.array(K_D), np.array(K_S)
 
 
