@@ -15,8 +15,10 @@ Live data: the light's world location, world rotation (Euler XYZ), and c_l's col
 (from Blender's Color, Temperature, Power and Exposure) reach the group node's inputs through
 drivers Blender evaluates without Python (livelinks), so moving, recolouring or dimming a light
 needs no rebuild and works with Python auto-execution disabled and without the extension.
-Material coefficients and attenuation are constants inside the group: changing them re-runs the
-builder (property update callbacks), which is how a zero coefficient drops its nodes.
+Material coefficients and the exponent are socket values inside the group, tagged for
+``builders.values``: editing one sets them in place; a coefficient reaching or leaving zero
+re-runs the builder (property update callbacks), which is how a zero coefficient drops its
+nodes. Attenuation is a constant: changing it rebuilds.
 """
 
 import bpy
@@ -84,7 +86,7 @@ def build_light_group(material, light_obj, terms):
         light["axis"] = rot.outputs["Vector"]
     out = common.light_terms(g, ins["Position"], N, ins["Incoming"], light,
                              common.material_coefficients(settings), terms,
-                             settings.specular_model, settings.exponent)
+                             settings.specular_model, settings.exponent, material.name)
     gout = tree.nodes.new("NodeGroupOutput")
     g.place(gout, max(g._depth.values()) + 1)
     for term in terms:
