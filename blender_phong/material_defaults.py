@@ -1,5 +1,6 @@
-"""The study material's defaults, in one place: ``scene.Material``'s and the add-on's
-``material.phong_study`` (linear RGB coefficients, the exponent, the specular model)."""
+"""The study material's defaults, in one place: ``scene.Material``'s, and those of every
+program that builds study materials (linear RGB coefficients, the exponent, the specular
+model)."""
 
 #: k_a: a dim grey so unlit sides are not pitch black.
 AMBIENT = (0.05, 0.05, 0.05)

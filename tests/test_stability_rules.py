@@ -16,8 +16,9 @@ import numpy as np
 import pytest
 from stability_cases import CASES, K_A, K_D, K_S, RULES
 
-from blender_phong import blender_runner, lighting
+from blender_phong import lighting
 from blender_phong.tolerances import CYCLES_MAX_ABS, HIGH_PRECISION_AGREEMENT
+from phong_cli import blender_runner
 
 PROBE = Path(__file__).parent / "blender" / "rules_probe.py"
 TERMS = ("ambient", "diffuse", "specular")
