@@ -435,7 +435,8 @@ class PHONG_OT_verify(_SteppedOperator, Operator):
             # checks a finished `blender-phong render`, so its report names the final files.
             stage.commit()
             result = verify.run_verify(stage.final(out_dir),
-                                       properties.effective_tolerance(settings))
+                                       properties.effective_tolerance(settings),
+                                       reference_exr=settings.reference_exr)
         except (verify.VerifyError, OSError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}

@@ -276,6 +276,12 @@ class PHONG_SceneSettings(PropertyGroup):
         description="Max abs error per channel for a pixel to count as matching the formula",
         min=0.0, soft_max=0.1, default=1e-4, precision=6,
     )
+    reference_exr: BoolProperty(
+        name="Reference EXR",
+        description="Verify also writes the evaluator's float image with its ambient, diffuse "
+                    "and specular layers, reference.exr, beside the PNGs (24 MB at 1920x1080)",
+        default=False,
+    )
     # The last run (Render Study, Render Comparison or Verify), shown in Last Result; written
     # only by last_result.record, which clears what the run before left.
     has_result: BoolProperty(name="Has Result", default=False,

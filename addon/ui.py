@@ -364,6 +364,7 @@ class PHONG_PT_viewport_render(_SidebarPanel, Panel):
         sub = layout.column()
         sub.active = not settings.use_engine_tolerance
         sub.prop(settings, "tolerance")
+        layout.prop(settings, "reference_exr")
         from .visibility import LAST  # the answer of the last study call (a panel cannot render)
         if context.scene.name in LAST:
             _wrapped_label(layout, context, LAST[context.scene.name], icon="SCENE_DATA")

@@ -7,10 +7,11 @@ blender.org builds, the system's in Linux distributions' builds, the venv's with
 with the folder holding ``blender_phong`` (the extension's wheel) on its path.
 ``$PHONG_STUDY_EVAL_PYTHON`` overrides the interpreter.
 
-Contract with ``blender_phong.cli``: ``verify OUT_DIR --json --tol T`` prints one JSON object on
-stdout and exits 0 (within tolerance), 1 (outside) or 2 (bad input, one line on stderr). The
-keys read here are ``passed``, ``max_abs``, ``share_within``, ``report_path`` and, when the
-evaluator gives them, ``summary`` (one line, "PASS: ..." / "FAIL: ...") and ``rule``.
+Contract with ``blender_phong.cli``: ``verify OUT_DIR --json --tol T [--reference-exr]``
+prints one JSON object on stdout and exits 0 (within tolerance), 1 (outside) or 2 (bad input,
+one line on stderr). The keys read here are ``passed``, ``max_abs``, ``share_within``,
+``report_path`` and, when the evaluator gives them, ``summary`` (one line, "PASS: ..." /
+"FAIL: ...") and ``rule``.
 """
 
 import json
@@ -153,9 +154,11 @@ def check_evaluator():
     _CHECKED.add(python)
 
 
-def run_verify(out_dir, tolerance):
-    """Compare ``out_dir``'s render with the evaluator. tolerance: max abs error per channel."""
-    proc, lines = _run_child([out_dir, "--json", "--tol", repr(float(tolerance))], TIMEOUT_S)
+def run_verify(out_dir, tolerance, reference_exr=False):
+    """Compare ``out_dir``'s render with the evaluator. tolerance: max abs error per channel;
+    reference_exr: the report also gets the evaluator's float image (``--reference-exr``)."""
+    args = [out_dir, "--json", "--tol", repr(float(tolerance))]
+    proc, lines = _run_child(args + ["--reference-exr"] * bool(reference_exr), TIMEOUT_S)
     if proc.returncode not in (0, 1):
         last = lines[-1] if lines else f"exit code {proc.returncode}"
         raise VerifyError(f"The evaluator refused '{out_dir}': {last}")

@@ -173,7 +173,7 @@ def build_parser():
     c.add_argument("render", metavar="RENDER.exr")
     c.add_argument("scene", metavar="SCENE.json")
     _compare_options(c, report_help="write report.json and the heat-map diff.png here; when "
-                     "the render fails also render.png, reference.png, reference.exr")
+                     "the render fails also render.png and reference.png")
     c.set_defaults(func=cmd_compare)
 
     r = sub.add_parser("render", help="render a study in Blender (bpy in a child process): "
@@ -273,6 +273,9 @@ def _compare_options(parser, report_help):
                         "cycles 1e-4, eevee 2e-3)")
     parser.add_argument("--report", metavar="DIR", help=report_help)
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
+    parser.add_argument("--reference-exr", action="store_true",
+                        help="also write the evaluator's float image with its AOVs, "
+                        "reference.exr, into the report folder (beside its PNG)")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -318,7 +321,8 @@ def _compare_and_report(args, render, scene, render_path, scene_path, report_dir
     images = True if args.command == "verify" else None
     with _progress(args, "evaluating") as bar:
         metrics, evaluation, writer = judge_render(render_path, scene, tol, report_dir,
-                                                   progress=bar)
+                                                   progress=bar,
+                                                   reference_exr=args.reference_exr)
     from .accel import status  # which path evaluated: the report says (docs/performance.md)
 
     doc = cmp.report(metrics, render_path=render_path, scene_path=scene_path,

@@ -22,7 +22,9 @@ from __future__ import annotations
 import json
 import math
 import os
+import queue
 import tempfile
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -54,21 +56,45 @@ def default_tolerance(engine):
 # judging
 
 
-@dataclass
 class Judgement:
     """Per-pixel result of judging one image against the evaluation, all (H, W) top row first.
 
     primary : error to the nearest hit's own value (or the background); NaN where the render is
         not finite
     best : error to the best candidate (≤ primary; inf where the render is not finite)
-    matched : (H, W, 3) the colour of that best candidate (the nearest point of its range)
+    matched : (H, W, 3) the colour of that best candidate (the nearest point of its range),
+        made when asked for: the verdict needs it only where a second candidate matched
     row : (H, W) int64, the candidate row that matched best, −1 for the nearest hit's own value
     """
 
-    primary: np.ndarray
-    best: np.ndarray
-    matched: np.ndarray
-    row: np.ndarray
+    def __init__(self, primary, best, row, reference, fixed=None, squared=None):
+        self.primary, self.best, self.row = primary, best, row
+        self._reference = reference      # (H, W, 3) float64, the nearest hits' values
+        self._fixed = fixed              # (flat pixels, colours (k, 3)) of the second matches
+        self._squared = squared          # (H, W) Σ over channels of (render − reference)²
+
+    @property
+    def matched(self):
+        matched = self._reference.reshape(-1, 3).copy()
+        if self._fixed is not None:
+            pixel, colour = self._fixed
+            matched[pixel] = colour
+        return matched.reshape(self._reference.shape)
+
+    def squared_errors(self, render):
+        """(H, W): Σ over channels of (render − matched)², ``render`` the judged image."""
+        d2 = self._squared.copy()
+        if self._fixed is not None and len(self._fixed[0]):
+            pixel, colour = self._fixed
+            # the matched colours of those pixels, as :attr:`matched` has them (the last
+            # assignment to a pixel wins)
+            at = np.unique(pixel)
+            matched = self._reference.reshape(-1, 3)[at]
+            matched[np.searchsorted(at, pixel)] = colour
+            with np.errstate(invalid="ignore", over="ignore"):
+                diff = np.asarray(render, np.float64).reshape(-1, 3)[at] - matched
+                d2.reshape(-1)[at] = dot(diff, diff)
+        return d2
 
     def second(self, tol):
         """Pixels that match only a second candidate at tolerance ``tol``."""
@@ -98,13 +124,15 @@ def judge(render, reference, pixel=None, low=None, high=None):
     # written out per channel: numpy's reductions over an axis of 3 are several times slower
     fin = np.isfinite(render)
     finite = fin[..., 0] & fin[..., 1] & fin[..., 2]
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):
         diff = np.abs(render - reference)
         primary = np.maximum(np.maximum(diff[..., 0], diff[..., 1]), diff[..., 2])
+        squared = dot(diff, diff)       # |d|·|d| is d·d exactly
+    del diff
     primary[~finite] = np.nan
     best = np.where(finite, primary, np.inf).reshape(-1)
-    matched = reference.reshape(-1, 3).copy()
     row = np.full(h * w, -1, dtype=np.int64)
+    fixed = None
     if pixel is not None and len(pixel):
         high = low if high is None else high
         flat = render.reshape(-1, 3)
@@ -115,9 +143,9 @@ def judge(render, reference, pixel=None, low=None, high=None):
         np.minimum.at(best, pixel, err)
         better = (err <= best[pixel]) & (err < np.where(finite.reshape(-1)[pixel],
                                                         primary.reshape(-1)[pixel], np.inf))
-        matched[pixel[better]] = np.clip(r[better], low[better], high[better])
+        fixed = (pixel[better], np.clip(r[better], low[better], high[better]))
         row[pixel[better]] = np.flatnonzero(better)
-    return Judgement(primary, best.reshape(h, w), matched.reshape(h, w, 3), row.reshape(h, w))
+    return Judgement(primary, best.reshape(h, w), row.reshape(h, w), reference, fixed, squared)
 
 
 @dataclass
@@ -381,10 +409,7 @@ def _partial(render, reference, coverage, tol, evaluation, name, cand, j=None):
     obj_mask, bg_mask = coverage, ~coverage
     obj_err = j.best[obj_mask]
     bg_err = j.best[bg_mask]
-    render = np.asarray(render, np.float64)
-    with np.errstate(invalid="ignore", over="ignore"):
-        diff = render - j.matched
-        d2 = dot(diff, diff)                       # per pixel, summed over channels
+    d2 = j.squared_errors(render)                 # per pixel, summed over channels
     d2[~finite] = np.inf
     best = np.where(finite, j.best, np.inf)
 
@@ -769,18 +794,20 @@ def _jsonable(x):
     return x
 
 
-def write_report(folder, render, evaluation, metrics, doc, *, images=None):
+def write_report(folder, render, evaluation, metrics, doc, *, images=None,
+                 reference_exr=False):
     """Write a report folder, as Blender's and OSL's render tests do.
 
     Always ``report.json`` and ``diff.png`` (the heat-map); with ``images`` (default: when the
-    render failed) also ``render.png``, ``reference.png`` and ``reference.exr``. Returns the
-    list of written paths. (:class:`ReportWriter` writes one band by band.)
+    render failed) also ``render.png`` and ``reference.png``, and with ``reference_exr`` as
+    well the evaluator's float image with its AOVs, ``reference.exr``. Returns the list of
+    written paths. (:class:`ReportWriter` writes one band by band.)
     """
     if images is None:
         images = not doc.get("passed", False)
     h, w = np.asarray(evaluation.image).shape[:2]
     out = ReportWriter(folder, w, h, metrics.tol, tuple(evaluation_aovs(evaluation)),
-                       pictures=images)
+                       pictures=images, reference_exr=reference_exr)
     try:
         j = metrics._judgement
         if j is None:
@@ -795,20 +822,33 @@ def write_report(folder, render, evaluation, metrics, doc, *, images=None):
     return out.finish(doc, images)
 
 
+#: The report's image files in the order they are written and listed.
+PICTURES = ("diff.png", "render.png", "reference.png", "reference.exr")
+
+
 class ReportWriter:
     """A report folder (:func:`write_report`) written band by band, as the bands are judged:
     :meth:`add` per band (``compare_bands``' ``on_band``), then :meth:`finish` with the
-    report. With ``pictures`` the render, the reference and its EXR are written too, and kept
-    by :meth:`finish` when it is told to (or, by default, when the render failed); without,
-    only the heat-map. Nothing is in place until :meth:`finish`; :meth:`abort` leaves no
-    file."""
+    report. With ``pictures`` the render and the reference are written too (PNG; with
+    ``reference_exr`` the reference's float EXR besides), and kept by :meth:`finish` when it is
+    told to (or, by default, when the render failed); without, only the heat-map. Nothing is in
+    place until :meth:`finish`; :meth:`abort` leaves no file.
 
-    def __init__(self, folder, width, height, tol, aov_names=(), pictures=True):
+    The images are encoded and written on a thread of their own while the next band is
+    evaluated and judged (OpenImageIO's writes release the GIL); at most ``QUEUED`` bands wait
+    for it, so memory still holds a few bands."""
+
+    #: Bands handed to the writing thread and not yet written, at most.
+    QUEUED = 2
+
+    def __init__(self, folder, width, height, tol, aov_names=(), pictures=True,
+                 reference_exr=False):
         from . import imageio
 
         self.folder = Path(folder)
         self.heat = Heatmap(width, height, tol)
         self.writers = {}
+        self._thread = None
         try:
             self.writers["diff.png"] = imageio.PngWriter(self.folder / "diff.png",
                                                          self.heat.shape[1], self.heat.shape[0])
@@ -817,19 +857,26 @@ class ReportWriter:
                                                                width, height)
                 self.writers["reference.png"] = imageio.PngWriter(
                     self.folder / "reference.png", width, height)
-                self.writers["reference.exr"] = imageio.ExrWriter(
-                    self.folder / "reference.exr", width, height, aov_names)
+                if reference_exr:
+                    self.writers["reference.exr"] = imageio.ExrWriter(
+                        self.folder / "reference.exr", width, height, aov_names)
         except BaseException:
             self.abort()
             raise
+        self._thread = _Worker(self.QUEUED)
 
     def add(self, render, evaluation, judgement):
-        """The next band: the render's rows, their evaluation and its judgement."""
+        """The next band: the render's rows, their evaluation and its judgement (kept as they
+        are until written: the caller does not change them)."""
+        self._thread.submit(self._write_band, render, evaluation, judgement)
+
+    def _write_band(self, render, evaluation, judgement):
         w = self.writers
         w["diff.png"].write(self.heat.rows(judgement))
         if "render.png" in w:
             w["render.png"].write(render)
             w["reference.png"].write(evaluation.image)
+        if "reference.exr" in w:
             w["reference.exr"].write(evaluation.image, evaluation_aovs(evaluation))
 
     def finish(self, doc, images=None):
@@ -839,8 +886,9 @@ class ReportWriter:
             images = not doc.get("passed", False)
         written = []
         try:
-            self.writers["diff.png"].write(self.heat.tail())
-            for name in ("diff.png", "render.png", "reference.png", "reference.exr"):
+            self._thread.submit(lambda: self.writers["diff.png"].write(self.heat.tail()))
+            self._thread.join()
+            for name in PICTURES:
                 writer = self.writers.pop(name, None)
                 if writer is None:
                     continue
@@ -869,9 +917,69 @@ class ReportWriter:
 
     def abort(self):
         """Give up: the images not yet in place are removed."""
+        if self._thread is not None:
+            self._thread.stop()
         for writer in self.writers.values():
             writer.abort()
         self.writers = {}
+
+
+class _Worker:
+    """One thread running the calls :meth:`submit` gives it, in order; at most ``queued`` wait.
+    The first exception is raised again by the next :meth:`submit` or by :meth:`join`; the
+    calls after it are dropped."""
+
+    def __init__(self, queued):
+        self._jobs = queue.Queue(maxsize=queued)
+        self._error = None
+        self._thread = threading.Thread(target=self._run, name="phong-report", daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            if self._error is None:
+                try:
+                    job[0](*job[1])
+                except BaseException as exc:  # handed to the caller's thread
+                    self._error = exc
+
+    def _raise(self):
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise error
+
+    def submit(self, fn, *args):
+        self._raise()
+        if not self._thread.is_alive():
+            raise RuntimeError("the report's writing thread has stopped")
+        self._jobs.put((fn, args))
+
+    def join(self):
+        """Wait until every call ran; raises the first exception of one."""
+        if self._thread.is_alive():
+            self._jobs.put(None)
+            self._thread.join()
+        self._raise()
+
+    def stop(self):
+        """Drop what waits and end the thread (its current call finishes first)."""
+        self._error = self._error or _Stopped()
+        while True:
+            try:
+                self._jobs.get_nowait()
+            except queue.Empty:
+                break
+        if self._thread.is_alive():
+            self._jobs.put(None)
+            self._thread.join()
+        self._error = None
+
+
+class _Stopped(Exception):
+    """Marks a stopped worker: the calls still queued are dropped."""
 
 
 def _umask():

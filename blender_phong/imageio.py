@@ -198,9 +198,8 @@ class ImageFile:
 
     def rows(self, y0, y1, layers=None):
         """Display rows y0 … y1 − 1 (top first) of ``layers`` (default: all): layer →
-        (y1 − y0, W, C) float32; outside a subimage's data window, zeros (border renders).
-        The file is read :data:`READ_BYTES` at a time, the channels of ``layers`` only."""
-        oiio = _oiio()
+        (y1 − y0, W, C) float32 (the layers may be views of one array); outside a subimage's
+        data window, zeros (border renders). The file is read :data:`READ_BYTES` at a time, the channels of ``layers`` only."""
         layers = list(self._columns) if layers is None else list(layers)
         wanted = {}
         for layer in layers:
@@ -214,26 +213,45 @@ class ImageFile:
             chans = sorted(wanted[subimage])
             c0, c1 = chans[0], chans[-1] + 1
             pick = [c - c0 for c in chans]
-            out = np.zeros((n, w, len(chans)), dtype=np.float32)
             i0, i1 = max(y0 - dy, 0), min(y1 - dy, height)    # data rows in the band
             xs, xe = max(dx, 0), min(dx + width, w)
             step = max(1, READ_BYTES // (4 * width * (c1 - c0)))
+            if (dx, width, i0, i1) == (0, w, y0 - dy, y1 - dy) and n <= step:
+                # the usual case: the band lies inside the data window and fits one read,
+                # whose array is the band (no zeros to fill, no copy)
+                out = self._scanlines(subimage, y + i0, y + i1, c0, c1).reshape(n, w, c1 - c0)
+                bands[subimage] = (srgb_decode(out) if srgb else out,
+                                   {c: c - c0 for c in chans})
+                continue
+            out = np.zeros((n, w, len(chans)), dtype=np.float32)
             for a in range(i0, i1 if xe > xs else i0, step):
                 b = min(a + step, i1)
-                pixels = self._inp.read_scanlines(subimage, 0, y + a, y + b, 0, c0, c1,
-                                                  oiio.FLOAT)
-                err = _error(self._inp)
-                if pixels is None or err:
-                    raise ImageError(f"{self.path}: the image data is truncated or corrupt "
-                                     f"({_clean(err) or 'read failed'})")
-                pixels = np.asarray(pixels, dtype=np.float32).reshape(b - a, width, c1 - c0)
+                pixels = self._scanlines(subimage, y + a, y + b, c0, c1)
+                pixels = pixels.reshape(b - a, width, c1 - c0)
                 out[a + dy - y0:b + dy - y0, xs:xe] = pixels[:, xs - dx:xe - dx][..., pick]
             if srgb:
                 out = srgb_decode(out)
             bands[subimage] = (out, {c: k for k, c in enumerate(chans)})
-        return {layer: np.ascontiguousarray(np.stack(
-            [bands[sub][0][..., bands[sub][1][c]] for _, sub, c in self._columns[layer]],
-            axis=2)) for layer in layers}
+        return {layer: self._layer(bands, layer) for layer in layers}
+
+    def _scanlines(self, subimage, a, b, c0, c1):
+        """File rows a … b − 1 of channels c0 … c1 − 1 of ``subimage``, float32 (flat)."""
+        pixels = self._inp.read_scanlines(subimage, 0, a, b, 0, c0, c1, _oiio().FLOAT)
+        err = _error(self._inp)
+        if pixels is None or err:
+            raise ImageError(f"{self.path}: the image data is truncated or corrupt "
+                             f"({_clean(err) or 'read failed'})")
+        return np.asarray(pixels, dtype=np.float32)
+
+    def _layer(self, bands, layer):
+        """One layer's (n, W, C) from the subimages' bands: a view when its channels lie side
+        by side in one subimage (a layer of an EXR usually does; copying 4 of 16 interleaved
+        float32 channels costs numpy 20 times what 3 do), else gathered."""
+        cols = [(sub, bands[sub][1][c]) for _, sub, c in self._columns[layer]]
+        sub, first = cols[0]
+        if all(s == sub and k == first + i for i, (s, k) in enumerate(cols)):
+            return bands[sub][0][..., first:first + len(cols)]
+        return np.ascontiguousarray(np.stack([bands[s][0][..., k] for s, k in cols], axis=2))
 
     def close(self):
         if self._inp is not None:
@@ -358,9 +376,16 @@ class RenderFile(ImageFile):
         """(rgb, aovs) of display rows y0 … y1 − 1: (y1 − y0, W, 3) float32 linear RGB of the
         combined layer, and AOV name → (y1 − y0, W, 3) of those present."""
         layers = self.rows(y0, y1, {self.combined, *self.aov_layers.values()})
-        rgb = layers[self.combined][..., self._rgb[self.combined]]
-        return rgb, {name: layers[layer][..., self._rgb[layer]]
-                     for name, layer in self.aov_layers.items()}
+        return _rgb_view(layers[self.combined], self._rgb[self.combined]), \
+            {name: _rgb_view(layers[layer], self._rgb[layer])
+             for name, layer in self.aov_layers.items()}
+
+
+def _rgb_view(arr, index):
+    """arr[..., index]: a view when the three channels lie side by side (RGBA layers do)."""
+    if list(index) == list(range(index[0], index[0] + 3)):
+        return arr[..., index[0]:index[0] + 3]
+    return arr[..., index]
 
 
 def header_attributes(path):

@@ -43,14 +43,16 @@ def write_evaluation(scene, outputs, progress=None):
     return covered
 
 
-def judge_render(render_path, scene, tol, report_dir=None, pictures=True, progress=None):
+def judge_render(render_path, scene, tol, report_dir=None, pictures=True, progress=None,
+                 reference_exr=False):
     """Judge the render at ``render_path`` against ``scene``'s evaluation band by band:
     (metrics, evaluation summary, report writer or None).
 
     The render's headers are read and checked first (``imageio.RenderFile``); each band of its
     rows is then read, evaluated and judged (``compare.compare_bands``) and, with
     ``report_dir``, written into the report's pictures (``compare.ReportWriter``; with
-    ``pictures`` the render, reference and reference EXR besides the heat-map). The caller
+    ``pictures`` the render and reference PNGs besides the heat-map, with ``reference_exr``
+    the reference's float EXR too). The caller
     finishes the writer with the report (:meth:`compare.ReportWriter.finish`), or aborts it.
     The summary has the evaluation's ``timings`` and ``evaluations`` (for the report), summed
     over the bands.
@@ -63,7 +65,7 @@ def judge_render(render_path, scene, tol, report_dir=None, pictures=True, progre
         try:
             if report_dir is not None:
                 writer = compare.ReportWriter(report_dir, w, h, tol, imageio.AOV_NAMES,
-                                              pictures=pictures)
+                                              pictures=pictures, reference_exr=reference_exr)
 
             def bands():
                 for band in evaluate.bands(scene, progress):

@@ -91,7 +91,8 @@ def test_compare_bands_is_compare_and_its_report_the_same_files(small_strips, tm
     img, aovs = _flawed_render(whole)
     tol = 1e-4
     expect = compare.compare(img, whole, tol, aovs=aovs)
-    writer = compare.ReportWriter(tmp_path / "bands", 96, 72, tol, imageio.AOV_NAMES)
+    writer = compare.ReportWriter(tmp_path / "bands", 96, 72, tol, imageio.AOV_NAMES,
+                                  reference_exr=True)
     got = compare.compare_bands(
         ((img[b.row0:b.row0 + 5], {k: v[b.row0:b.row0 + 5] for k, v in aovs.items()}, b)
          for b in evaluate.bands(sc)), tol, on_band=writer.add)
@@ -106,7 +107,8 @@ def test_compare_bands_is_compare_and_its_report_the_same_files(small_strips, tm
     assert got.summary() == expect.summary()
     doc = compare.report(got)
     writer.finish(doc, images=True)
-    compare.write_report(tmp_path / "whole", img, whole, expect, doc, images=True)
+    compare.write_report(tmp_path / "whole", img, whole, expect, doc, images=True,
+                         reference_exr=True)
     for name in ("diff.png", "render.png", "reference.png", "reference.exr"):
         a = imageio.read_layers(tmp_path / "bands" / name)[0]
         b = imageio.read_layers(tmp_path / "whole" / name)[0]
@@ -212,3 +214,24 @@ def test_nine_times_the_pixels_cost_about_the_same_memory():
             assert peaks[verb, 3072] < 1.5 * peaks[verb, 1024], (peaks, sys.platform)
     finally:
         shutil.rmtree(root, ignore_errors=True)
+
+
+def test_a_write_that_fails_on_the_writing_thread_fails_the_report_and_leaves_nothing(
+        tmp_path, monkeypatch):
+    # the report's images are written on a thread of their own: its error reaches the caller
+    # (at the next band or at finish) and the folder is left as it was
+    sc = demo.build("modes", resolution=(64, 40))
+    ev = evaluate.evaluate(sc)
+    writes = []
+
+    def failing(self, image, *, encode=True):
+        writes.append(self.path.name)
+        raise imageio.ImageError(f"{self.path}: cannot write (disk full)")
+
+    monkeypatch.setattr(imageio.PngWriter, "write", failing)
+    writer = compare.ReportWriter(tmp_path / "r", 64, 40, 1e-4, imageio.AOV_NAMES)
+    m = compare.compare_bands([(ev.image, None, ev)], 1e-4, on_band=writer.add)
+    with pytest.raises(imageio.ImageError, match="disk full"):
+        writer.finish(compare.report(m), images=True)
+    assert writes == ["diff.png"]         # the calls after the failing one were dropped
+    assert list((tmp_path / "r").iterdir()) == []

@@ -94,7 +94,7 @@ def test_compare_outside_tolerance_exits_1_and_writes_the_report(capsys, study, 
     assert code == 1, err
     assert out.startswith("FAIL")
     assert sorted(p.name for p in report.iterdir()) == [
-        "diff.png", "reference.exr", "reference.png", "render.png", "report.json"]
+        "diff.png", "reference.png", "render.png", "report.json"]
     doc = json.loads((report / "report.json").read_text())
     assert doc["passed"] is False
     assert doc["max_abs"] == pytest.approx(5e-4, rel=1e-3)
@@ -145,10 +145,28 @@ def test_verify_passes_and_writes_its_report(capsys, study):
     code, out, err = run(capsys, "verify", study)
     assert code == 0, err
     assert out.startswith("PASS")
+    # what a person opens: the float reference EXR (24 MB at 1920x1080) only on request
+    assert sorted(p.name for p in (study / "verify").iterdir()) == [
+        "diff.png", "reference.png", "render.png", "report.json"]
+    doc = json.loads((study / "verify" / "report.json").read_text())
+    assert doc["engine"] == "cycles" and doc["tolerance"] == CYCLES_MAX_ABS
+    assert doc["files"] == ["diff.png", "render.png", "reference.png", "report.json"]
+
+
+def test_verify_writes_the_reference_exr_on_request(capsys, study):
+    code, _, err = run(capsys, "verify", study, "--reference-exr")
+    assert code == 0, err
     assert sorted(p.name for p in (study / "verify").iterdir()) == [
         "diff.png", "reference.exr", "reference.png", "render.png", "report.json"]
     doc = json.loads((study / "verify" / "report.json").read_text())
-    assert doc["engine"] == "cycles" and doc["tolerance"] == CYCLES_MAX_ABS
+    assert doc["files"][-2:] == ["reference.exr", "report.json"]
+    ref = imageio.read_render(study / "verify" / "reference.exr")
+    assert set(ref.aovs) == {"ambient", "diffuse", "specular"}
+    # the evaluator's image as float32: here the render itself (the study's render.exr is it)
+    render = imageio.read_render(study / "render.exr")
+    np.testing.assert_array_equal(ref.rgb, render.rgb)
+    for name in ref.aovs:
+        np.testing.assert_array_equal(ref.aovs[name], render.aovs[name])
 
 
 def test_verify_includes_render_json(capsys, study):
@@ -523,7 +541,7 @@ def test_every_file_a_report_writes_is_guarded(capsys, study, tmp_path):
     render = imageio.read_render(study / "render.exr")
     imageio.write_exr(tmp_path / "worse.exr", render.rgb + 5e-4)
     code, _, _ = run(capsys, "compare", tmp_path / "worse.exr", study / "scene.json", "--report",
-                     tmp_path / "r")
+                     tmp_path / "r", "--reference-exr")
     assert code == 1
     written = {p.name for p in (tmp_path / "r").iterdir()}
     assert written == set(cli.REPORT_FILES)

@@ -530,7 +530,7 @@ def test_report_and_report_folder(tmp_path):
     assert doc["share_within"] == 0.0 and doc["tolerance"] == 1e-4
     assert doc["rule"] == "beyond_tolerance" and doc["summary"].startswith("FAIL: ")
     assert doc["second_candidate_pixels"] == 0
-    written = compare.write_report(tmp_path / "fail", render, ev, m, doc)
+    written = compare.write_report(tmp_path / "fail", render, ev, m, doc, reference_exr=True)
     names = sorted(p.name for p in written)
     assert names == ["diff.png", "reference.exr", "reference.png", "render.png", "report.json"]
     saved = json.loads((tmp_path / "fail" / "report.json").read_text())
@@ -538,6 +538,13 @@ def test_report_and_report_folder(tmp_path):
     ref = imageio.read_render(tmp_path / "fail" / "reference.exr")
     np.testing.assert_array_equal(ref.rgb, ev.image.astype(np.float32))
     assert set(ref.aovs) == {"ambient", "diffuse", "specular"}
+
+    # the float reference only when asked for (24 MB at 1920x1080, rarely opened)
+    written = compare.write_report(tmp_path / "fail-pngs", render, ev, m, doc)
+    assert sorted(p.name for p in written) == ["diff.png", "reference.png", "render.png",
+                                               "report.json"]
+    assert sorted(p.name for p in (tmp_path / "fail-pngs").iterdir()) == [
+        "diff.png", "reference.png", "render.png", "report.json"]
 
     good = compare.compare(ev.image, ev, 1e-4)
     written = compare.write_report(tmp_path / "pass", ev.image, ev, good,
