@@ -199,7 +199,8 @@ class ImageFile:
     def rows(self, y0, y1, layers=None):
         """Display rows y0 … y1 − 1 (top first) of ``layers`` (default: all): layer →
         (y1 − y0, W, C) float32 (the layers may be views of one array); outside a subimage's
-        data window, zeros (border renders). The file is read :data:`READ_BYTES` at a time, the channels of ``layers`` only."""
+        data window, zeros (border renders). The file is read :data:`READ_BYTES` at a time,
+        the channels of ``layers`` only."""
         layers = list(self._columns) if layers is None else list(layers)
         wanted = {}
         for layer in layers:
