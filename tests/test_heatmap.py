@@ -1,0 +1,56 @@
+"""The heat-map's legend: its labels drawn by a library (OpenImageIO's render_text, else
+matplotlib), and a legend without labels where neither draws text (Blender's own Python)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from blender_phong import heatmap
+
+
+def _legend(tol, width=50, height=40):
+    maker = heatmap.Heatmap(width, height, tol)
+    return maker, maker.legend
+
+
+def test_the_labels_are_drawn_beside_the_bar_by_a_library():
+    heatmap.text_mask.cache_clear()
+    mask = heatmap.text_mask("1e-4 tol")
+    assert mask is not None and mask.dtype == np.float32
+    # a line of digits about TEXT_PX high, wider than it is high, with ink and background
+    assert heatmap.TEXT_PX - 2 <= mask.shape[0] <= 2 * heatmap.TEXT_PX
+    assert mask.shape[1] > 3 * mask.shape[0]
+    assert mask.max() == pytest.approx(1.0, abs=0.05) and mask.min() == 0.0
+    # longer text is wider
+    assert heatmap.text_width("1e-4 tol") > heatmap.text_width("1e-4")
+    maker, legend = _legend(1e-4)
+    text = legend[:, 8 + 22:]            # right of the bar and its ticks
+    assert (text.max(axis=2) > 200).sum() > 50   # white ink of the labels
+
+
+def test_matplotlib_draws_the_labels_where_openimageio_cannot(monkeypatch):
+    pytest.importorskip("matplotlib")
+    heatmap.text_mask.cache_clear()
+    monkeypatch.setattr(heatmap, "_oiio_text", lambda text: None)
+    try:
+        mask = heatmap.text_mask("1e-2")
+        assert mask is not None and mask.shape[1] > mask.shape[0] > 4
+    finally:
+        heatmap.text_mask.cache_clear()
+
+
+def test_without_a_text_library_the_legend_has_no_labels_but_its_bar_and_marks(monkeypatch):
+    heatmap.text_mask.cache_clear()
+    monkeypatch.setattr(heatmap, "_oiio_text", lambda text: None)
+    monkeypatch.setattr(heatmap, "_matplotlib_text", lambda text: None)
+    try:
+        assert heatmap.text_mask("1e-4 tol") is None
+        maker, legend = _legend(1e-4)
+        background = np.round(0.1 * 255)
+        text = legend[:, 8 + 22:]
+        assert (text == background).all()        # nothing drawn where the labels would be
+        colours = {tuple(c) for c in legend[:, 8 + 4]}
+        assert {(255, 0, 0), (255, 255, 255), (255, 0, 255)} <= colours
+    finally:
+        heatmap.text_mask.cache_clear()
