@@ -16,6 +16,11 @@ says "over the limit".
 
     .venv311/bin/python benchmarks/memory_peak.py                    # 320x240 ... 10000x10000
     .venv311/bin/python benchmarks/memory_peak.py --sizes 320x240 1920x1080
+    .venv311/bin/python benchmarks/memory_peak.py --sizes 3840x2160 --triangles 1000000 \
+        --verbs evaluate verify verify-exr
+
+``--triangles N``: instead of the demo, the smooth UV sphere of about N triangles with 4 lights
+(``bench_evaluator.sphere_scene``, Phong mode). ``verify-exr`` is ``verify --reference-exr``.
 """
 
 from __future__ import annotations
@@ -33,6 +38,8 @@ from pathlib import Path
 
 SIZES = ("320x240", "1920x1080", "4096x4096", "10000x10000")
 VERBS = ("demo", "evaluate", "compare", "verify")
+#: Verbs ``--verbs`` may name besides: verify writing the float reference EXR too.
+EXTRA_VERBS = ("verify-exr",)
 
 
 def console():
@@ -57,19 +64,29 @@ def run(argv, limit_bytes):
     return proc.returncode, usage.ru_maxrss * 1024, seconds, (lines[-1] if lines else "")
 
 
-def study_folder(root, w, h):
-    """root/study: scene.json, scene.npz, render.exr of the modes demo at w x h."""
+def study_folder(root, w, h, triangles=None):
+    """root/study: scene.json, scene.npz (render.exr: the evaluate verb's) of the modes demo
+    at w x h, or of the 4-light sphere of about ``triangles`` triangles."""
     from blender_phong import demo
 
     folder = root / "study"
     folder.mkdir(parents=True)
-    demo.build("modes", (w, h)).save(folder / "scene.json")
+    if triangles:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from bench_evaluator import sphere_scene
+
+        sphere_scene(triangles, w, h, 4, "phong").save(folder / "scene.json")
+    else:
+        demo.build("modes", (w, h)).save(folder / "scene.json")
     return folder
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sizes", nargs="+", default=list(SIZES), metavar="WxH")
+    p.add_argument("--triangles", type=int, metavar="N",
+                   help="the 4-light sphere of about N triangles instead of the modes demo")
+    p.add_argument("--verbs", nargs="+", default=list(VERBS), choices=VERBS + EXTRA_VERBS)
     p.add_argument("--limit", type=float, default=12.0, metavar="GiB",
                    help="address-space limit of each child (default 12 GiB)")
     args = p.parse_args(argv)
@@ -86,7 +103,7 @@ def main(argv=None):
         w, h = (int(v) for v in size.lower().split("x"))
         root = Path(tempfile.mkdtemp(prefix="phong-mem-"))
         try:
-            folder = study_folder(root, w, h)
+            folder = study_folder(root, w, h, args.triangles)
             commands = {
                 "demo": [exe, "--no-progress", "demo", "modes", "-o", str(root / "demo"),
                          "--resolution", str(w), str(h)],
@@ -95,8 +112,11 @@ def main(argv=None):
                 "compare": [exe, "--no-progress", "compare", str(folder / "render.exr"),
                             str(folder / "scene.json"), "--report", str(root / "report")],
                 "verify": [exe, "--no-progress", "verify", str(folder)],
+                "verify-exr": [exe, "--no-progress", "verify", str(folder), "--reference-exr"],
             }
-            for verb in VERBS:
+            if args.triangles:
+                print(f"scene: the 4-light sphere of about {args.triangles} triangles")
+            for verb in args.verbs:
                 code, peak, seconds, line = run(commands[verb], limit)
                 note = "" if code in (0, 1) else f"  ({line[:110]})"
                 print(f"{size:>12} {verb:>9} {code:>4} {peak / 2**20:>6.0f} MB {seconds:>6.1f} s"

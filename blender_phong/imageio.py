@@ -410,7 +410,13 @@ def header_attributes(path):
 def srgb_encode(linear):
     """Linear → sRGB display values (IEC 61966-2-1), clipped to [0, 1]; NaN → 0. Same shape."""
     x = np.clip(np.nan_to_num(np.asarray(linear, dtype=np.float64), nan=0.0), 0.0, 1.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+    if x.ndim == 0:
+        return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+    # the power only where it is taken (a render's background is black): the same values
+    out = 12.92 * x
+    bright = x > 0.0031308
+    out[bright] = 1.055 * np.power(x[bright], 1 / 2.4) - 0.055
+    return out
 
 
 def srgb_decode(encoded):
@@ -599,12 +605,15 @@ class ExrWriter(BandWriter):
 
 
 class PngWriter(BandWriter):
-    """An 8-bit sRGB PNG of ``channels`` (3 or 4) written band by band: :meth:`write`."""
+    """An 8-bit sRGB PNG of ``channels`` (3 or 4) written band by band: :meth:`write`.
+    ``compression``: zlib's level, 1 (fast) … 9 (small); default OpenImageIO's (6)."""
 
-    def __init__(self, path, width, height, channels=3):
+    def __init__(self, path, width, height, channels=3, compression=None):
         oiio = _oiio()
         spec = oiio.ImageSpec(int(width), int(height), int(channels), oiio.UINT8)
         spec.attribute("oiio:ColorSpace", "sRGB")
+        if compression is not None:
+            spec.attribute("png:compressionLevel", int(compression))
         super().__init__(path, spec)
 
     def write(self, image, *, encode=True):

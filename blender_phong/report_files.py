@@ -5,6 +5,7 @@ bands are judged (:class:`ReportWriter`), on a thread of its own.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -95,6 +96,10 @@ class ReportWriter:
     #: Bands handed to the writing thread and not yet written, at most.
     QUEUED = 2
 
+    #: zlib's level for the PNGs: the fastest (at 1920x1080 a third of the default's time, for
+    #: files about 1.5 times as large; the pixels are the same)
+    PNG_COMPRESSION = 1
+
     def __init__(self, folder, width, height, tol, aov_names=(), pictures=True,
                  reference_exr=False):
         from . import imageio
@@ -104,13 +109,13 @@ class ReportWriter:
         self.writers = {}
         self._thread = None
         try:
-            self.writers["diff.png"] = imageio.PngWriter(self.folder / "diff.png",
-                                                         self.heat.shape[1], self.heat.shape[0])
+            png = functools.partial(imageio.PngWriter, compression=self.PNG_COMPRESSION)
+            self.writers["diff.png"] = png(self.folder / "diff.png", self.heat.shape[1],
+                                           self.heat.shape[0])
             if pictures:
-                self.writers["render.png"] = imageio.PngWriter(self.folder / "render.png",
-                                                               width, height)
-                self.writers["reference.png"] = imageio.PngWriter(
-                    self.folder / "reference.png", width, height)
+                self.writers["render.png"] = png(self.folder / "render.png", width, height)
+                self.writers["reference.png"] = png(self.folder / "reference.png", width,
+                                                    height)
                 if reference_exr:
                     self.writers["reference.exr"] = imageio.ExrWriter(
                         self.folder / "reference.exr", width, height, aov_names)
