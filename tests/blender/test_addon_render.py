@@ -54,6 +54,30 @@ def test_verify_and_comparison_from_the_operators(tmp_path):
     assert "Flat · per triangle" in stdout and "Gouraud · per vertex" in stdout
 
 
+def test_verify_writes_the_reference_exr_only_when_the_option_is_on(tmp_path):
+    result, _ = run(r'''
+        import os, sys
+        scene = standard_scene()
+        scene.render.resolution_x, scene.render.resolution_y = 64, 48
+        scene.phong_study.output_dir = os.path.join(sys.argv[1], "out")
+        study_sphere()
+        st = scene.phong_study
+        folders = []
+        for on in (False, True):
+            st.reference_exr = on
+            res = call(bpy.ops.phong.verify)
+            folder = os.path.dirname(st.report_path)
+            folders.append({"res": res, "passed": st.passed, "files": sorted(os.listdir(folder))})
+        emit({"folders": folders})
+    ''', tmp_path, args=[str(tmp_path)])
+    off, on = result["folders"]
+    assert off["res"] == on["res"] == [["FINISHED"], None]
+    assert off["passed"] and on["passed"]
+    assert off["files"] == ["diff.png", "reference.png", "render.png", "report.json"]
+    assert on["files"] == ["diff.png", "reference.exr", "reference.png", "render.png",
+                           "report.json"]
+
+
 def test_verify_names_what_to_install_when_the_evaluator_python_lacks_modules(tmp_path):
     """Verify's child Python without numpy and OpenImageIO (``python -S``: no site-packages):
     one error line naming both and how to install them, no traceback, nothing recorded."""
