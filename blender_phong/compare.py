@@ -84,37 +84,49 @@ def compare_bands(bands, tol, on_band=None, keep=False):
     # an AOV that is black on every band while the formula's term is not is "not written"
     # (the OSL backend's, a Cycles limit): reported as such, not judged
     written, needed = {}, {}
-    for render, aovs, evaluation in bands:
-        _check_shapes(render, evaluation)
-        coverage = np.asarray(evaluation.coverage, dtype=bool)
-        reference = np.asarray(evaluation.image, dtype=np.float64)
-        images = {}
-        for name, arr in (aovs or {}).items():
-            ref = getattr(evaluation, name, None)
-            if ref is None:
-                continue
-            arr = np.asarray(arr)
-            if arr.shape != reference.shape:
-                raise CompareError(f"the render's {name} AOV is {arr.shape[1]}x{arr.shape[0]}, "
-                                   f"the scene renders {reference.shape[1]}x{reference.shape[0]}")
-            images[name] = (arr, np.asarray(ref, np.float64))
-        # ranges are asked for where the combined image fails only: the AOVs are diagnostics
-        # (black under OSL), and a range found there would cost nine evaluations per pixel
-        cand, j = _with_float32_ranges(evaluation, render, reference, tol)
-        if j is None:
-            j = judge(render, reference, *_candidate_values(cand, "image"))
-        shares = {"image": _partial(render, reference, coverage, tol, evaluation, "image",
-                                    cand, j)}
-        for name, (arr, ref) in images.items():
-            written[name] = written.get(name, False) or bool(np.any(arr))
-            needed[name] = needed.get(name, False) or bool(np.any(np.abs(ref[coverage]) > tol))
-            shares[name] = _partial(arr, ref, coverage, tol, evaluation, name, cand)
-        for name, share in shares.items():
-            if not keep:
-                share["arrays"] = None     # the band's per-pixel errors go with the band
-            parts.setdefault(name, []).append(share)
-        if on_band is not None:
-            on_band(render, evaluation, j)
+    # the combined image and each AOV are judged side by side (numpy releases the GIL in its
+    # loops); each layer's numbers are those one thread gives
+    with _layers_pool() as pool:
+        for render, aovs, evaluation in bands:
+            _check_shapes(render, evaluation)
+            coverage = np.asarray(evaluation.coverage, dtype=bool)
+            reference = np.asarray(evaluation.image, dtype=np.float64)
+            images = {}
+            for name, arr in (aovs or {}).items():
+                ref = getattr(evaluation, name, None)
+                if ref is None:
+                    continue
+                arr = np.asarray(arr)
+                if arr.shape != reference.shape:
+                    raise CompareError(f"the render's {name} AOV is {arr.shape[1]}x"
+                                       f"{arr.shape[0]}, the scene renders {reference.shape[1]}x"
+                                       f"{reference.shape[0]}")
+                images[name] = (arr, np.asarray(ref, np.float64))
+            # ranges are asked for where the combined image fails only: the AOVs are
+            # diagnostics (black under OSL), and a range found there would cost nine
+            # evaluations of the formula per pixel
+            cand, j = _with_float32_ranges(evaluation, render, reference, tol)
+            if j is None:
+                j = judge(render, reference, *_candidate_values(cand, "image"))
+            if on_band is not None:
+                on_band(render, evaluation, j)
+
+            def aov(item, coverage=coverage, evaluation=evaluation, cand=cand):
+                name, (arr, ref) = item
+                return (bool(np.any(arr)), bool(np.any(np.abs(ref[coverage]) > tol)),
+                        _partial(arr, ref, coverage, tol, evaluation, name, cand))
+
+            jobs = [pool.submit(aov, item) for item in images.items()]
+            shares = {"image": _partial(render, reference, coverage, tol, evaluation, "image",
+                                        cand, j)}
+            for name, job in zip(images, jobs):
+                any_written, any_needed, shares[name] = job.result()
+                written[name] = written.get(name, False) or any_written
+                needed[name] = needed.get(name, False) or any_needed
+            for name, share in shares.items():
+                if not keep:
+                    share["arrays"] = None     # the band's per-pixel errors go with the band
+                parts.setdefault(name, []).append(share)
     if evaluation is None:
         raise CompareError("nothing to compare: no rows")
     metrics = _combine(parts.pop("image"), tol, evaluation, keep)
@@ -124,3 +136,11 @@ def compare_bands(bands, tol, on_band=None, keep=False):
         else:
             metrics.aovs[name] = _combine(p, tol, evaluation, keep)
     return metrics
+
+
+def _layers_pool():
+    """Threads judging the AOVs beside the combined image: one fewer than the evaluator's."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from .raster import threads
+    return ThreadPoolExecutor(max_workers=max(1, threads() - 1), thread_name_prefix="phong-aov")
