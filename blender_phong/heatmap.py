@@ -225,7 +225,9 @@ class Heatmap:
         rgb[finite & (j.best > tol)] = FAILED_COLOUR
         rgb[~finite] = NONFINITE_COLOUR
         k = self.k
-        rgb = _display(np.repeat(np.repeat(rgb, k, axis=0), k, axis=1))
+        if k > 1:
+            rgb = np.repeat(np.repeat(rgb, k, axis=0), k, axis=1)
+        rgb = _display(rgb)
         y0, self._y = self._y, self._y + len(rgb)
         return np.concatenate([rgb, self.legend[y0:self._y]], axis=1)
 
