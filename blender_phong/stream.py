@@ -6,6 +6,8 @@ does not grow with the image (docs/performance.md: 10000 × 10000 costs about wh
 
 from __future__ import annotations
 
+import queue
+import threading
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -52,7 +54,8 @@ def judge_render(render_path, scene, tol, report_dir=None, pictures=True, progre
     rows is then read, evaluated and judged (``compare.compare_bands``) and, with
     ``report_dir``, written into the report's pictures (``compare.ReportWriter``; with
     ``pictures`` the render and reference PNGs besides the heat-map, with ``reference_exr``
-    the reference's float EXR too). The caller
+    the reference's float EXR too). The next bands are evaluated and read on a thread of their
+    own (at most :data:`AHEAD` ahead) while one is judged. The caller
     finishes the writer with the report (:meth:`compare.ReportWriter.finish`), or aborts it.
     The summary has the evaluation's ``timings`` and ``evaluations`` (for the report), summed
     over the bands.
@@ -76,11 +79,70 @@ def judge_render(render_path, scene, tol, report_dir=None, pictures=True, progre
                     rgb, aovs = render.band(band.row0, band.row0 + len(band.image))
                     yield rgb, aovs, band
 
-            metrics = compare.compare_bands(bands(), tol,
-                                            on_band=None if writer is None else writer.add)
+            with _Ahead(bands(), AHEAD) as ahead:
+                metrics = compare.compare_bands(ahead, tol,
+                                                on_band=None if writer is None else writer.add)
         except BaseException:
             if writer is not None:
                 writer.abort()
             raise
     summary.timings["total"] = time.perf_counter() - start
     return metrics, summary, writer
+
+
+#: Bands evaluated and read ahead of the one being judged, at most (memory: a few bands).
+AHEAD = 1
+
+
+class _Ahead:
+    """The items of ``items`` (an iterator) made on a thread of its own, at most ``ahead``
+    before the one the caller takes: iterating gives them in order, an exception of the
+    iterator is raised in the caller's thread where its item would have come. Leaving the
+    ``with`` block stops the thread (after the item it is making)."""
+
+    _END = object()
+
+    def __init__(self, items, ahead):
+        self._items = items
+        self._queue = queue.Queue(maxsize=ahead)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="phong-bands", daemon=True)
+
+    def _run(self):
+        try:
+            for item in self._items:
+                if not self._put((item, None)):
+                    return
+        except BaseException as exc:  # handed to the caller's thread
+            self._put((None, exc))
+            return
+        self._put((self._END, None))
+
+    def _put(self, entry):
+        while not self._stop.is_set():
+            try:
+                self._queue.put(entry, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __iter__(self):
+        while True:
+            item, exc = self._queue.get()
+            if exc is not None:
+                raise exc
+            if item is self._END:
+                return
+            yield item
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+        close = getattr(self._items, "close", None)
+        if close is not None:
+            close()
