@@ -2,7 +2,7 @@
 button from the click to the verdict stored (render excluded), and ``blender-phong verify`` of
 the same study folder, on the demo sphere and on a 100k-triangle sphere with 4 lights.
 
-    python benchmarks/bench_verify.py [--size 1920x1080] [--rounds 4] [--plot PNG]
+    python benchmarks/bench_verify.py [--size 1920x1080] [--rounds 4] [--plot PNG] [--before DIR]
 
 One bpy process (the tests' bpy wheel, as Blender runs the add-on) builds each scene, applies
 the study and clicks Verify (``bpy.ops.phong.verify()``: the study render, then the evaluator
@@ -16,7 +16,10 @@ process: Python's start and the imports included). Per round:
 - *button*: the operator's whole time minus its render: the evaluator's start check (the first
   click only), moving the render into place, Verify's child (start, imports, read, evaluate,
   compare, the report's files), reading its verdict and storing it in Last Result;
-- *CLI*: the ``verify`` process, start to exit.
+- *CLI*: the ``verify`` process, start to exit;
+- with ``--before DIR``, *CLI before*: the same of an older ``blender_phong`` (a folder holding
+  that package: ``git archive REV blender_phong | tar -x -C DIR``), whose verdict line must be
+  the same.
 
 The first round warms Cycles and the evaluator's caches and is printed apart; the ratios are
 each round's own (render and Verify close in time, so a change in the machine's load falls on
@@ -38,7 +41,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-#: Runs in the bpy process: argv = OUT_DIR W H ROUNDS SCENE.json (the 100k sphere).
+#: Runs in the bpy process: argv = OUT_DIR W H ROUNDS SCENE.json (the 100k sphere) [BEFORE].
 BUTTON = r"""
 import json, os, subprocess, sys, time
 import bpy
@@ -48,6 +51,7 @@ from blender_phong.scene import Scene
 
 out, w, h, rounds, sphere_json = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), \
     int(sys.argv[4]), sys.argv[5]
+before = sys.argv[6] if len(sys.argv) > 6 else None
 
 
 def demo():
@@ -61,11 +65,14 @@ def sphere_100k():
     return scene
 
 
-def cli_verify(folder, report):
+def cli_verify(folder, report, code=None):
+    env = verify.child_env()
+    if code is not None:  # an older blender_phong first on the path (and not the cwd's)
+        env["PYTHONPATH"] = os.pathsep.join([code, env.get("PYTHONPATH", "")])
     t = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "blender_phong.cli", "verify", folder,
                            "--report", report], capture_output=True, text=True,
-                          env=verify.child_env(), timeout=1800)
+                          env=env, timeout=1800, cwd=out)
     seconds = time.perf_counter() - t
     if proc.returncode not in (0, 1):
         raise SystemExit(f"blender-phong verify {folder} failed: {proc.stderr[-2000:]}")
@@ -105,10 +112,15 @@ for name, build in (("demo sphere", demo), ("sphere 100k, 4 lights", sphere_100k
         with open(os.path.join(folder, "render.json"), encoding="utf-8") as f:
             info = json.load(f)
         cli, line = cli_verify(folder, os.path.join(out, f"cli-report-{k}"))
-        row["rounds"].append({"button_total": total, "render_time": s.render_time,
-                              "render_seconds": info["render_seconds"],
-                              "button": total - s.render_time, "cli": cli,
-                              "summary": s.summary, "cli_summary": line})
+        entry = {"button_total": total, "render_time": s.render_time,
+                 "render_seconds": info["render_seconds"], "button": total - s.render_time,
+                 "cli": cli, "summary": s.summary, "cli_summary": line}
+        if before:
+            entry["before"], old = cli_verify(folder, os.path.join(out, f"old-report-{k}"),
+                                              before)
+            if old != line:
+                raise SystemExit(f"the older verify says {old!r}, this one {line!r}")
+        row["rounds"].append(entry)
     print("PHONG_BENCH " + json.dumps(row), flush=True)
 headless.finish(0)
 """
@@ -148,6 +160,9 @@ def main(argv=None):
     ap.add_argument("--size", default="1920x1080")
     ap.add_argument("--rounds", type=int, default=4, help="clicks per scene (the first warms)")
     ap.add_argument("--plot", metavar="PNG", help="write a bar chart of the ratios")
+    ap.add_argument("--before", metavar="DIR", help="also time, in each round, the CLI verify "
+                    "of an older blender_phong in DIR (git archive REV blender_phong | tar -x "
+                    "-C DIR), which must print the same verdict line")
     args = ap.parse_args(argv)
     w, h = (int(x) for x in args.size.split("x"))
     from blender_phong import blender_runner
@@ -159,8 +174,10 @@ def main(argv=None):
         sphere = sphere_scene_file(tmp, w, h)
         script = Path(tmp) / "button.py"
         script.write_text(BUTTON, encoding="utf-8")
+        extra = [str(Path(args.before).resolve())] if args.before else []
         proc = blender_runner.run_script(script, [tmp, str(w), str(h), str(args.rounds),
-                                                  str(sphere)], capture=True, timeout=3600)
+                                                  str(sphere)] + extra, capture=True,
+                                         timeout=3600)
         for line in proc.stdout.splitlines():
             if line.startswith("PHONG_BENCH "):
                 rows.append(json.loads(line.split(" ", 1)[1]))
@@ -168,6 +185,7 @@ def main(argv=None):
             raise SystemExit(f"the bpy run failed (exit {proc.returncode}):\n"
                              f"{proc.stderr[-3000:]}")
     print("after: ", uptime())
+    load = uptime().split("load average:")[-1].strip()
     for row in rows:
         first, rest = row["rounds"][0], row["rounds"][1:] or row["rounds"]
         print(f"-- {w}x{h} {row['scene']}: {row['triangles']} triangles, {row['lights']} "
@@ -179,8 +197,12 @@ def main(argv=None):
             print(f"   round {k}: render {r['render_time']:.2f} s (Blender's "
                   f"{r['render_seconds']:.2f} s), button {r['button']:.2f} s = "
                   f"{r['button'] / r['render_time']:.2f} x, CLI {r['cli']:.2f} s = "
-                  f"{r['cli'] / r['render_time']:.2f} x")
-        for key, label in (("button", "button"), ("cli", "CLI")):
+                  f"{r['cli'] / r['render_time']:.2f} x" + (
+                      f", before: CLI {r['before']:.2f} s = {r['before'] / r['render_time']:.2f} x"
+                      if "before" in r else ""))
+        keys = (("button", "button"), ("cli", "CLI")) + ((("before", "CLI before"),)
+                                                          if "before" in rest[0] else ())
+        for key, label in keys:
             paired = statistics.median(ratios(rest, key, "render_time"))
             best = min(r[key] for r in rest) / min(r["render_time"] for r in rest)
             alone = statistics.median(ratios(rest, key, "render_seconds"))
@@ -189,7 +211,7 @@ def main(argv=None):
                   f"{best:.2f} (best against best), {alone:.2f} against Blender's render "
                   f"alone; goal <= 1: {'meets' if paired <= 1 else 'misses'}")
     if args.plot:
-        plot(args.plot, rows, f"{w}x{h}, {machine()}")
+        plot(args.plot, rows, f"{w}x{h}, {machine()}, load {load}")
     return 0
 
 
@@ -202,22 +224,23 @@ def plot(path, rows, caption):
     fig, ax = plt.subplots(figsize=(7.5, 3.6), dpi=110)
     names = [f"{r['scene']}\n({r['triangles']} triangles)" for r in rows]
     x = range(len(rows))
-    width = 0.36
-    for i, (key, label, colour) in enumerate((("button", "Verify button (render excluded)",
-                                               "#3b75af"),
-                                              ("cli", "blender-phong verify", "#ef8636"))):
+    series = [("button", "Verify button (render excluded)", "#3b75af"),
+              ("cli", "blender-phong verify", "#ef8636")]
+    if "before_ratio" in rows[0]:
+        series.append(("before", "blender-phong verify before (--before)", "#9a9a9a"))
+    width = 0.8 / len(series)
+    for i, (key, label, colour) in enumerate(series):
         values = [r[f"{key}_ratio"] for r in rows]
-        bars = ax.bar([p + (i - 0.5) * width for p in x], values, width, label=label,
-                      color=colour)
+        bars = ax.bar([p + (i - (len(series) - 1) / 2) * width for p in x], values, width,
+                      label=label, color=colour)
         ax.bar_label(bars, fmt="%.2f", padding=2)
     ax.axhline(1.0, color="black", lw=1, ls="--")
     ax.text(len(rows) - 0.5, 1.02, "goal: the render's own time", ha="right", va="bottom",
             fontsize=8)
     ax.set_xticks(list(x), names)
     ax.set_ylabel("Verify / study render")
-    ax.set_ylim(0, max(1.3, max(r[k] for r in rows for k in ("button_ratio", "cli_ratio"))
-                       * 1.2))
-    ax.legend(loc="upper left", fontsize=8)
+    ax.set_ylim(0, max(1.3, max(r[f"{k}_ratio"] for r in rows for k, _, _ in series) * 1.45))
+    ax.legend(loc="upper center", fontsize=8, ncol=len(series))
     ax.set_title(caption, fontsize=8)
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
