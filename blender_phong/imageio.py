@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from . import limits
+from .srgb import srgb_decode, srgb_encode  # noqa: F401 -- importable from here
 
 #: The study's colour AOVs, as the add-on's shaders write them (docs/architecture.md).
 AOV_NAMES = ("ambient", "diffuse", "specular")
@@ -221,18 +222,16 @@ class ImageFile:
                 # the usual case: the band lies inside the data window and fits one read,
                 # whose array is the band (no zeros to fill, no copy)
                 out = self._scanlines(subimage, y + i0, y + i1, c0, c1).reshape(n, w, c1 - c0)
-                bands[subimage] = (srgb_decode(out) if srgb else out,
-                                   {c: c - c0 for c in chans})
-                continue
-            out = np.zeros((n, w, len(chans)), dtype=np.float32)
-            for a in range(i0, i1 if xe > xs else i0, step):
-                b = min(a + step, i1)
-                pixels = self._scanlines(subimage, y + a, y + b, c0, c1)
-                pixels = pixels.reshape(b - a, width, c1 - c0)
-                out[a + dy - y0:b + dy - y0, xs:xe] = pixels[:, xs - dx:xe - dx][..., pick]
-            if srgb:
-                out = srgb_decode(out)
-            bands[subimage] = (out, {c: k for k, c in enumerate(chans)})
+                index = {c: c - c0 for c in chans}
+            else:
+                out = np.zeros((n, w, len(chans)), dtype=np.float32)
+                index = {c: k for k, c in enumerate(chans)}
+                for a in range(i0, i1 if xe > xs else i0, step):
+                    b = min(a + step, i1)
+                    pixels = self._scanlines(subimage, y + a, y + b, c0, c1)
+                    out[a + dy - y0:b + dy - y0, xs:xe] = \
+                        pixels.reshape(b - a, width, c1 - c0)[:, xs - dx:xe - dx][..., pick]
+            bands[subimage] = (srgb_decode(out) if srgb else out, index)
         return {layer: self._layer(bands, layer) for layer in layers}
 
     def _scanlines(self, subimage, a, b, c0, c1):
@@ -366,8 +365,10 @@ class RenderFile(ImageFile):
         try:
             self.combined = find_combined(self.channels, self.channels, self.path)
             self.aov_layers = _find_aovs(self.channels, self.combined)
-            self._rgb = {layer: _rgb_index(self.channels[layer], self.path, layer)
-                         for layer in (self.combined, *self.aov_layers.values())}
+            # R, G, B side by side (RGBA layers): a slice, so a band's colours are a view
+            self._rgb = {layer: slice(i[0], i[0] + 3) if i == [i[0], i[0] + 1, i[0] + 2] else i
+                         for layer in (self.combined, *self.aov_layers.values())
+                         for i in [_rgb_index(self.channels[layer], self.path, layer)]}
         except BaseException:
             self.close()
             raise
@@ -377,16 +378,8 @@ class RenderFile(ImageFile):
         """(rgb, aovs) of display rows y0 … y1 − 1: (y1 − y0, W, 3) float32 linear RGB of the
         combined layer, and AOV name → (y1 − y0, W, 3) of those present."""
         layers = self.rows(y0, y1, {self.combined, *self.aov_layers.values()})
-        return _rgb_view(layers[self.combined], self._rgb[self.combined]), \
-            {name: _rgb_view(layers[layer], self._rgb[layer])
-             for name, layer in self.aov_layers.items()}
-
-
-def _rgb_view(arr, index):
-    """arr[..., index]: a view when the three channels lie side by side (RGBA layers do)."""
-    if list(index) == list(range(index[0], index[0] + 3)):
-        return arr[..., index[0]:index[0] + 3]
-    return arr[..., index]
+        return layers[self.combined][..., self._rgb[self.combined]], \
+            {name: layers[layer][..., self._rgb[layer]] for name, layer in self.aov_layers.items()}
 
 
 def header_attributes(path):
@@ -401,29 +394,6 @@ def header_attributes(path):
         return {attr.name: attr.value for attr in inp.spec().extra_attribs}
     finally:
         inp.close()
-
-
-# ---------------------------------------------------------------------------------------------
-# colour encoding
-
-
-def srgb_encode(linear):
-    """Linear → sRGB display values (IEC 61966-2-1), clipped to [0, 1]; NaN → 0. Same shape."""
-    x = np.clip(np.nan_to_num(np.asarray(linear, dtype=np.float64), nan=0.0), 0.0, 1.0)
-    if x.ndim == 0:
-        return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
-    # the power only where it is taken (a render's background is black): the same values
-    out = 12.92 * x
-    bright = x > 0.0031308
-    out[bright] = 1.055 * np.power(x[bright], 1 / 2.4) - 0.055
-    return out
-
-
-def srgb_decode(encoded):
-    """sRGB display values in [0, 1] → linear (IEC 61966-2-1). Same shape and dtype."""
-    x = np.asarray(encoded)
-    lin = np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4))
-    return lin.astype(x.dtype, copy=False)
 
 
 # ---------------------------------------------------------------------------------------------
