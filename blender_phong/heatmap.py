@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 
 import numpy as np
 
@@ -76,20 +77,29 @@ def text_mask(text):
     return None
 
 
+#: Font files for OpenImageIO where it has no default font (Debian's has FreeType but not the
+#: fonts PyPI's wheel bundles), the first that exists.
+FONT_FILES = ("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+              "/usr/share/fonts/TTF/DejaVuSans.ttf",
+              "/System/Library/Fonts/Supplemental/Arial.ttf",
+              "C:/Windows/Fonts/arial.ttf")
+
+
 def _oiio_text(text):
     import OpenImageIO as oiio
 
     size = int(round(TEXT_PX * 1.35))    # the font size (em) whose digits are TEXT_PX high
-    box = oiio.ImageBufAlgo.text_size(text, size)
-    if not box.defined or box.width <= 0:
+    for font in ("", *(f for f in FONT_FILES if os.path.isfile(f))):
+        box = oiio.ImageBufAlgo.text_size(text, size, font)
         oiio.geterror()
-        return None
-    buf = oiio.ImageBuf(oiio.ImageSpec(box.width + 4, box.height + 4, 1, oiio.FLOAT))
-    if not oiio.ImageBufAlgo.render_text(buf, 2 - box.xbegin, 2 - box.ybegin, text, size,
-                                         "", (1.0,)):
+        if not box.defined or box.width <= 0:
+            continue
+        buf = oiio.ImageBuf(oiio.ImageSpec(box.width + 4, box.height + 4, 1, oiio.FLOAT))
+        if oiio.ImageBufAlgo.render_text(buf, 2 - box.xbegin, 2 - box.ybegin, text, size,
+                                         font, (1.0,)):
+            return np.asarray(buf.get_pixels(oiio.FLOAT), np.float32)[..., 0]
         buf.geterror()
-        return None
-    return np.asarray(buf.get_pixels(oiio.FLOAT), np.float32)[..., 0]
+    return None
 
 
 def _matplotlib_text(text):
