@@ -364,6 +364,7 @@ class PHONG_PT_viewport_render(_SidebarPanel, Panel):
         sub = layout.column()
         sub.active = not settings.use_engine_tolerance
         sub.prop(settings, "tolerance")
+        layout.prop(settings, "reference_exr")
         col = layout.column(align=True)
         col.operator("phong.render_study", icon="RENDER_STILL")
         col.operator("phong.render_comparison", icon="IMAGE")
