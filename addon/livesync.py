@@ -43,8 +43,13 @@ _GROUP_PREFIX = "Phong Study"
 
 
 def study_materials_in(scene):
-    """The study materials shown by the scene's mesh objects, in name order."""
-    found = {slot.material for ob in scene.objects if ob.type == "MESH"
+    """The study materials shown by the scene's mesh objects and the ones its collection
+    instances instance (which need not be in the scene themselves), in name order."""
+    objects = set(scene.objects)
+    objects.update(inner for ob in scene.objects if ob.instance_type == "COLLECTION"
+                   and ob.instance_collection is not None
+                   for inner in ob.instance_collection.all_objects)
+    found = {slot.material for ob in objects if ob.type == "MESH"
              for slot in ob.material_slots
              if slot.material is not None and slot.material.phong_study.is_study}
     return sorted(found, key=lambda m: m.name)

@@ -5,6 +5,8 @@ Each operator's docstring is its tooltip. Bad input is reported with ``self.repo
 Heavy imports (numpy, subprocess, the render module) happen inside ``execute``.
 """
 
+import contextlib
+
 import bpy
 from bpy.props import EnumProperty, StringProperty
 from bpy.types import Operator
@@ -54,55 +56,93 @@ def _prepare_render(op, context, verify=False):
     """The render operators' preflight (``verify``: the render is then verified). Returns
     (output folder, render_study, materials) or None after reporting the refusal; warnings are
     reported and do not stop the render. Nothing is written yet: the output folder is checked,
-    not made."""
-    from . import preflight
+    not made.
+
+    Instances the render shows are followed: the checks run on the scene as the render will
+    see it, each instance an object of its own (``instances.made_real``, put back before this
+    returns), as ``blender-phong render`` checks its copy of the file after making them real."""
+    from . import instances, preflight
     from .render import render_study
     scene = context.scene
+    engine = scene.phong_study.engine
     # what the render shows, asked once (a probe render: docs/scenes.md)
-    seen = preflight.shown(scene, scene.phong_study.engine)
-    objects = preflight.study_objects(scene, seen)
+    seen = preflight.shown(scene, engine)
+    op._instances = instances.has_instances(seen)
     try:
-        checked = preflight.preflight(scene, objects, scene.phong_study.engine, verify=verify,
-                                      seen=seen)
+        with (instances.made_real(scene, engine) if op._instances
+              else contextlib.nullcontext()):
+            if op._instances:
+                seen = preflight.shown(scene, engine)
+            objects = preflight.study_objects(scene, seen)
+            checked = preflight.preflight(scene, objects, engine, verify=verify, seen=seen)
+            materials = preflight.study_materials(objects)
         if _refused(op, checked):
             return None
         warnings = checked.check()
         base = preflight.output_folder(scene)
-    except preflight.StudyError as exc:
+    except (preflight.StudyError, instances.InstanceError) as exc:
         op.report({"ERROR"}, str(exc))
         return None
     _report_all(op, [("WARNING", w) for w in warnings])
-    return base, render_study, preflight.study_materials(objects)
+    return base, render_study, materials
 
 
-def _timed_render(render_study, scene, out_dir, warm=0):
+def _timed_render(op, render_study, scene, out_dir, warm=0):
     """Run one study render into ``out_dir`` (a folder in the staging folder); returns
     (seconds, path of render.exr), or with ``warm`` renders more (see ``render.render_study``)
-    (seconds of those, path)."""
+    (seconds of those, path). Where the render shows instances (``_prepare_render``), each is
+    an object of its own for the render (``instances.made_real``) and the scene is put back."""
     import os
     import time
+
+    from . import instances
     settings = scene.phong_study
     t0 = time.perf_counter()
-    # restore=True: the user's own render settings come back after the study render.
-    result = render_study(scene, out_dir, settings.engine, settings.aa_samples, restore=True,
-                          warm=warm)
+    with (instances.made_real(scene, settings.engine) if getattr(op, "_instances", False)
+          else contextlib.nullcontext()):
+        # restore=True: the user's own render settings come back after the study render.
+        result = render_study(scene, out_dir, settings.engine, settings.aa_samples,
+                              restore=True, warm=warm)
     seconds = time.perf_counter() - t0
     return (result["warm_seconds"] if warm else seconds), os.fspath(result["render"])
 
 
-def _triangles(scene, objects):
-    """Triangles the study objects draw (their evaluated meshes)."""
+def _triangles(scene):
+    """Triangles the render's study meshes draw (their evaluated meshes, once per instance)."""
     import bpy
+
+    from . import preflight
     depsgraph = bpy.context.evaluated_depsgraph_get()
+    counts = {}
     total = 0
-    for ob in objects:
-        mesh = ob.evaluated_get(depsgraph).to_mesh()
-        try:
-            mesh.calc_loop_triangles()
-            total += len(mesh.loop_triangles)
-        finally:
-            ob.evaluated_get(depsgraph).to_mesh_clear()
+    for d in preflight.shown(scene).meshes:
+        ob = d.object
+        if d.holdout or not any(s.material is not None and s.material.phong_study.is_study
+                                for s in ob.material_slots):
+            continue
+        if ob not in counts:
+            mesh = ob.evaluated_get(depsgraph).to_mesh()
+            try:
+                mesh.calc_loop_triangles()
+                counts[ob] = len(mesh.loop_triangles)
+            finally:
+                ob.evaluated_get(depsgraph).to_mesh_clear()
+        total += counts[ob]
     return total
+
+
+def _with_instanced(context):
+    """The selected objects, an instancer (a collection instance, an object with geometry-nodes
+    instances or particles) standing for the mesh objects it instances in the render: they are
+    what its instances show (``instances.instanced_meshes``). An instancer that is not a mesh
+    (an empty), or whose instances come from geometry nodes, is left out; a mesh that
+    instances its children or particles stays (it may draw its own faces too)."""
+    from . import instances
+    selected = list(context.selected_objects)
+    parents, instanced = instances.instanced_meshes(context.scene, selected)
+    kept = [ob for ob in selected if ob not in parents
+            or (ob.type == "MESH" and not instances.by_modifier(ob))]
+    return kept + [ob for ob in instanced if ob not in kept]
 
 
 class PHONG_OT_apply_study(Operator):
@@ -116,10 +156,11 @@ class PHONG_OT_apply_study(Operator):
     def execute(self, context):
         from . import study
         from .preflight import StudyError, preflight
+        objects = _with_instanced(context)
         try:
-            if _refused(self, preflight(context.scene, context.selected_objects, None)):
+            if _refused(self, preflight(context.scene, objects, None)):
                 return {"CANCELLED"}
-            messages = study.apply_study(context.selected_objects, context.scene)
+            messages = study.apply_study(objects, context.scene)
         except StudyError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -142,7 +183,7 @@ class PHONG_OT_restore(Operator):
         from . import study
         from .preflight import StudyError
         try:
-            messages = study.restore_study(context.selected_objects)
+            messages = study.restore_study(_with_instanced(context))
         except StudyError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -326,7 +367,7 @@ class PHONG_OT_render_study(_SteppedOperator, Operator):
         scene = context.scene
         yield 0, 1, f"Rendering {_modes_label(materials)}"
         try:
-            seconds, path = _timed_render(render_study, scene, out_dir)
+            seconds, path = _timed_render(self, render_study, scene, out_dir)
             stage.commit()
         except Exception as exc:
             self.report({"ERROR"}, f"The study render of scene '{scene.name}' failed: {exc}")
@@ -354,9 +395,9 @@ class PHONG_OT_render_comparison(_SteppedOperator, Operator):
 
         from blender_phong import cost
 
-        from . import comparison, preflight
+        from . import comparison
         scene = context.scene
-        triangles = _triangles(scene, preflight.study_objects(scene))
+        triangles = _triangles(scene)
         backend = "osl" if materials and all(m.phong_study.backend == "OSL"
                                              for m in materials) else "nodes"
         modes = [ident for ident, _, _ in properties.SHADING_MODES]
@@ -369,7 +410,7 @@ class PHONG_OT_render_comparison(_SteppedOperator, Operator):
                 for material in materials:
                     if material.phong_study.shading_mode != mode:
                         material.phong_study.shading_mode = mode
-                seconds, path = _timed_render(render_study, scene,
+                seconds, path = _timed_render(self, render_study, scene,
                                               os.path.join(out_dir, mode.lower()),
                                               warm=cost.WARM_RENDERS)
                 seconds_in_all += cost.median_seconds(seconds)  # the labelled time
@@ -424,7 +465,7 @@ class PHONG_OT_verify(_SteppedOperator, Operator):
         settings = scene.phong_study
         yield 0, 2, f"Rendering {_modes_label(materials)}"
         try:
-            seconds, _ = _timed_render(render_study, scene, out_dir)
+            seconds, _ = _timed_render(self, render_study, scene, out_dir)
         except Exception as exc:
             self.report({"ERROR"}, f"The study render of scene '{scene.name}' failed: {exc}")
             return {"CANCELLED"}

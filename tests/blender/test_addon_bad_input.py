@@ -136,7 +136,7 @@ EXPECT = {
     "nan_exponent": "Material 'Red · Phong Study' has exponent nan",
     "aa_samples_not_square": "AA Samples: expected a square number (1, 4, 9, 16, ...)",
     "tolerance_zero": "The Verify tolerance 0 is not a number > 0",
-    "collection_instance": "'Grove' instances collection 'Trees' in renders",
+    "collection_instance": "Mesh 'Trunk', instanced by 'Grove', shows no Phong Study material",
     "zero_scale": "Mesh 'Sphere' has a zero scale",
 }
 

@@ -54,32 +54,57 @@ def test_the_real_blender_renders_each_scene_that_passes_or_refuses_it(real, ble
     assert verdict.returncode == 0 and verdict.stdout.startswith("PASS"), verdict.stdout
 
 
-OPERATORS = r'''
+OPERATORS = r"""
 import json, os, sys
 import bpy
-out = sys.argv[sys.argv.index("--") + 1]
-sphere = bpy.data.objects["Sphere"]
+out, names = sys.argv[sys.argv.index("--") + 1:][:2]
 bpy.ops.object.select_all(action="DESELECT")
-sphere.select_set(True)
-bpy.context.view_layer.objects.active = sphere
+for name in names.split(","):
+    bpy.data.objects[name].select_set(True)
+bpy.context.view_layer.objects.active = bpy.data.objects[names.split(",")[0]]
 got = {"apply": sorted(bpy.ops.phong.apply_study())}
 bpy.context.scene.phong_study.output_dir = out
 got["render"] = sorted(bpy.ops.phong.render_study())
 print("PHONG_RESULT " + json.dumps(got), flush=True)
-'''
+"""
+
+#: scene → what a user selects before Apply Study: on the excluded-collection scene the GUI used
+#: to refuse the excluded mesh ("shows no Phong Study material"), on the collection-instance
+#: scene it refused the instances; the instancer stands for what it instances.
+OPERATOR_SCENES = {"excluded_collection": "Sphere", "collection_instance": "Sphere,Grove0"}
 
 
-def test_the_operators_render_the_excluded_collection_scene_as_the_cli_does(real, blends):
-    """The GUI's buttons in the real Blender, on the scene whose excluded mesh the GUI used to
-    refuse ("shows no Phong Study material"): Render Study finishes and the render verifies."""
+def _objects(real, folder):
+    with open(folder / "scene.json", encoding="utf-8") as f:
+        return sorted(len(ob.get("triangles", [])) if isinstance(ob, dict) else 0
+                      for ob in json.load(f)["objects"])
+
+
+@pytest.mark.parametrize("name", sorted(OPERATOR_SCENES))
+def test_the_operators_render_the_scene_as_the_cli_does(real, blends, name):
+    """The GUI's buttons in the real Blender (Apply Study, Render Study, run headless with the
+    installed extension): Render Study finishes, the render verifies PASS, and it describes as
+    many objects as ``blender-phong render`` of the same file, which also PASSes."""
     script = blends / "operators.py"
     script.write_text(OPERATORS)
-    out = blends / "operators-out"
-    proc = real.blender(["--background", real.path(blends / "excluded_collection.blend"),
-                         "--python", real.path(script), "--", real.path(out)])
+    out = blends / f"operators-{name}"
+    proc = real.blender(["--background", real.path(blends / f"{name}.blend"),
+                         "--python", real.path(script), "--", real.path(out),
+                         OPERATOR_SCENES[name]])
     got = emitted(proc.stdout)
     assert got == {"apply": ["FINISHED"], "render": ["FINISHED"]}, \
         proc.stdout[-3000:] + proc.stderr[-3000:]
     verdict = cli(real, "verify", real.path(out / "render"))
     assert verdict.returncode == 0 and verdict.stdout.startswith("PASS"), \
         verdict.stdout + json.dumps(got)
+    by_cli = blends / f"cli-{name}"
+    proc = cli(real, "render", "--blender", real.rb.blender, real.path(blends / f"{name}.blend"),
+               "-o", real.path(by_cli))
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    cli_verdict = cli(real, "verify", real.path(by_cli))
+    assert cli_verdict.returncode == 0 and cli_verdict.stdout.startswith("PASS")
+    with open(out / "render" / "scene.json", encoding="utf-8") as f:
+        ours = len(json.load(f)["objects"])
+    with open(by_cli / "scene.json", encoding="utf-8") as f:
+        theirs = len(json.load(f)["objects"])
+    assert ours == theirs, (ours, theirs)
