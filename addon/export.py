@@ -17,7 +17,7 @@ import numpy as np
 from blender_phong.scene import Camera, Light, Material, MeshObject, RenderInfo, Scene
 
 from . import render_settings, visibility
-from .livelinks import study_color, study_intensity, study_lights
+from .livelinks import lights_of, study_color, study_intensity, study_lights
 
 #: The material of a holdout in the scene file: the formula gives 0 there, as Blender's hole.
 HOLDOUT = "Holdout (hole in the render)"
@@ -185,7 +185,10 @@ def scene_for_evaluator(depsgraph, scene, engine="cycles", aa_samples=1, seen=No
                                   positions=positions, triangles=triangles,
                                   corner_normals=normals, material_index=mat_index,
                                   materials=slots))
-    lights = [_light(ob, depsgraph) for ob in study_lights(scene)]
+    # the render's own lights where this is the render depsgraph; the viewport's depsgraph
+    # (the probe tool) draws lights the render hides, so there the render's answer
+    lights = [_light(ob, depsgraph)
+              for ob in (study_lights(scene) if study_only else lights_of(seen.lights))]
     return Scene(camera=_camera(scene, depsgraph), lights=lights, materials=materials,
                  objects=objects,
                  render=RenderInfo(engine=engine.lower(), aa_samples=int(aa_samples),

@@ -21,7 +21,7 @@ import contextlib
 
 import bpy
 
-from . import visibility
+from . import livelinks, visibility
 
 #: Instance types an object instances with by itself (as opposed to a modifier's instances).
 _INSTANCING = ("COLLECTION", "VERTS", "FACES")
@@ -38,6 +38,16 @@ class InstanceError(Exception):
 def _quoted(name):
     from .preflight import quoted
     return quoted(name)
+
+
+def scene_objects(scene):
+    """The scene's objects and the ones its collection instances instance (which need not be
+    in the scene themselves: a study applied to them is the scene's study too)."""
+    found = set(scene.objects)
+    found.update(inner for ob in scene.objects if ob.instance_type == "COLLECTION"
+                 and ob.instance_collection is not None
+                 for inner in ob.instance_collection.all_objects)
+    return found
 
 
 def may_instance(ob):
@@ -102,7 +112,8 @@ def _plan(scene, engine):
     drawn = [d for d in seen.meshes + seen.others if d.is_instance]
     parents = sorted({d.parent for d in drawn}, key=lambda ob: ob.name)
     own = {d.object: d.mesh for d in seen.meshes if not d.is_instance}
-    refusals = []
+    # an instancer of lights as well: its lights would go with its instancing
+    refusals = livelinks.instanced_light_errors(seen.lights)
     for parent in parents:
         mine = [d for d in drawn if d.parent == parent]
         if any(d.object == parent for d in mine):

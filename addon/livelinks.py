@@ -21,13 +21,17 @@ saved study renders the same picture in a Blender without the extension and with
 auto-execution off, and disabling the extension never leaves a driver reading a property
 that is gone (the study reads no property of its own at render time).
 
-**Which lights**: point and sun lights that render in the study's view layer, decided from
-the view layer's collection tree (:func:`light_renders`). The set is followed live:
+**Which lights**: point and sun lights that render in the study's view layer, as the render
+depsgraph Blender hands a render engine has them (:func:`rendered_lights`, through
+``visibility``'s probe: the same answer as for objects, no copy of Blender's rules). The set is
+followed live:
 :func:`.livesync.sync_study_lights` (run by Blender's handlers) rebuilds a study material
 whose light blocks no longer match the scene's lights.
 """
 
 import math
+
+import bpy
 
 #: Light types the study materials are lit by. AREA has no single point or direction for the
 #: formula. SPOT is not built into the materials: the lecture's model has no cone, and the
@@ -114,68 +118,90 @@ def set_study_intensity(light_data, intensity):
 
 # --- which lights -------------------------------------------------------------------------------
 
-def study_view_layer(scene):
-    """The view layer a study render shows: the first one Blender renders (``use``), else the
-    first."""
-    layers = list(scene.view_layers)
-    return next((layer for layer in layers if layer.use), layers[0] if layers else None)
-
-
-def _layer_paths(layer_collection):
-    """Yield every collection reachable through included layer collections that render: a layer
-    collection excluded from the view layer, or a collection disabled for renders (Blender's
-    camera icon), hides everything below it."""
-    if layer_collection.exclude or layer_collection.collection.hide_render:
-        return
-    yield layer_collection.collection
-    for child in layer_collection.children:
-        yield from _layer_paths(child)
-
-
-def rendered_collections(scene, view_layer=None):
-    """The set of collections whose objects Blender renders in ``view_layer`` (default: the
-    study's), the scene's master collection included."""
-    view_layer = view_layer or study_view_layer(scene)
-    if view_layer is None:
-        return set()
-    return set(_layer_paths(view_layer.layer_collection))
-
-
-def light_renders(ob, collections, users=None):
-    """Whether light ``ob`` renders: not disabled for renders itself, and in at least one of
-    ``collections`` (:func:`rendered_collections`). An object in several collections renders
-    if one path to it does, as in Blender. ``users``: ``ob.users_collection`` if known (it
-    costs a look through every collection's objects)."""
-    users = ob.users_collection if users is None else users
-    return not ob.hide_render and any(c in collections for c in users)
+def lights_of(drawn):
+    """The light objects among ``drawn`` (``visibility.Shown.lights``: the lights a render
+    has) that the formula sums over: drawn as themselves (an instanced light is refused:
+    :func:`instanced_light_errors`), of a supported type, in name order."""
+    return sorted((d.object for d in drawn
+                   if not d.is_instance and d.object.data.type in SUPPORTED_LIGHT_TYPES),
+                  key=lambda ob: ob.name)
 
 
 def scene_light_objects(scene):
     """Every light object of the scene, rendered or not, with the collections it is in:
-    [(object, its collections)], from a walk over the scene's objects."""
+    [(object, its collections)], from a walk over the scene's objects (what
+    :func:`light_inputs` reads; which of them render is the probe's answer)."""
     return [(ob, tuple(ob.users_collection)) for ob in scene.objects if ob.type == "LIGHT"]
 
 
-def _rendered_lights(scene, candidates=None):
-    """The scene's lights that render, in a stable (name) order; ``candidates``: the scene's
-    light objects if known (:func:`scene_light_objects`), to spare the walk."""
-    collections = rendered_collections(scene)
-    if candidates is None:
-        candidates = scene_light_objects(scene)
-    return sorted((ob for ob, users in candidates if light_renders(ob, collections, users)),
-                  key=lambda ob: ob.name)
+def _layer_flags(layer_collection):
+    return (layer_collection.name, layer_collection.exclude,
+            tuple(_layer_flags(child) for child in layer_collection.children))
+
+
+def light_inputs(scene, candidates=None):
+    """What the set of lights a render has can depend on, as plain values: the scene's light
+    objects (name, type, own render flag, collections), every collection's render flag and
+    children, each view layer's use and exclusions, which layer renders, the instancers. Only
+    ever compared with an earlier value, never interpreted: which lights render is the render
+    depsgraph's answer (:func:`rendered_lights`); a change here is when to ask it again.
+    ``candidates``: :func:`scene_light_objects` if known (spares the walk)."""
+    from . import visibility
+    candidates = scene_light_objects(scene) if candidates is None else candidates
+    lights = tuple((ob.name, ob.data.type, ob.hide_render, tuple(c.name for c in users))
+                   for ob, users in candidates)
+    collections = tuple((c.name, c.hide_render, tuple(ch.name for ch in c.children))
+                        for c in bpy.data.collections)
+    layers = tuple((vl.name, vl.use, _layer_flags(vl.layer_collection))
+                   for vl in scene.view_layers)
+    return (lights, collections, layers, scene.render.use_single_layer,
+            visibility.render_layer(scene).name, len(bpy.data.objects))
+
+
+#: scene name → (light_inputs, lights, light instancers' refusals): the last probe's answer.
+#: Python references to Blender data do not survive undo or a file load: :func:`forget`.
+_ANSWERS = {}
+
+
+def forget():
+    """Drop the remembered answers (undo, redo, file load)."""
+    _ANSWERS.clear()
+
+
+def rendered_lights(scene, candidates=None):
+    """(lights, refusals): the light objects a final render of ``scene`` has, drawn as
+    themselves, in name order, and one refusal per object that instances lights — the render
+    depsgraph's own list (``visibility.rendered_lights``: the view layer's exclusions, every
+    collection level, ``hide_render``, the layer that renders), the one answer export,
+    preflight, the builders, the live links and the panels use. Asked again only when
+    :func:`light_inputs` changed; while a probe runs (a probe cannot nest) the last answer."""
+    from . import visibility
+    key = light_inputs(scene, candidates)
+    known = _ANSWERS.get(scene.name)
+    if known is not None and (known[0] == key or visibility.probing()):
+        return known[1], known[2]
+    if visibility.probing():
+        return [], []
+    try:
+        drawn = visibility.rendered_lights(scene)
+    except RuntimeError:  # Blender cannot render the scene now: the last answer, if any
+        return (known[1], known[2]) if known is not None else ([], [])
+    lights = sorted((d.object for d in drawn if not d.is_instance), key=lambda ob: ob.name)
+    answer = (lights, instanced_light_errors(drawn))
+    _ANSWERS[scene.name] = (key, *answer)
+    return answer
 
 
 def study_lights(scene, candidates=None):
-    """The scene's rendered lights of a supported type: the lights the formula sums over
-    (``candidates`` as for :func:`_rendered_lights`)."""
-    return [ob for ob in _rendered_lights(scene, candidates)
+    """The scene's rendered lights of a supported type (:func:`rendered_lights`): the lights
+    the formula sums over, in name order (``candidates`` as for :func:`light_inputs`)."""
+    return [ob for ob in rendered_lights(scene, candidates)[0]
             if ob.data.type in SUPPORTED_LIGHT_TYPES]
 
 
 def unsupported_lights(scene):
     """Rendered lights the study cannot use (spot, area), for a clear message."""
-    return [ob for ob in _rendered_lights(scene) if ob.data.type not in SUPPORTED_LIGHT_TYPES]
+    return [ob for ob in rendered_lights(scene)[0] if ob.data.type not in SUPPORTED_LIGHT_TYPES]
 
 
 def light_linking_error(ob):
@@ -197,25 +223,21 @@ def light_linking_error(ob):
             "light in renders")
 
 
-def instanced_light_errors(scene, depsgraph):
-    """One refusal per rendered object that instances lights (a collection instance holding a
-    lamp, geometry-nodes instances of a light): Blender lights its own render with them, but
-    the study's light blocks are the scene's own light objects, one block each, and an
-    instance has no object of its own to drive one from."""
-    collections = rendered_collections(scene)
+def instanced_light_errors(drawn):
+    """One refusal per object that instances lights in the render (``drawn``: a
+    ``visibility.Shown``'s ``lights``; a collection instance holding a lamp, geometry-nodes
+    instances of a light): Blender lights its own render with them, but the study's light
+    blocks are the scene's own light objects, one block each, and an instance has no object of
+    its own to drive one from."""
     found = {}
-    for inst in depsgraph.object_instances:
-        if not inst.is_instance or inst.object.type != "LIGHT" or inst.parent is None:
-            continue
-        parent = inst.parent.original
-        if parent.name in found or not light_renders(parent, collections):
-            continue
-        found[parent.name] = (
-            f"'{parent.name}' instances the light '{inst.object.original.name}' in renders, "
-            "which the study cannot drive (it lights with the scene's own light objects): "
-            "make the instances real (Object › Apply › Make Instances Real), or disable "
-            f"'{parent.name}' in renders")
-    return list(found.values())
+    for d in drawn:
+        if d.is_instance and d.parent.name not in found:
+            found[d.parent.name] = (
+                f"'{d.parent.name}' instances the light '{d.object.name}' in renders, "
+                "which the study cannot drive (it lights with the scene's own light objects): "
+                "make the instances real (Object › Apply › Make Instances Real), or disable "
+                f"'{d.parent.name}' in renders")
+    return [found[name] for name in sorted(found)]
 
 
 def light_signature(lights):

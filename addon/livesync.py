@@ -10,7 +10,10 @@ disabled, enabled again or upgraded.
   renamed or changed in type is followed in the viewport and the render with no click. The
   handler is cheap: it keeps the scene's light objects and walks the scene's objects again only
   when their number or a collection changed, so an ordinary update (a light moved) costs the
-  lights and the collections, and the materials are looked at only when the set changed. It
+  lights and the collections (``livelinks.light_inputs``); only when those changed is the
+  render depsgraph asked again which lights render (a probe render: ``visibility``), from a
+  one-shot timer in the window (not inside the depsgraph update), and the materials are looked
+  at only when the set changed. It
   never recurses (a flag while it rebuilds, and the rebuild's own update finds nothing to do),
   does nothing while a render runs, and is ``persistent`` so it survives file loads; after
   undo, redo and a file load the materials are compared again (the recorded set travels with
@@ -32,7 +35,7 @@ import sys
 import bpy
 from bpy.app.handlers import persistent
 
-from . import livelinks
+from . import livelinks, visibility
 
 #: ``busy``: a rebuild is running (its own depsgraph updates must not start another);
 #: ``rendering``: between render_init and render_complete / render_cancel.
@@ -45,11 +48,8 @@ _GROUP_PREFIX = "Phong Study"
 def study_materials_in(scene):
     """The study materials shown by the scene's mesh objects and the ones its collection
     instances instance (which need not be in the scene themselves), in name order."""
-    objects = set(scene.objects)
-    objects.update(inner for ob in scene.objects if ob.instance_type == "COLLECTION"
-                   and ob.instance_collection is not None
-                   for inner in ob.instance_collection.all_objects)
-    found = {slot.material for ob in objects if ob.type == "MESH"
+    from .instances import scene_objects
+    found = {slot.material for ob in scene_objects(scene) if ob.type == "MESH"
              for slot in ob.material_slots
              if slot.material is not None and slot.material.phong_study.is_study}
     return sorted(found, key=lambda m: m.name)
@@ -145,6 +145,7 @@ _cache = {"candidates": {}, "signature": {}}
 def _forget():
     _cache["candidates"].clear()
     _cache["signature"].clear()
+    livelinks.forget()
 
 
 def _check(scene, rescan):
@@ -172,18 +173,40 @@ def _rendering():
 
 @persistent
 def _on_depsgraph_update(scene, depsgraph):
-    if _state["busy"] or _rendering():
+    if _state["busy"] or _rendering() or visibility.probing():
         return
     rescan, lights = _what_changed(depsgraph)
     if rescan or lights:
-        _check(scene, rescan)
+        _later(_check, scene, rescan)
+
+
+def _later(fn, *args):
+    """``fn(*args)`` now in a script (``--background``, the bpy module: no event loop, and the
+    caller reads the result next), else from a one-shot timer: which lights render may need a
+    probe render (``livelinks.rendered_lights``), which the window's handlers must not start
+    from inside a depsgraph update or a file load."""
+    if bpy.app.background:
+        fn(*args)
+        return
+    names = [getattr(a, "name", a) for a in args]
+
+    def run():
+        resolved = [bpy.data.scenes.get(n) if isinstance(a, bpy.types.Scene) else a
+                    for a, n in zip(args, names)]
+        if all(r is not None for r in resolved) and not _rendering():
+            try:
+                fn(*resolved)
+            except (ReferenceError, AttributeError):  # the data went away (or is not there
+                pass                                  # yet): the next update looks again
+        return None
+    bpy.app.timers.register(run, first_interval=0.0)
 
 
 @persistent
 def _on_undo_redo(scene, *_args):
     _forget()
     if not _rendering():
-        sync_study_lights(scene)
+        _later(sync_study_lights, scene)
 
 
 @persistent
@@ -194,7 +217,7 @@ def _on_load_pre(*_args):
 @persistent
 def _on_load(*_args):
     _forget()
-    _refresh_all()
+    _later(_refresh_all)
 
 
 @persistent
@@ -227,7 +250,7 @@ _HANDLERS = (
 
 def _refresh_later():
     try:
-        _refresh_all()
+        _later(_refresh_all)
     except AttributeError:  # still no data to read: the next file load refreshes
         pass
     return None  # a one-shot timer
@@ -239,7 +262,7 @@ def register():
         if fn not in handlers:
             handlers.append(fn)
     try:
-        _refresh_all()
+        _later(_refresh_all)
     except AttributeError:
         # Blender registers extensions at start-up before there is data to read
         # (bpy.data is restricted then): refresh once the event loop runs.

@@ -23,8 +23,8 @@ from blender_phong import limits, variants
 
 from . import environment, render_settings, visibility
 from .livelinks import (
-    instanced_light_errors,
     light_linking_error,
+    rendered_lights,
     study_color,
     study_intensity,
     study_lights,
@@ -225,7 +225,7 @@ def _light_checks(scene, found):
     for ob in study_lights(scene):
         if (msg := light_value_error(ob)) is not None:
             refuse(msg)
-    found.refusals += instanced_light_errors(scene, bpy.context.evaluated_depsgraph_get())
+    found.refusals += rendered_lights(scene)[1]
     if not study_lights(scene):
         found.warnings.append(f"Scene {quoted(scene.name)} has no point or sun light: the render "
                               "is black (the formula sums over lights, ambient included)")

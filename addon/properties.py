@@ -75,9 +75,11 @@ def deferred_rebuilds():
 
 
 def objects_using(material, scene):
-    """The scene's mesh objects with ``material`` in one of their slots, in name order."""
+    """The scene's mesh objects (and those its collection instances instance) with
+    ``material`` in one of their slots, in name order."""
+    from .instances import scene_objects
     found = []
-    for ob in scene.objects:
+    for ob in scene_objects(scene):
         if ob.type != "MESH":
             continue
         if any(slot.material == material for slot in ob.material_slots):

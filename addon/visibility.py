@@ -137,12 +137,15 @@ def probe(scene, visit, layer=None):
     was measured to crash Blender 4.5) and ``layer`` is the one view layer used for rendering
     (``bpy.ops.render.render``'s ``layer`` is ignored outside the UI: it renders every used
     layer); all of it is put back as it was."""
+    if _PROBING[0]:
+        raise RuntimeError("a probe render cannot run inside another")
     layer = layer or render_layer(scene)
     r = scene.render
     saved = (r.engine, r.use_compositing, r.use_sequencer, r.use_freestyle)
     uses = [(vl, vl.use) for vl in scene.view_layers]
     bpy.utils.register_class(_Probe)
     _Probe.visit, _Probe.result, _Probe.error = visit, None, None
+    _PROBING[0] = True
     try:
         r.engine, r.use_compositing, r.use_sequencer, r.use_freestyle = (PROBE_ID, False, False,
                                                                          False)
@@ -158,6 +161,42 @@ def probe(scene, visit, layer=None):
             vl.use = use
         _Probe.visit = _Probe.result = _Probe.error = None
         bpy.utils.unregister_class(_Probe)
+        _PROBING[0] = False
+
+
+#: True while :func:`probe` runs: the depsgraph updates its own settings cause are not the
+#: user's (``livesync`` ignores them), and a probe cannot nest.
+_PROBING = [False]
+
+
+def probing():
+    """Whether a probe render is running now."""
+    return _PROBING[0]
+
+
+def rendered_lights(scene):
+    """The lights a final render of ``scene`` has (``Shown.lights``: :class:`Drawn`, instanced
+    ones included), from the same probe as :func:`shown`. Which lights render does not depend
+    on the camera or the border, but Blender renders nothing without a camera or with an
+    empty border: for this call a scene without a camera has a temporary one and the border
+    is off (both put back)."""
+    r = scene.render
+    saved = (scene.camera, r.use_border)
+    made = None
+    try:
+        if scene.camera is None or scene.camera.type != "CAMERA":
+            made = bpy.data.objects.new("Phong Study probe camera",
+                                        bpy.data.cameras.new("Phong Study probe camera"))
+            scene.collection.objects.link(made)
+            scene.camera = made
+        r.use_border = False
+        return probe(scene, lambda depsgraph: collect(depsgraph, scene).lights)
+    finally:
+        scene.camera, r.use_border = saved
+        if made is not None:
+            data = made.data
+            bpy.data.objects.remove(made, do_unlink=True)
+            bpy.data.cameras.remove(data)
 
 
 def _rows(matrix):

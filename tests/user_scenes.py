@@ -30,6 +30,8 @@ EXPECTED = {
     "holdout_collection": None,
     "indirect_only_collection": None,
     "shadow_catcher": ("'Floor' is a shadow catcher", "Shadow Catcher"),
+    "light_linking": ("Light 'Lamp' lights only the collection 'OnlyThese' (Light Linking)",
+                      "clear its Light Linking receiver collection"),
     "border": None,
     "border_crop": None,
     "empty_border": ("The render border of scene 'Scene' covers 0x17 pixels",
@@ -214,6 +216,11 @@ def _build(out, names, settings):  # noqa: C901 -- one short recipe per scene
     def shadow_catcher():
         floor = mesh("Floor", "plane", (0.0, 0.0, -1.0), size=6.0)
         floor.is_shadow_catcher = True
+
+    @recipe
+    def light_linking():
+        only = collection("OnlyThese")
+        bpy.data.objects["Lamp"].light_linking.receiver_collection = only
 
     @recipe
     def border():

@@ -110,6 +110,13 @@ sphere = bpy.data.objects["Sphere"]
 def squash(): sphere.scale = (1.0, 0.0, 1.0)
 case("zero_scale", C, setup=squash)
 sphere.scale = (1.0, 1.0, 1.0)
+def catcher(): sphere.is_shadow_catcher = True
+case("shadow_catcher", V, setup=catcher)
+sphere.is_shadow_catcher = False
+only = bpy.data.collections.new("OnlyThese")
+def linking(): bpy.data.objects["Lamp"].light_linking.receiver_collection = only
+case("light_linking", R, setup=linking)
+bpy.data.objects["Lamp"].light_linking.receiver_collection = None
 emit(results)
 '''
 
@@ -138,6 +145,11 @@ EXPECT = {
     "tolerance_zero": "The Verify tolerance 0 is not a number > 0",
     "collection_instance": "Mesh 'Trunk', instanced by 'Grove', shows no Phong Study material",
     "zero_scale": "Mesh 'Sphere' has a zero scale",
+    "shadow_catcher": "'Sphere' is a shadow catcher: the study has no shadows to catch, so "
+                      "turn it off (Object Properties › Visibility › Shadow Catcher)",
+    "light_linking": "Light 'Lamp' lights only the collection 'OnlyThese' (Light Linking): "
+                     "the study lights every object with every light, so clear its Light "
+                     "Linking receiver collection",
 }
 
 

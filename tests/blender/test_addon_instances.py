@@ -49,6 +49,12 @@ BODY = r'''
     select(*names)
     applied = call(bpy.ops.phong.apply_study)
     studied = sorted(ob.name for ob in bpy.data.objects if ob.phong_study.applied)
+    # edited after Apply: each edit rebuilds the material for every object that shows it, the
+    # instanced ones (not in the scene themselves) included, or the render would not verify
+    for m in bpy.data.materials:
+        if m.phong_study.is_study:
+            m.phong_study.diffuse = (0.3, 0.6, 0.9)
+            m.phong_study.shading_mode = "GOURAUD"
     before = state()
     rendered = call(bpy.ops.phong.render_study)
     after_render = state()

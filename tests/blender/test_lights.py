@@ -258,6 +258,75 @@ def test_lights_added_deleted_hidden_excluded_retyped_are_followed_with_no_click
         previous = (light_set, picture)
 
 
+NOT_RENDERED_SCRIPT = r'''
+import os, sys
+from phong_study import livelinks, render
+out = sys.argv[1]
+scene = standard_scene()
+scene.render.resolution_x, scene.render.resolution_y = 96, 72
+study_sphere()
+mat = bpy.data.objects["Sphere"].material_slots[0].material
+
+
+def collection(name, parent=None):
+    col = bpy.data.collections.new(name)
+    (parent or scene.collection).children.link(col)
+    return col
+
+
+def lamp(name, col=None):
+    ob = light(name, "POINT", (-3.0, -2.0, 1.0))   # would light the sphere's front
+    ob.data.color = (0.2, 1.0, 0.3)
+    if col is not None:
+        col.objects.link(ob)
+        scene.collection.objects.unlink(ob)
+    return ob
+
+
+lamp("Excluded", collection("Off"))
+lamp("UnderDisabledParent", collection("Inner", collection("Outer")))
+bpy.data.collections["Outer"].hide_render = True
+lamp("Hidden").hide_render = True
+lamp("OtherLayerOnly", collection("Theirs"))
+second = scene.view_layers.new("Second")  # it renders Theirs; the study's layer excludes it
+second.use = False
+layer = bpy.context.view_layer
+layer.layer_collection.children["Off"].exclude = True
+layer.layer_collection.children["Theirs"].exclude = True
+bpy.context.view_layer.update()
+got = {"lights": [ob.name for ob in livelinks.study_lights(scene)],
+       "built_for": mat.phong_study.light_set}
+render.render_study(scene, os.path.join(out, "with"), "CYCLES")
+for name in ("Excluded", "UnderDisabledParent", "Hidden", "OtherLayerOnly"):
+    bpy.data.objects.remove(bpy.data.objects[name])
+bpy.context.view_layer.update()
+render.render_study(scene, os.path.join(out, "without"), "CYCLES")
+lamp("Shown")  # the same light where it renders: it changes the picture
+bpy.context.view_layer.update()
+got["shown_built_for"] = mat.phong_study.light_set
+render.render_study(scene, os.path.join(out, "shown"), "CYCLES")
+emit(got)
+'''
+
+
+def test_a_light_that_does_not_render_does_not_light_the_study(tmp_path):
+    """Lights in an excluded collection, under a parent disabled for renders, hidden in
+    renders, or only in another view layer: the render depsgraph has none of them, so neither
+    the study materials nor the scene file do, and the picture is the picture without them
+    (a second method: the same scene rendered with those lights deleted). The same light where
+    it renders changes the picture, so the comparison can fail."""
+    got, _ = run(NOT_RENDERED_SCRIPT, tmp_path, args=[str(tmp_path)])
+    assert got["lights"] == ["Lamp", "Sun"]
+    assert got["built_for"] == "Lamp:POINT|Sun:SUN"
+    assert got["shown_built_for"] == "Lamp:POINT|Shown:POINT|Sun:SUN"
+    for tag in ("with", "without", "shown"):
+        assert_passes(tmp_path / tag)
+    exported = Scene.load(tmp_path / "with" / "scene.json").lights
+    assert [light.name for light in exported] == ["Lamp", "Sun"]
+    assert np.abs(image(tmp_path / "with") - image(tmp_path / "without")).max() == 0.0
+    assert np.abs(image(tmp_path / "shown") - image(tmp_path / "without")).max() > 1e-2
+
+
 def test_light_linking_is_refused_by_name(tmp_path):
     result, _ = run(r'''
         scene = standard_scene()
