@@ -192,6 +192,16 @@ def rendered_lights(scene, candidates=None):
     return answer
 
 
+def known_lights(scene):
+    """The lights of the last :func:`rendered_lights` answer for ``scene`` (what a panel
+    shows: it cannot start a probe render), or None before the first."""
+    known = _ANSWERS.get(scene.name)
+    try:
+        return None if known is None else [ob for ob in known[1] if ob.name]
+    except ReferenceError:  # a light deleted since: the next study call asks again
+        return None
+
+
 def study_lights(scene, candidates=None):
     """The scene's rendered lights of a supported type (:func:`rendered_lights`): the lights
     the formula sums over, in name order (``candidates`` as for :func:`light_inputs`)."""

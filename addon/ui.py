@@ -24,7 +24,7 @@ from bpy.types import Panel
 from blender_phong import variants
 
 from . import environment, properties
-from .livelinks import SUPPORTED_LIGHT_TYPES, study_color, study_intensity
+from .livelinks import SUPPORTED_LIGHT_TYPES, known_lights, study_color, study_intensity
 
 #: Short names of the modes for the sidebar's row of three buttons (the enum's own names, such
 #: as "Gouraud · per vertex", do not fit a third of the sidebar).
@@ -249,6 +249,13 @@ class PHONG_PT_light(Panel):
             layout.label(text=f"{light.type.title()} lights are not part of the study",
                          icon="ERROR")
             return
+        # Which lights render is the render depsgraph's answer, kept from the last study call
+        # (a panel cannot render to ask): a light it does not have lights nothing.
+        known = known_lights(context.scene)
+        ob = getattr(context, "object", None)
+        if known is not None and ob is not None and ob.data == light and ob not in known:
+            layout.label(text="Not in the render (hidden, excluded or in another view "
+                              "layer): it does not light the study", icon="INFO")
         # The study reads Blender's own fields above (livelinks.study_intensity): say how.
         power, unit = ("Strength", "π") if light.type == "SUN" else ("Power", "4π²")
         col = layout.column(align=True)

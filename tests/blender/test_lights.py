@@ -295,7 +295,8 @@ layer.layer_collection.children["Off"].exclude = True
 layer.layer_collection.children["Theirs"].exclude = True
 bpy.context.view_layer.update()
 got = {"lights": [ob.name for ob in livelinks.study_lights(scene)],
-       "built_for": mat.phong_study.light_set}
+       "built_for": mat.phong_study.light_set,
+       "panel_knows": [ob.name for ob in livelinks.known_lights(scene)]}
 render.render_study(scene, os.path.join(out, "with"), "CYCLES")
 for name in ("Excluded", "UnderDisabledParent", "Hidden", "OtherLayerOnly"):
     bpy.data.objects.remove(bpy.data.objects[name])
@@ -318,6 +319,7 @@ def test_a_light_that_does_not_render_does_not_light_the_study(tmp_path):
     got, _ = run(NOT_RENDERED_SCRIPT, tmp_path, args=[str(tmp_path)])
     assert got["lights"] == ["Lamp", "Sun"]
     assert got["built_for"] == "Lamp:POINT|Sun:SUN"
+    assert got["panel_knows"] == ["Lamp", "Sun"]   # the light panel's answer, no probe of its own
     assert got["shown_built_for"] == "Lamp:POINT|Shown:POINT|Sun:SUN"
     for tag in ("with", "without", "shown"):
         assert_passes(tmp_path / tag)
