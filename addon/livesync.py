@@ -11,9 +11,8 @@ disabled, enabled again or upgraded.
   handler is cheap: it keeps the scene's light objects and walks the scene's objects again only
   when their number or a collection changed, so an ordinary update (a light moved) costs the
   lights and the collections (``livelinks.light_inputs``); only when those changed is the
-  render depsgraph asked again which lights render (a probe render: ``visibility``), from a
-  one-shot timer in the window (not inside the depsgraph update), and the materials are looked
-  at only when the set changed. It
+  render depsgraph asked again which lights render (a probe render: ``visibility``), and the
+  materials are looked at only when the set changed. It
   never recurses (a flag while it rebuilds, and the rebuild's own update finds nothing to do),
   does nothing while a render runs, and is ``persistent`` so it survives file loads; after
   undo, redo and a file load the materials are compared again (the recorded set travels with
@@ -177,14 +176,17 @@ def _on_depsgraph_update(scene, depsgraph):
         return
     rescan, lights = _what_changed(depsgraph)
     if rescan or lights:
-        _later(_check, scene, rescan)
+        _check(scene, rescan)
 
 
 def _later(fn, *args):
     """``fn(*args)`` now in a script (``--background``, the bpy module: no event loop, and the
-    caller reads the result next), else from a one-shot timer: which lights render may need a
-    probe render (``livelinks.rendered_lights``), which the window's handlers must not start
-    from inside a depsgraph update or a file load."""
+    caller reads the result next), else from a one-shot timer: after a file load, undo or redo
+    (and at registration) which lights render may need a probe render
+    (``livelinks.rendered_lights``), which waits until Blender has finished loading. (After a
+    depsgraph update the check runs at once: measured in the real Blender's GUI,
+    tests/real_blender/test_real_travel.py, a probe from inside the update works, and a timer
+    lagged behind the next edit.)"""
     if bpy.app.background:
         fn(*args)
         return
