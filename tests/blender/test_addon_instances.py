@@ -19,7 +19,8 @@ pytestmark = [pytest.mark.blender, pytest.mark.slow]
 
 #: catalogue scene → the objects a user selects before Apply Study (the instancers among them)
 SELECTIONS = {"collection_instance": ("Sphere", "Grove0"),
-              "gn_instances": ("Sphere", "Grid")}
+              "gn_instances": ("Sphere", "Grid"),
+              "particles": ("Sphere", "Emitter")}
 
 
 @pytest.fixture(scope="module")
@@ -81,6 +82,7 @@ BODY = r'''
 @pytest.mark.parametrize("name,studied,exported", [
     ("collection_instance", ["Sphere", "Trunk"], 3),   # the sphere and two instances of Trunk
     ("gn_instances", ["Pebble", "Sphere"], 14),  # + Pebble itself, 12 instances of it
+    ("particles", ["Emitter", "Pebble", "Sphere"], 8),  # + Pebble itself, 6 particles
 ])
 def test_instances_apply_render_verify_through_the_operators(blends, tmp_path, name, studied,
                                                               exported):
