@@ -51,9 +51,12 @@ def scene_objects(scene):
 
 
 def may_instance(ob):
-    """Whether ``ob`` can instance objects in a render (a cheap look at its settings)."""
+    """Whether ``ob`` can instance objects in a render (a cheap look at its settings; the
+    study's own modifier instances nothing)."""
+    from .builders.common import MODIFIER_NAME
     return ob.instance_type in _INSTANCING or any(
-        m.type in ("NODES", "PARTICLE_SYSTEM") for m in ob.modifiers)
+        m.type in ("NODES", "PARTICLE_SYSTEM") and m.name != MODIFIER_NAME
+        for m in ob.modifiers)
 
 
 def instanced_meshes(scene, objects):
