@@ -192,14 +192,18 @@ def _peak_mb(argv):
 
 @pytest.mark.slow
 def test_nine_times_the_pixels_cost_about_the_same_memory():
-    # measured, not assumed: the verbs' peak memory at 1024² and at 3072² (9x the pixels) in
+    # measured, not assumed: the verbs' peak memory at 2048² and at 6144² (9x the pixels) in
     # child processes of one run. Before band by band, 3072² needed ~2 GB for demo and ~4 GB
-    # for compare (docs/performance.md#memory-by-image-size-the-verbs-band-by-band)
+    # for compare (docs/performance.md#memory-by-image-size-the-verbs-band-by-band). Both
+    # sizes are larger than what the pipeline holds at once (strips on the workers, a band
+    # read ahead, bands queued for the report's writer: about 16 strips of
+    # raster.STRIP_PIXELS); a 1024² image is smaller than that, so it costs less (measured:
+    # compare 422 MB at 1024², 592 at 2048², 641 at 3072², 672 at 6144²).
     exe = console_script()
     root = Path(tempfile.mkdtemp(prefix="phong-bands-"))
     try:
         peaks = {}
-        for side in (1024, 3072):
+        for side in (2048, 6144):
             folder = root / str(side)
             folder.mkdir()
             demo.build("modes", (side, side)).save(folder / "scene.json")
@@ -212,7 +216,7 @@ def test_nine_times_the_pixels_cost_about_the_same_memory():
                                                str(folder / "scene.json"), "--report",
                                                str(folder / "report")])
         for verb in ("demo", "compare"):
-            assert peaks[verb, 3072] < 1.5 * peaks[verb, 1024], (peaks, sys.platform)
+            assert peaks[verb, 6144] < 1.5 * peaks[verb, 2048], (peaks, sys.platform)
     finally:
         shutil.rmtree(root, ignore_errors=True)
 
