@@ -165,7 +165,7 @@ def main(argv=None):
                     "-C DIR), which must print the same verdict line")
     args = ap.parse_args(argv)
     w, h = (int(x) for x in args.size.split("x"))
-    from blender_phong import blender_runner
+    from phong_cli import blender_runner
 
     print(machine())
     print("before:", uptime(), flush=True)

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from addon_harness import run
 
-from blender_phong import blender_runner
+from phong_cli import blender_runner
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import user_scenes  # noqa: E402  -- tests/user_scenes.py, without bpy here
