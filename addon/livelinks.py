@@ -148,8 +148,10 @@ def light_inputs(scene, candidates=None):
     ``candidates``: :func:`scene_light_objects` if known (spares the walk)."""
     from . import visibility
     candidates = scene_light_objects(scene) if candidates is None else candidates
-    lights = tuple((ob.name, ob.data.type, ob.hide_render, tuple(c.name for c in users))
-                   for ob, users in candidates)
+    # the pointer too: a scene rebuilt with the same names (a script, a batch of studies) has
+    # new light objects, and the remembered ones are gone
+    lights = tuple((ob.name, ob.as_pointer(), ob.data.type, ob.hide_render,
+                    tuple(c.name for c in users)) for ob, users in candidates)
     collections = tuple((c.name, c.hide_render, tuple(ch.name for ch in c.children))
                         for c in bpy.data.collections)
     layers = tuple((vl.name, vl.use, _layer_flags(vl.layer_collection))
@@ -178,6 +180,9 @@ def rendered_lights(scene, candidates=None):
     from . import visibility
     key = light_inputs(scene, candidates)
     known = _ANSWERS.get(scene.name)
+    if known is not None and not _alive(known[1]):
+        known = None  # a remembered light was removed (memory may be reused: not only the key)
+        _ANSWERS.pop(scene.name, None)
     if known is not None and (known[0] == key or visibility.probing()):
         return known[1], known[2]
     if visibility.probing():
@@ -190,6 +195,13 @@ def rendered_lights(scene, candidates=None):
     answer = (lights, instanced_light_errors(drawn))
     _ANSWERS[scene.name] = (key, *answer)
     return answer
+
+
+def _alive(objects):
+    try:
+        return all(ob.name is not None for ob in objects)
+    except ReferenceError:
+        return False
 
 
 def known_lights(scene):
