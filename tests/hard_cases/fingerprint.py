@@ -4,8 +4,9 @@
 the ids and masks, the candidates (sorted by pixel, triangle and kind, so an order of rows that
 does not matter does not count) with their ranges, and the lighting-evaluation counts.
 ``tests/hard_cases/fingerprints.json`` holds the fingerprint of every case in every mode (and of
-the verdict's scenes, see :func:`cases`), on the numpy and on the numba backend, recorded from
-main's code at 7c0207c, before the backend object existed (that tree's ``blender_phong`` first
+the verdict's scenes, see :func:`cases`), on the numpy and on the numba backend, per
+:func:`environment` (each venv's), recorded from main's code at 7c0207c, before the backend
+object existed (that tree's ``blender_phong`` first
 on ``$PYTHONPATH``, then ``python tests/hard_cases/fingerprint.py numpy`` and ``… numba``, each
 in a fresh process with ``$PHONG_STUDY_ACCEL`` set); ``tests/test_backends.py`` checks the code
 of now against it.
@@ -66,12 +67,20 @@ def cases():
             yield f"variety-{variant}/{mode}", verdict_scenes.variety(mode, variant)
 
 
+def environment():
+    """The record's key: the Python and numpy versions (numpy 1 and 2 round some operations
+    differently, so bits are compared within one environment: before and after a change)."""
+    return f"python {sys.version_info[0]}.{sys.version_info[1]}, numpy {np.__version__}"
+
+
 def record(backend):
-    """Evaluate every case as ``$PHONG_STUDY_ACCEL`` says and store it under ``backend``."""
+    """Evaluate every case as ``$PHONG_STUDY_ACCEL`` says and store it under this
+    :func:`environment` and ``backend``."""
     from blender_phong.evaluate import evaluate
 
     store = json.loads(STORE.read_text()) if STORE.exists() else {}
-    store[backend] = {key: fingerprint(evaluate(scene)) for key, scene in cases()}
+    store.setdefault(environment(), {})[backend] = {
+        key: fingerprint(evaluate(scene)) for key, scene in cases()}
     STORE.write_text(json.dumps(store, indent=1, sort_keys=True) + "\n")
 
 
