@@ -70,66 +70,7 @@ def test_the_check_finds_each_name(tmp_path):
     assert not [f for f in found if f.startswith("core/fine.py")]
 
 
-def import_graph(folder: Path) -> dict[str, set[str]]:
-    """Each module of the package in ``folder`` → the package's modules it imports (relative
-    imports anywhere in the file, a function's deferred import included)."""
-    import ast
-
-    names = {p.stem for p in folder.glob("*.py")}
-    graph = {}
-    for path in folder.glob("*.py"):
-        deps = set()
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            if isinstance(node, ast.ImportFrom) and node.level == 1:
-                deps |= ({node.module.split(".")[0]} if node.module
-                         else {a.name for a in node.names})
-        graph[path.stem] = (deps & names) - {path.stem}
-    return graph
-
-
-def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
-    """The strongly connected groups of more than one module (Tarjan's algorithm)."""
-    index, low, stack, on, found = {}, {}, [], set(), []
-
-    def visit(v):
-        index[v] = low[v] = len(index)
-        stack.append(v)
-        on.add(v)
-        for w in graph[v]:
-            if w not in index:
-                visit(w)
-                low[v] = min(low[v], low[w])
-            elif w in on:
-                low[v] = min(low[v], index[w])
-        if low[v] == index[v]:
-            group = []
-            while True:
-                w = stack.pop()
-                on.discard(w)
-                group.append(w)
-                if w == v:
-                    break
-            if len(group) > 1:
-                found.append(sorted(group))
-
-    for v in sorted(graph):
-        if v not in index:
-            visit(v)
-    return found
-
-
-def test_the_core_has_no_import_cycle():
-    graph = import_graph(CORE)
-    assert len(graph) > 30 and graph["stream"] >= {"evaluate", "compare"}  # the graph is read
-    assert import_cycles(graph) == []
-
-
-def test_the_cycle_check_finds_a_planted_cycle(tmp_path):
-    (tmp_path / "a.py").write_text("from . import b\n")
-    (tmp_path / "b.py").write_text("def f():\n    from .c import g\n")
-    (tmp_path / "c.py").write_text("from .a import x\n")
-    (tmp_path / "d.py").write_text("from . import a\n")
-    assert import_cycles(import_graph(tmp_path)) == [["a", "b", "c"]]
+# No import cycle in the core (nor anywhere in the project): tests/test_purity.py.
 
 
 def test_no_core_module_is_over_600_lines():
