@@ -77,6 +77,12 @@ class Driver:
         self.result["shots"].append(name)
         return path
 
+    def grab(self, box):
+        """The screen's raw RGB bytes inside ``box`` ("WxH+X+Y", X screen coordinates): for
+        waiting until a part of the screen changes or stops changing."""
+        return subprocess.run(["import", "-window", "root", "-crop", box, "rgb:-"],
+                              capture_output=True, check=True).stdout
+
     def note(self, text):
         self.result["log"].append(f"{time.monotonic():.2f} {text}")
 

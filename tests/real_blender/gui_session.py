@@ -375,8 +375,7 @@ def settle():
     last = None
     for _ in range(60):
         yield 1.0
-        now = subprocess.run(["import", "-window", "root", "-crop", box, "rgb:-"],
-                             capture_output=True, check=True).stdout
+        now = D.grab(box)
         if now == last:
             break
         last = now
@@ -498,13 +497,10 @@ def tooltip_shot(v3d, ui):
     # box under the pointer changes (at most 15 s), then take the picture the test judges.
     sx, sy = D.to_screen(x, y)
     box = f"600x115+{max(0, sx - 300)}+{sy + 5}"
-    def pixels():
-        return subprocess.run(["import", "-window", "root", "-crop", box, "rgb:-"],
-                              capture_output=True, check=True).stdout
-    empty = pixels()
+    empty = D.grab(box)
     for _ in range(30):
         yield 0.5
-        if pixels() != empty:
+        if D.grab(box) != empty:
             yield 0.5  # the tooltip's text is drawn in the frame after its box
             break
     D.shot("04-tooltip.png")
