@@ -30,8 +30,16 @@ def _unit(v):
     return np.asarray(v, float) / n if n > 0 else np.zeros(3)
 
 
-def _point_trace(scene, material, point, normal, eye, weight):
-    """The formula at one shading point, light by light."""
+def point_trace(scene, material, point: np.ndarray, normal: np.ndarray, eye: np.ndarray,
+                weight: float) -> tuple[dict[str, Any], np.ndarray]:
+    """The formula at one shading point, light by light.
+
+    ``point`` (3,) world position (BU), ``normal`` (3,) and ``eye`` (3,) unit vectors (the
+    normal as the mode shades with it, the eye vector towards the camera), ``weight`` the
+    point's share of the pixel (1, or a Gouraud corner's barycentric). Returns the JSON-able
+    trace (per light: L, R or h, n·L, R·e, the three terms and their sum) and the colour (3,),
+    the terms summed over lights, unweighted. The terms are ``lighting.shade_material``'s.
+    """
     lights = []
     total = np.zeros(3)
     for i, light in enumerate(scene.lights):
@@ -106,7 +114,7 @@ def explain_pixel(handout, x: int, y: int, image_path=None, *, encoding=None) ->
                          "ks": _v(material.specular), "p": material.exponent}}
         points = []
         if material.shading == "phong":
-            trace, _ = _point_trace(scene, material, point, n_pixel[0], e_pixel[0], 1.0)
+            trace, _ = point_trace(scene, material, point, n_pixel[0], e_pixel[0], 1.0)
             points.append(dict(trace, where="the pixel's point"))
         elif material.shading == "flat":
             if material.flat_at == "provoking":
@@ -114,12 +122,12 @@ def explain_pixel(handout, x: int, y: int, image_path=None, *, encoding=None) ->
             else:
                 p, n, where = corners.mean(axis=0), face, "the centroid"
             e = hit_vectors.eye_vectors(scene.camera, p[None])[0]
-            trace, _ = _point_trace(scene, material, p, n, e, 1.0)
+            trace, _ = point_trace(scene, material, p, n, e, 1.0)
             points.append(dict(trace, where=where))
         else:
             for k in order:
                 e = hit_vectors.eye_vectors(scene.camera, corners[k][None])[0]
-                trace, _ = _point_trace(scene, material, corners[k], cn[k], e, bary[k])
+                trace, _ = point_trace(scene, material, corners[k], cn[k], e, bary[k])
                 points.append(dict(trace, where=f"corner {order.index(k)}"))
         out["shading_points"] = points
         out["sum"] = _v(sum(np.asarray(p["sum"]) * p["weight"] for p in points))

@@ -16,7 +16,7 @@ corners), each light alone. It returns a JSON-able dict:
   inside the camera's image;
 - ``reason``: one line on why the three values differ.
 
-The terms come from ``lighting.shade`` (through ``explain._point_trace``, one light at a time);
+The terms come from ``lighting.shade`` (through ``explain.point_trace``, one light at a time);
 the points, normals and eye vectors from ``shading`` (the same functions the evaluator uses). No
 bpy, no OpenImageIO: this runs inside Blender's Python.
 """
@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import hit_vectors, lighting, shading, transform
-from .explain import _point_trace
+from .explain import point_trace
 
 if TYPE_CHECKING:
     from .compare import Judgement
@@ -215,7 +215,7 @@ def _trace(p, o, t, bary, at):
                                              at[None])
     lo = int(geom.soup.offsets[o])
     modes = {}
-    phong, value = _point_trace(scene, material, at, n_pixel[0], e_pixel[0], 1.0)
+    phong, value = point_trace(scene, material, at, n_pixel[0], e_pixel[0], 1.0)
     modes["phong"] = {"value": _v(value), "where": "the point, with the interpolated normal "
                       "renormalised", "points": [phong]}
     if material.flat_at == "provoking":
@@ -223,12 +223,12 @@ def _trace(p, o, t, bary, at):
     else:
         fp, fn, where = corners.mean(axis=0), face, "the centroid, with the face normal"
     fe = hit_vectors.eye_vectors(scene.camera, fp[None])[0]
-    flat, value = _point_trace(scene, material, fp, fn, fe, 1.0)
+    flat, value = point_trace(scene, material, fp, fn, fe, 1.0)
     modes["flat"] = {"value": _v(value), "where": where, "points": [flat]}
     points, value = [], np.zeros(3)
     for k in range(3):
         e = hit_vectors.eye_vectors(scene.camera, corners[k][None])[0]
-        trace, colour = _point_trace(scene, material, corners[k], cn[k], e, bary[k])
+        trace, colour = point_trace(scene, material, corners[k], cn[k], e, bary[k])
         points.append(dict(trace, where=f"corner {k}"))
         value = value + bary[k] * colour
     modes["gouraud"] = {"value": _v(value), "where": "the three corners, mixed by the "
