@@ -1,18 +1,30 @@
 """The evaluator where the Verify button runs it, numpy against the compiled kernels, beside
 Cycles' study render of the same scene, in one run of a real Blender.
 
-    .venv311/bin/python benchmarks/verify_child_accel.py [--repeat 3] [--triangles 100000]
+    .venv311/bin/python benchmarks/verify_child_accel.py [--repeat 5] [--triangles 100000]
+        [--hugepages]
 
 Builds the platform zip with the kernels for that Blender's Python (``tools/build_extension.py
 --platform linux-x64 --python X.Y``), installs it with Blender's own installer into a fresh user
 folder of the real Blender (the CI's Debian 5.2.2 chroot, or ``$PHONG_REAL_BLENDER``), and runs
 ``verify_child_accel_blender.py`` inside it: per mode (flat, Gouraud, Phong) the 1920x1080
-sphere with 4 lights of ``bench_evaluator.sphere_scene``: Cycles' study render (one warm-up),
-then REPEAT rounds of one render and one evaluation in Verify's child (the interpreter and
-environment ``phong_study.verify`` gives it) with ``$PHONG_STUDY_ACCEL=numpy`` and ``=numba``
-(each after a small evaluation that loads the path: its start-up, shown apart). Printed: the
-best of each side and its ratio, and the median of the rounds' own ratios (a round's three
-timings are close in time, so a change in load falls on them alike). All within this one run.
+sphere with 4 lights of ``bench_evaluator.sphere_scene``: the first Verify after installing
+(numba compiles the kernels the scene needs; printed apart), Cycles' study render (one
+warm-up), then REPEAT rounds of one render and, per path, one FRESH child as the button starts
+one per click (the interpreter and environment ``phong_study.verify`` gives it;
+``$PHONG_STUDY_ACCEL=numpy``, ``=numba``), timing its first evaluation with nothing warmed up,
+then a second one in the same child. ``--hugepages`` adds the path "numba+hugepages": the
+compiled path with numpy's huge-page advice on, as the child was before
+``addon/environment.evaluator_env`` turned it off.
+
+Printed per mode and path: the first evaluation (what the user waits for besides start-up),
+best of the rounds and its ratio to the best render, the median of the rounds' own ratios (a
+round's timings are close in time, so a change in load falls on them alike), the second
+evaluation in the same child (best), the first's CPU and kernel (sys) seconds (medians), and
+start-up (starting the child to its scene loaded: interpreter, imports, scene files) and, on
+the compiled path, importing numba and the kernels' module, and the best of "child to
+evaluated" (start-up + numba + first evaluation: the click's wait for the evaluation). All
+within this one run.
 """
 
 from __future__ import annotations
@@ -38,12 +50,21 @@ def uptime() -> str:
     return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
 
 
+def median(values):
+    values = sorted(values)
+    return values[len(values) // 2]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--triangles", type=int, default=100000)
     ap.add_argument("--size", default="1920x1080")
+    ap.add_argument("--hugepages", action="store_true",
+                    help="also the compiled path with numpy's huge-page advice on (the child "
+                         "before the fix)")
     args = ap.parse_args(argv)
+    paths = ["numpy", "numba"] + ["numba+hugepages"] * args.hugepages
     w, h = (int(x) for x in args.size.split("x"))
     print(uptime(), flush=True)
     print(f"host: {machine()}", flush=True)
@@ -64,7 +85,7 @@ def main(argv=None) -> int:
             scenes.append(rb.path(folder / "scene.json"))
         script = rb.path(rb.work / "project" / "benchmarks" / "verify_child_accel_blender.py")
         proc = rb.run([rb.blender, "--background", "--python", script, "--",
-                       str(args.repeat), *scenes], env=env, timeout=3600)
+                       str(args.repeat), ",".join(paths), *scenes], env=env, timeout=3600)
         rows = [json.loads(line.split(" ", 1)[1]) for line in proc.stdout.splitlines()
                 if line.startswith("PHONG_BENCH ")]
         if proc.returncode != 0 or len(rows) != len(MODES):
@@ -72,27 +93,34 @@ def main(argv=None) -> int:
                              f"{proc.stderr[-3000:]}")
     first = rows[0]["numba"][0]
     print(f"Blender {rows[0]['blender']}; Verify's child: {first['executable']} (Python "
-          f"{first['python']}, numpy {first['numpy']}); load {load()}")
-    worst = {"numpy": 0.0, "numba": 0.0}
+          f"{first['python']}, numpy {first['numpy']}, {first['cpus']} CPUs, "
+          f"{first['threads']} evaluator threads); load {load()}")
+    worst = {path: [0.0, 0.0] for path in paths}
     for mode, row in zip(MODES, rows):
         cy = min(row["cycles"])
-        parts = [f"{w}x{h} {args.triangles // 1000}k tris 4 lights {mode:8s} "
-                 f"Cycles {cy:.3f} s"]
-        for path in ("numpy", "numba"):
+        print(f"{w}x{h} {args.triangles // 1000}k tris 4 lights {mode:8s} Cycles {cy:.3f} s "
+              f"(first Verify after installing, numba compiling: {row['compile']:.1f} s)")
+        for path in paths:
             runs = row[path]
-            t = min(r["times"][0] for r in runs)
-            paired = sorted(r["times"][0] / c for r, c in zip(runs, row["cycles"]))
-            median = paired[len(paired) // 2]
-            worst[path] = max(worst[path], t / cy)
-            start = sorted(r["imported"] + r["startup"] for r in runs)
-            parts.append(f"{runs[0]['path'].split(' (')[0]:12s} {t:.3f} s = {t / cy:.2f} x "
-                         f"(paired median {median:.2f}; start-up {start[0]:.2f}-"
-                         f"{start[-1]:.2f} s)")
-        print(" | ".join(parts), flush=True)
-    for path in ("numpy", "numba"):
-        verdict = "meets" if worst[path] <= 0.5 else "misses"
-        print(f"goal (evaluator <= 0.5 x Cycles in Verify's child, every mode, best of each), "
-              f"{path}: {verdict} (worst {worst[path]:.2f})")
+            t = min(r["first"]["wall"] for r in runs)
+            paired = median([r["first"]["wall"] / c for r, c in zip(runs, row["cycles"])])
+            worst[path] = [max(worst[path][0], t / cy), max(worst[path][1], paired)]
+            start = sorted(r["startup"] for r in runs)
+            numba = sorted(r["numba"] for r in runs)
+            waited = min(r["waited"] for r in runs)
+            label = runs[0]["path"].split(" (")[0] + ("+hugepages" if "huge" in path else "")
+            print(f"    {label:24s} first {t:.3f} s = {t / cy:.2f} x "
+                  f"(median of rounds {paired:.2f} x; "
+                  f"cpu {median([r['first']['cpu'] for r in runs]):.2f} s, "
+                  f"sys {median([r['first']['sys'] for r in runs]):.2f} s) | "
+                  f"second {min(r['second']['wall'] for r in runs):.3f} s | "
+                  f"start-up {start[0]:.2f}-{start[-1]:.2f} s"
+                  + (f" + numba {numba[0]:.2f}-{numba[-1]:.2f} s" if numba[-1] else "")
+                  + f" | child to evaluated {waited:.2f} s = {waited / cy:.2f} x", flush=True)
+    for path in paths:
+        best, med = (f"{'meets' if x <= 0.5 else 'misses'} (worst {x:.2f})" for x in worst[path])
+        print(f"goal (first evaluation in a fresh Verify child <= 0.5 x Cycles, every mode), "
+              f"{path}: best of rounds {best}; median of rounds {med}")
     print(uptime())
     return 0
 

@@ -19,9 +19,9 @@ pytestmark = [pytest.mark.real_blender, pytest.mark.slow]
 SIZE = (1280, 800)
 
 CLICK = r"""
-import glob, json, os, sys
+import glob, json, os, subprocess, sys
 import bpy
-from bl_ext.user_default.phong_study import scene_import
+from bl_ext.user_default.phong_study import scene_import, verify
 from blender_phong.scene import Scene
 
 scene_path, out = sys.argv[sys.argv.index("--") + 1:]
@@ -34,9 +34,14 @@ st = scene.phong_study
 site = glob.glob(os.path.join(bpy.utils.user_resource("EXTENSIONS"), ".local", "lib",
                               "python*", "site-packages", "*"))
 cache = bpy.utils.extension_path_user("bl_ext.user_default.phong_study", path="numba-cache")
+# what numpy in Verify's child does with big arrays: huge-page advice or not
+advice = subprocess.run([verify.eval_python(), "-c", "import numpy; from numpy._core import "
+                         "multiarray as m; print(m._get_madvise_hugepage())"],
+                        env=verify.child_env(), capture_output=True, text=True)
 print("PHONG_RESULT " + json.dumps({
     "res": res, "passed": st.passed, "summary": st.summary,
     "report": bpy.path.abspath(st.report_path),
+    "hugepage_advice": advice.stdout.strip() or advice.stderr[-500:],
     "site": sorted(os.path.basename(p) for p in site),
     "cache": sorted(os.path.relpath(os.path.join(d, f), cache)
                     for d, _, fs in os.walk(cache) for f in fs)}))
@@ -94,3 +99,6 @@ def test_verify_runs_the_compiled_kernels_and_passes(real, accel_install):
     # numba's cache went to the extension's user folder, not beside the installed wheels
     assert any(name.endswith(".nbi") for name in result["cache"]), result["cache"]
     assert Path(result["report"]).name == "report.json"
+    # the child's numpy gives no huge-page advice (a fresh process's first touch of 2 MB pages
+    # cost seconds in the kernel: docs/performance.md, "Inside Blender")
+    assert result["hugepage_advice"] == "False", result["hugepage_advice"]
