@@ -99,7 +99,8 @@ def main(argv=None) -> int:
     for mode, row in zip(MODES, rows):
         cy = min(row["cycles"])
         print(f"{w}x{h} {args.triangles // 1000}k tris 4 lights {mode:8s} Cycles {cy:.3f} s "
-              f"(first Verify after installing, numba compiling: {row['compile']:.1f} s)")
+              f"(its first Verify after installing, numba compiling what its cache lacks: "
+              f"{row['compile']:.1f} s)")
         for path in paths:
             runs = row[path]
             t = min(r["first"]["wall"] for r in runs)
@@ -113,7 +114,8 @@ def main(argv=None) -> int:
                   f"(median of rounds {paired:.2f} x; "
                   f"cpu {median([r['first']['cpu'] for r in runs]):.2f} s, "
                   f"sys {median([r['first']['sys'] for r in runs]):.2f} s) | "
-                  f"second {min(r['second']['wall'] for r in runs):.3f} s | "
+                  f"second {min(r['second']['wall'] for r in runs):.3f} s "
+                  f"(cpu {median([r['second']['cpu'] for r in runs]):.2f} s) | "
                   f"start-up {start[0]:.2f}-{start[-1]:.2f} s"
                   + (f" + numba {numba[0]:.2f}-{numba[-1]:.2f} s" if numba[-1] else "")
                   + f" | child to evaluated {waited:.2f} s = {waited / cy:.2f} x", flush=True)
