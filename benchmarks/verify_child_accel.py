@@ -117,7 +117,7 @@ def main(argv=None) -> int:
                   f"second {min(r['second']['wall'] for r in runs):.3f} s "
                   f"(cpu {median([r['second']['cpu'] for r in runs]):.2f} s) | "
                   f"start-up {start[0]:.2f}-{start[-1]:.2f} s"
-                  + (f" + numba {numba[0]:.2f}-{numba[-1]:.2f} s" if numba[-1] else "")
+                  + (f" + numba {numba[0]:.2f}-{numba[-1]:.2f} s" if path != "numpy" else "")
                   + f" | child to evaluated {waited:.2f} s = {waited / cy:.2f} x", flush=True)
     for path in paths:
         best, med = (f"{'meets' if x <= 0.5 else 'misses'} (worst {x:.2f})" for x in worst[path])
