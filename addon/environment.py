@@ -105,8 +105,8 @@ def evaluator_env():
     one evaluation (about 0.5 GB at 1920x1080) is memory it touches for the first time. With
     numpy's huge-page advice, each first touch takes a 2 MB page the kernel must find whole;
     where free memory is handed back to a hypervisor (free page reporting: cloud VMs, WSL2),
-    those are pages the host must supply again, and the first evaluation in a process spent
-    1.4-3.8 s in the kernel instead of 0.2-0.4 s (measured in this Blender 5.2.2's child on a
+    those are pages the host must supply again: the first evaluation in a fresh process spent
+    0.4-3.8 s (median 2.3 s) in the kernel instead of 0.2-0.4 s (Blender 5.2.2's child on a
     Firecracker VM, docs/performance.md, "Inside Blender"). Without the advice the child
     takes ordinary 4 KB pages; the results are the same. An existing value is kept.
 
