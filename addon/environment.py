@@ -92,23 +92,11 @@ def imageio():
     return module
 
 
-#: numpy's variable for its huge-page advice (``madvise(MADV_HUGEPAGE)`` on every array of
-#: 4 MB or more, numpy's default on Linux), and the value Verify's child gets.
-NUMPY_HUGEPAGE_ENV = "NUMPY_MADVISE_HUGEPAGE"
-NUMPY_HUGEPAGE_CHILD = "0"
-
-
 def evaluator_env():
     """Variables Verify's evaluator child needs besides this process's environment.
 
-    ``NUMPY_MADVISE_HUGEPAGE=0``: the child is a fresh process per click, so every array of its
-    one evaluation (about 0.5 GB at 1920x1080) is memory it touches for the first time. With
-    numpy's huge-page advice, each first touch takes a 2 MB page the kernel must find whole;
-    where free memory is handed back to a hypervisor (free page reporting: cloud VMs, WSL2),
-    those are pages the host must supply again: the first evaluation in a fresh process spent
-    0.4-3.8 s (median 2.3 s) in the kernel instead of 0.2-0.4 s (Blender 5.2.2's child on a
-    Firecracker VM, docs/performance.md, "Inside Blender"). Without the advice the child
-    takes ordinary 4 KB pages; the results are the same. An existing value is kept.
+    ``NUMPY_MADVISE_HUGEPAGE=0`` (``blender_phong.page_advice`` says why): the child is a
+    fresh process per click, one evaluation each. An existing value is kept.
 
     The platform zips carry numba's and llvmlite's wheels (tools/build_extension.py), which
     Blender unpacks beside ``blender_phong``, so the child finds them on the path it already
@@ -117,9 +105,9 @@ def evaluator_env():
     installed wheels, so compiling (about 5 s) happens once per machine and version, and the
     cache lives where Blender keeps an extension's data. An existing ``$NUMBA_CACHE_DIR`` is
     kept; bpy-as-a-module (no extension) gets no cache folder."""
-    env = {}
-    if NUMPY_HUGEPAGE_ENV not in os.environ:
-        env[NUMPY_HUGEPAGE_ENV] = NUMPY_HUGEPAGE_CHILD
+    from blender_phong import page_advice
+
+    env = page_advice.child_env()
     package = __package__ or ""
     if not package.startswith("bl_ext.") or os.environ.get("NUMBA_CACHE_DIR"):
         return env

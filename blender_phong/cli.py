@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, children, limits
+from . import __version__, children, limits, page_advice
 from .arguments import (
     CLIError,
     Parser,
@@ -69,6 +69,7 @@ def main(argv: Sequence[str] | None = None, verbs: Sequence[Callable] | None = N
     input (one line, exit 2, like the core's own).
     """
     argv = sys.argv[1:] if argv is None else list(argv)
+    page_advice.turn_off()  # one evaluation per process: 4 KB pages (page_advice says why)
     try:
         parser = build_parser(verbs)
         # a verb that parses its own options (``passthrough``: the name of its REMAINDER
