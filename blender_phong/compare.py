@@ -39,6 +39,7 @@ from .judgement import (
     _candidate_values,
     _check_shapes,
     _with_float32_ranges,
+    compiled,
     judge,
 )
 from .metrics import PSNR_PEAK, RULES, Metrics, _combine, _partial, _sci
@@ -89,6 +90,7 @@ def compare_bands(bands, tol, on_band=None, keep=False):
     with _layers_pool() as pool:
         for render, aovs, evaluation in bands:
             _check_shapes(render, evaluation)
+            kernels = compiled(evaluation)
             coverage = np.asarray(evaluation.coverage, dtype=bool)
             reference = np.asarray(evaluation.image, dtype=np.float64)
             images = {}
@@ -105,20 +107,29 @@ def compare_bands(bands, tol, on_band=None, keep=False):
             # ranges are asked for where the combined image fails only: the AOVs are
             # diagnostics (black under OSL), and a range found there would cost nine
             # evaluations of the formula per pixel
-            cand, j = _with_float32_ranges(evaluation, render, reference, tol)
+            cand, j = _with_float32_ranges(evaluation, render, reference, tol, kernels)
             if j is None:
-                j = judge(render, reference, *_candidate_values(cand, "image"))
+                j = judge(render, reference, *_candidate_values(cand, "image"),
+                          kernels=kernels)
             if on_band is not None:
                 on_band(render, evaluation, j)
 
-            def aov(item, coverage=coverage, evaluation=evaluation, cand=cand):
+            def aov(item, coverage=coverage, evaluation=evaluation, cand=cand,
+                    kernels=kernels):
                 name, (arr, ref) = item
-                return (bool(np.any(arr)), bool(np.any(np.abs(ref[coverage]) > tol)),
-                        _partial(arr, ref, coverage, tol, evaluation, name, cand))
+                if kernels is not None:
+                    any_written, any_needed = kernels.written_and_needed(arr, ref, coverage,
+                                                                         float(tol))
+                else:
+                    any_written = bool(np.any(arr))
+                    any_needed = bool(np.any(np.abs(ref[coverage]) > tol))
+                return (bool(any_written), bool(any_needed),
+                        _partial(arr, ref, coverage, tol, evaluation, name, cand,
+                                 kernels=kernels, arrays=keep))
 
             jobs = [pool.submit(aov, item) for item in images.items()]
             shares = {"image": _partial(render, reference, coverage, tol, evaluation, "image",
-                                        cand, j)}
+                                        cand, j, kernels=kernels, arrays=keep)}
             for name, job in zip(images, jobs):
                 any_written, any_needed, shares[name] = job.result()
                 written[name] = written.get(name, False) or any_written

@@ -41,25 +41,39 @@ class Judgement:
             matched[pixel] = colour
         return matched.reshape(self._reference.shape)
 
-    def squared_errors(self, render):
-        """(H, W): Σ over channels of (render − matched)², ``render`` the judged image."""
+    def squared_errors(self, render, copy=True):
+        """(H, W): Σ over channels of (render − matched)², ``render`` the judged image (a new
+        array, or with ``copy=False`` the judgement's own where no second candidate matched:
+        the caller does not change it)."""
+        if self._fixed is None or not len(self._fixed[0]):
+            return self._squared.copy() if copy else self._squared
         d2 = self._squared.copy()
-        if self._fixed is not None and len(self._fixed[0]):
-            pixel, colour = self._fixed
-            # the matched colours of those pixels, as :attr:`matched` has them (the last
-            # assignment to a pixel wins)
-            at = np.unique(pixel)
-            matched = self._reference.reshape(-1, 3)[at]
-            matched[np.searchsorted(at, pixel)] = colour
-            with np.errstate(invalid="ignore", over="ignore"):
-                diff = np.asarray(render, np.float64).reshape(-1, 3)[at] - matched
-                d2.reshape(-1)[at] = dot(diff, diff)
+        pixel, colour = self._fixed
+        # the matched colours of those pixels, as :attr:`matched` has them (the last
+        # assignment to a pixel wins)
+        at = np.unique(pixel)
+        matched = self._reference.reshape(-1, 3)[at]
+        matched[np.searchsorted(at, pixel)] = colour
+        with np.errstate(invalid="ignore", over="ignore"):
+            diff = _pixels(render, at) - matched
+            d2.reshape(-1)[at] = dot(diff, diff)
         return d2
 
     def second(self, tol):
         """Pixels that match only a second candidate at tolerance ``tol``."""
         with np.errstate(invalid="ignore"):
             return (self.best <= tol) & ~(self.primary <= tol)
+
+
+def compiled(evaluation):
+    """The compiled judgement (``_judge_kernels``) for an evaluation that ran on numba's
+    kernels (numba is loaded then: judging in one pass costs nothing more), else None: the
+    numpy judgement, its definition."""
+    backend = getattr(evaluation, "backend", None)
+    if getattr(backend, "name", "") != "numba":
+        return None
+    from . import _judge_kernels
+    return _judge_kernels
 
 
 def _candidate_values(cand, name):
@@ -73,36 +87,58 @@ def _candidate_values(cand, name):
         np.asarray(high, np.float64)
 
 
-def judge(render, reference, pixel=None, low=None, high=None):
+def _pixels(image, pixel):
+    """(k, 3) float64: the pixels at flat indices ``pixel`` of an (H, W, 3) image, without
+    converting the whole image (a float32 render, a strided view of its file's band)."""
+    image = np.asarray(image)
+    y, x = np.divmod(np.asarray(pixel, np.int64), image.shape[1])
+    return np.asarray(image[y, x], np.float64)
+
+
+def judge(render, reference, pixel=None, low=None, high=None, kernels=None):
     """Judge ``render`` (H, W, 3) against ``reference`` (H, W, 3) and the candidate rows
     (``pixel`` (k,) flat indices, each a colour range ``low`` … ``high`` (k, 3), a point when
     equal). A pixel's error to a candidate is its largest channel distance to that range.
-    Returns :class:`Judgement`."""
-    render = np.asarray(render, dtype=np.float64)
+    ``kernels``: the compiled judgement (``_judge_kernels``, when the evaluation ran on numba):
+    the same numbers, bit for bit, in one pass. Returns :class:`Judgement`."""
     reference = np.asarray(reference, dtype=np.float64)
     h, w = reference.shape[:2]
-    # written out per channel: numpy's reductions over an axis of 3 are several times slower
-    fin = np.isfinite(render)
-    finite = fin[..., 0] & fin[..., 1] & fin[..., 2]
-    with np.errstate(invalid="ignore", over="ignore"):
-        diff = np.abs(render - reference)
-        primary = np.maximum(np.maximum(diff[..., 0], diff[..., 1]), diff[..., 2])
-        squared = dot(diff, diff)       # |d|·|d| is d·d exactly
-    del diff
-    primary[~finite] = np.nan
-    best = np.where(finite, primary, np.inf).reshape(-1)
+    if kernels is not None:
+        render = np.asarray(render)
+        primary, best = np.empty((h, w)), np.empty((h, w))
+        squared = np.empty((h, w))
+        kernels.errors(render, reference, primary, best, squared)
+        best = best.reshape(-1)
+        finite = None
+    else:
+        render = np.asarray(render, dtype=np.float64)
+        # written out per channel: numpy's reductions over an axis of 3 are several times
+        # slower
+        fin = np.isfinite(render)
+        finite = fin[..., 0] & fin[..., 1] & fin[..., 2]
+        with np.errstate(invalid="ignore", over="ignore"):
+            diff = np.abs(render - reference)
+            primary = np.maximum(np.maximum(diff[..., 0], diff[..., 1]), diff[..., 2])
+            squared = dot(diff, diff)       # |d|·|d| is d·d exactly
+        del diff
+        primary[~finite] = np.nan
+        best = np.where(finite, primary, np.inf).reshape(-1)
     row = np.full(h * w, -1, dtype=np.int64)
     fixed = None
     if pixel is not None and len(pixel):
         high = low if high is None else high
-        flat = render.reshape(-1, 3)
-        r = flat[pixel]
+        r = _pixels(render, pixel)
         with np.errstate(invalid="ignore"):
             err = np.maximum(np.maximum(low - r, r - high), 0.0).max(axis=1)
-        err = np.where(finite.reshape(-1)[pixel], err, np.inf)
+        if finite is None:
+            fin = np.isfinite(r)
+            at_finite = fin[:, 0] & fin[:, 1] & fin[:, 2]
+        else:
+            at_finite = finite.reshape(-1)[pixel]
+        err = np.where(at_finite, err, np.inf)
         np.minimum.at(best, pixel, err)
-        better = (err <= best[pixel]) & (err < np.where(finite.reshape(-1)[pixel],
-                                                        primary.reshape(-1)[pixel], np.inf))
+        better = (err <= best[pixel]) & (err < np.where(at_finite, primary.reshape(-1)[pixel],
+                                                        np.inf))
         fixed = (pixel[better], np.clip(r[better], low[better], high[better]))
         row[pixel[better]] = np.flatnonzero(better)
     return Judgement(primary, best.reshape(h, w), row.reshape(h, w), reference, fixed, squared)
@@ -125,13 +161,13 @@ def _check_shapes(render, evaluation):
                                f"{ref.shape[:2]}")
 
 
-def _with_float32_ranges(evaluation, render, reference, tol):
+def _with_float32_ranges(evaluation, render, reference, tol, kernels=None):
     """(candidates, judgement or None): the evaluation's candidates, plus, at the pixels none
     of them matches, the float32 ranges of their triangles (``Evaluation.float32_ranges``):
     asked for only there, since they cost nine evaluations of the formula per pixel. The
     judgement of the combined image comes back when it is final (no range was added)."""
     cand = getattr(evaluation, "candidates", None)
-    j = judge(render, reference, *_candidate_values(cand, "image"))
+    j = judge(render, reference, *_candidate_values(cand, "image"), kernels=kernels)
     ranges = getattr(evaluation, "float32_ranges", None)
     if ranges is None:
         return cand, j

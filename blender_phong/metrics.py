@@ -254,11 +254,19 @@ def _metrics(render, reference, coverage, tol, evaluation, name, cand, j=None):
                     tol, evaluation, keep=True)
 
 
-def _partial(render, reference, coverage, tol, evaluation, name, cand, j=None):
+def _partial(render, reference, coverage, tol, evaluation, name, cand, j=None, kernels=None,
+             arrays=True):
     """One band's share of an image's metrics: counts, sums and extremes (positions in image
-    rows, ``evaluation.row0`` on), which :func:`_combine` adds up over the bands."""
+    rows, ``evaluation.row0`` on), which :func:`_combine` adds up over the bands.
+    ``kernels``: the compiled judgement (``_judge_kernels``), the same numbers in one pass;
+    ``arrays``: keep the per-pixel errors (for :meth:`Metrics.counts` at another
+    tolerance)."""
     if j is None:
-        j = judge(render, reference, *_candidate_values(cand, name))
+        j = judge(render, reference, *_candidate_values(cand, name), kernels=kernels)
+    if kernels is not None:
+        share = _compiled_partial(render, coverage, tol, evaluation, cand, j, kernels, arrays)
+        if share is not None:
+            return share
     row0 = getattr(evaluation, "row0", 0)
     finite = np.isfinite(j.best)
     obj_mask, bg_mask = coverage, ~coverage
@@ -297,6 +305,54 @@ def _partial(render, reference, coverage, tol, evaluation, name, cand, j=None):
         background_worst=extreme(bg_err, bg_mask), first_nonfinite=first_bad,
         ties=0 if ties is None else int((coverage & np.asarray(ties, bool)).sum()),
         arrays=(obj_err, bg_err, j))
+
+
+def _compiled_partial(render, coverage, tol, evaluation, cand, j, kernels, arrays):
+    """:func:`_partial`'s share from ``kernels.tally`` (one pass), or None where a pixel's
+    best error is NaN (numpy's extremes follow NaN rules of their own: the numpy code then)."""
+    coverage = np.ascontiguousarray(coverage, dtype=bool)
+    h, w = coverage.shape
+    edge = getattr(evaluation, "edge", None)
+    edge = np.zeros((h, w), bool) if edge is None else np.ascontiguousarray(edge, dtype=bool)
+    ties = getattr(evaluation, "ambiguous", None)
+    has_ties = ties is not None
+    ties = np.ascontiguousarray(ties, dtype=bool) if has_ties else edge
+    best = np.ascontiguousarray(j.best, np.float64)
+    primary = np.ascontiguousarray(j.primary, np.float64)
+    d2 = np.ascontiguousarray(j.squared_errors(render, copy=False), np.float64)
+    obj_d2, bg_d2 = np.empty(h * w), np.empty(h * w)
+    counts, tops = kernels.tally(best, primary, d2, coverage, edge, ties, has_ties, float(tol),
+                                 obj_d2, bg_d2)
+    (n_obj, n_bg, within, bg_within, bad, second, n_edge, n_ties, at_obj, at_bg, first_bad,
+     nan) = (int(c) for c in counts)
+    if nan:
+        return None
+    row0 = getattr(evaluation, "row0", 0)
+
+    def extreme(at, top):
+        if at < 0:
+            return None
+        y, x = divmod(at, w)
+        return float(top), (x, y + row0), _triangle_at(evaluation, (x, y))
+
+    first = None
+    if first_bad >= 0:
+        y, x = divmod(first_bad, w)
+        first = ((x, y + row0), _triangle_at(evaluation, (x, y)))
+    by_kind = {}
+    if second and cand is not None:
+        kinds = np.asarray(cand.kind)[j.row[j.second(tol)]]
+        for k, n in zip(*np.unique(kinds, return_counts=True)):
+            by_kind[KIND_NAMES.get(int(k), f"kind {int(k)}")] = int(n)
+    # the sums numpy forms over d2[mask], from the same values in the same order
+    return dict(
+        height=h, width=w, object_pixels=n_obj, background_pixels=n_bg,
+        candidate_pixels=n_edge, object_d2=obj_d2[:n_obj].sum(),
+        background_d2=bg_d2[:n_bg].sum(), within=within, background_within=bg_within,
+        nonfinite=bad, second=second, by_kind=by_kind,
+        worst=extreme(at_obj, tops[0]), background_worst=extreme(at_bg, tops[1]),
+        first_nonfinite=first, ties=0 if not has_ties else n_ties,
+        arrays=(j.best[coverage], j.best[~coverage], j) if arrays else (None, None, j))
 
 
 def _combine(parts, tol, evaluation, keep=False):
