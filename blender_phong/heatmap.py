@@ -253,7 +253,13 @@ class Heatmap:
         (n·k, W', 3) uint8."""
         tol = self.tol
         finite = np.isfinite(j.best)
-        rgb = colormap(error_scale(np.where(finite, j.best, 0.0), tol))
+        # an error a decade below the bar's bottom is its bottom colour, colormap(0) exactly
+        # (error_scale clips it to 0): most pixels (the background's zeros) need no logarithm
+        floor = 10.0 ** (math.log10(tol) - DECADES - 1)
+        lit = finite & (j.best > floor)
+        rgb = np.empty(j.best.shape + (3,))
+        rgb[...] = colormap(0.0)
+        rgb[lit] = colormap(error_scale(j.best[lit], tol))
         rgb[j.second(tol)] = SECOND_COLOUR
         rgb[finite & (j.best > tol)] = FAILED_COLOUR
         rgb[~finite] = NONFINITE_COLOUR

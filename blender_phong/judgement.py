@@ -66,14 +66,14 @@ class Judgement:
 
 
 def compiled(evaluation):
-    """The compiled judgement (``_judge_kernels``) for an evaluation that ran on numba's
+    """The compiled judgement (``_verdict_kernels``) for an evaluation that ran on numba's
     kernels (numba is loaded then: judging in one pass costs nothing more), else None: the
     numpy judgement, its definition."""
     backend = getattr(evaluation, "backend", None)
     if getattr(backend, "name", "") != "numba":
         return None
-    from . import _judge_kernels
-    return _judge_kernels
+    from . import _verdict_kernels
+    return _verdict_kernels
 
 
 def _candidate_values(cand, name):
@@ -99,7 +99,7 @@ def judge(render, reference, pixel=None, low=None, high=None, kernels=None):
     """Judge ``render`` (H, W, 3) against ``reference`` (H, W, 3) and the candidate rows
     (``pixel`` (k,) flat indices, each a colour range ``low`` … ``high`` (k, 3), a point when
     equal). A pixel's error to a candidate is its largest channel distance to that range.
-    ``kernels``: the compiled judgement (``_judge_kernels``, when the evaluation ran on numba):
+    ``kernels``: the compiled judgement (``_verdict_kernels``, when the evaluation ran on numba):
     the same numbers, bit for bit, in one pass. Returns :class:`Judgement`."""
     reference = np.asarray(reference, dtype=np.float64)
     h, w = reference.shape[:2]

@@ -258,7 +258,7 @@ def _partial(render, reference, coverage, tol, evaluation, name, cand, j=None, k
              arrays=True):
     """One band's share of an image's metrics: counts, sums and extremes (positions in image
     rows, ``evaluation.row0`` on), which :func:`_combine` adds up over the bands.
-    ``kernels``: the compiled judgement (``_judge_kernels``), the same numbers in one pass;
+    ``kernels``: the compiled judgement (``_verdict_kernels``), the same numbers in one pass;
     ``arrays``: keep the per-pixel errors (for :meth:`Metrics.counts` at another
     tolerance)."""
     if j is None:

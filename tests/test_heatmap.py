@@ -61,3 +61,34 @@ def test_without_a_text_library_the_labels_are_drawn_in_glyphs(monkeypatch):
         assert heatmap.text_mask("1e-4 \u00b5") is None      # a character with no glyph
     finally:
         heatmap.text_mask.cache_clear()
+
+
+@pytest.mark.parametrize("tol", [1e-4, 2e-3, 3.7e-5])
+def test_the_rows_are_every_pixel_through_the_colour_map(tol):
+    """Heatmap.rows skips the logarithm where an error is a decade below the bar's bottom:
+    the colours are still those of colormap(error_scale(error)) with the marks, pixel for
+    pixel (errors around that decade, zeros, NaN and inf, both sides of the tolerance)."""
+    from blender_phong.judgement import judge
+
+    rng = np.random.default_rng(5)
+    h, w = 30, 40
+    floor = 10.0 ** (np.log10(tol) - heatmap.DECADES - 1)
+    errors = np.concatenate([[0.0, floor, np.nextafter(floor, 0), np.nextafter(floor, 1),
+                              tol, np.nextafter(tol, 1)],
+                             floor * 10.0 ** rng.uniform(-2, 6, h * w - 6)])
+    reference = rng.random((h, w, 3))
+    render = reference.copy()
+    render[..., 1] += errors.reshape(h, w)
+    render[3, 4, 0], render[5, 6, 2] = np.nan, np.inf
+    j = judge(render, reference)
+    best = j.best
+    finite = np.isfinite(best)
+    want = heatmap.colormap(heatmap.error_scale(np.where(finite, best, 0.0), tol))
+    want[finite & (best > tol)] = heatmap.FAILED_COLOUR
+    want[~finite] = heatmap.NONFINITE_COLOUR
+    maker = heatmap.Heatmap(w, h, tol)
+    k = maker.k
+    want = np.repeat(np.repeat(want, k, axis=0), k, axis=1)
+    got = maker.rows(j)[:, :w * k]
+    assert np.array_equal(got, heatmap._display(want))
+    assert (j.best <= floor).sum() > 3 and (j.best > floor).sum() > h * w // 2

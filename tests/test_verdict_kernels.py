@@ -1,4 +1,4 @@
-"""The compiled judgement (``_judge_kernels``, used when an evaluation ran on numba) gives the
+"""The compiled judgement (``_verdict_kernels``, used when an evaluation ran on numba) gives the
 numpy judgement's verdict bit for bit: every metric of every layer, and the per-pixel errors
 the heat-map is drawn from.
 
@@ -97,7 +97,7 @@ def test_compare_of_a_whole_image_recounts_alike(monkeypatch):
 def test_a_nan_best_error_falls_back_to_numpys_rules():
     """A NaN error (a reference that is NaN where the render is finite) follows numpy's max
     and argmax rules: the compiled tally hands such a band to the numpy code."""
-    from blender_phong import _judge_kernels
+    from blender_phong import _verdict_kernels
 
     rng = np.random.default_rng(1)
     h, w = 9, 11
@@ -108,12 +108,12 @@ def test_a_nan_best_error_falls_back_to_numpys_rules():
     coverage = rng.random((h, w)) < 0.6
     coverage[4, 5] = True
     ev = dataclasses.make_dataclass("Ev", ["edge", "row0"])(np.zeros((h, w), bool), 0)
-    for kernels in (None, _judge_kernels):
+    for kernels in (None, _verdict_kernels):
         j = judgement.judge(render, reference, kernels=kernels)
         assert np.isnan(j.best[4, 5])
     ref = metrics._partial(render, reference, coverage, 1e-4, ev, "image", None)
     got = metrics._partial(render, reference, coverage, 1e-4, ev, "image", None,
-                           kernels=_judge_kernels)
+                           kernels=_verdict_kernels)
     for key in ref:
         if key != "arrays":
             assert repr(got[key]) == repr(ref[key]), key

@@ -6,7 +6,7 @@ Each function is the numpy code's floating-point operations in the same order, o
 time (numba does not contract a * b + c into a fused multiply-add without fastmath), so the
 results are numpy's bit for bit; sums over pixels are left to numpy (:func:`tally` writes the
 values numpy sums, in its order), since numpy's pairwise summation is part of the verdict's
-numbers. ``tests/test_judge_kernels.py`` checks every result against the numpy judgement.
+numbers. ``tests/test_verdict_kernels.py`` checks every result against the numpy judgement.
 The render may be float32 and strided (a view of the render file's band): it is read as
 float64, as ``np.asarray(render, np.float64)`` makes it, without that copy.
 """
