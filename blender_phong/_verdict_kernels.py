@@ -1,6 +1,7 @@
-"""The compiled judgement (imported only when numba is, for an evaluation on its kernels):
-``judgement.judge``'s per-pixel errors and ``metrics._partial``'s counts and extremes, each in
-one pass over the pixels instead of numpy's dozens of whole-array temporaries.
+"""The verdict's compiled kernels (imported only when numba is, for an evaluation on its
+kernels): ``judgement.judge``'s per-pixel errors, ``metrics._partial``'s counts and extremes
+and the report PNGs' display bytes (``srgb.display_bytes``), each in one pass over the pixels
+instead of numpy's dozens of whole-array temporaries.
 
 Each function is the numpy code's floating-point operations in the same order, one pixel at a
 time (numba does not contract a * b + c into a fused multiply-add without fastmath), so the
@@ -125,3 +126,25 @@ def written_and_needed(render, reference, coverage, tol):
             if written and needed:
                 return True, True
     return written, needed
+
+
+@jit
+def display_bytes(image, thresholds, out):
+    """``srgb.display_bytes`` of image (h, w, c) any float into ``out`` (h, w, c) uint8: each
+    value's byte is the count of ``thresholds`` (``srgb.display_thresholds``, 255 increasing
+    float64s) at or below it, NaN 0."""
+    h, w, c = image.shape
+    for y in range(h):
+        for x in range(w):
+            for k in range(c):
+                v = np.float64(image[y, x, k])
+                lo, hi = 0, 255              # the count is in [lo, hi]
+                if v != v:
+                    hi = 0
+                while lo < hi:
+                    mid = (lo + hi) // 2     # is thresholds[mid] ≤ v: the count is > mid
+                    if thresholds[mid] <= v:
+                        lo = mid + 1
+                    else:
+                        hi = mid
+                out[y, x, k] = lo

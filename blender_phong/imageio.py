@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from . import limits
-from .srgb import srgb_decode, srgb_encode  # noqa: F401 -- importable from here
+from .srgb import display_bytes, srgb_decode, srgb_encode  # noqa: F401 -- importable from here
 
 #: The study's colour AOVs, as the add-on's shaders write them (docs/architecture.md).
 AOV_NAMES = ("ambient", "diffuse", "specular")
@@ -591,7 +591,5 @@ class PngWriter(BandWriter):
         (clipped to [0, 1]), or uint8 display values written as they are."""
         arr = _as_png_band(image, self.path)
         if arr.dtype != np.uint8:
-            if encode:
-                arr = srgb_encode(arr)
-            arr = np.round(np.clip(np.nan_to_num(arr, nan=0.0), 0.0, 1.0) * 255).astype(np.uint8)
+            arr = display_bytes(arr, encode)
         self._write(arr)

@@ -18,7 +18,8 @@ import numpy as np
 
 from .heatmap import Heatmap
 from .imageio import AOV_NAMES
-from .judgement import _candidate_values, _with_float32_ranges, judge
+from .judgement import _candidate_values, _with_float32_ranges, compiled, judge
+from .srgb import display_thresholds
 
 
 def report(metrics, *, render_path=None, scene_path=None, evaluation=None, engine=None,
@@ -133,8 +134,14 @@ class ReportWriter:
         w = self.writers
         w["diff.png"].write(self.heat.rows(judgement))
         if "render.png" in w:
-            w["render.png"].write(render)
-            w["reference.png"].write(evaluation.image)
+            kernels = compiled(evaluation)
+            for name, image in (("render.png", render), ("reference.png", evaluation.image)):
+                if kernels is not None:   # the same bytes as PngWriter's own, in one pass
+                    image = np.asarray(image)
+                    out = np.empty(image.shape, np.uint8)
+                    kernels.display_bytes(image, display_thresholds(), out)
+                    image = out
+                w[name].write(image)
         if "reference.exr" in w:
             w["reference.exr"].write(evaluation.image, evaluation_aovs(evaluation))
 

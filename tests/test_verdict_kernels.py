@@ -1,6 +1,6 @@
-"""The compiled judgement (``_verdict_kernels``, used when an evaluation ran on numba) gives the
-numpy judgement's verdict bit for bit: every metric of every layer, and the per-pixel errors
-the heat-map is drawn from.
+"""The verdict's compiled kernels (``_verdict_kernels``, used when an evaluation ran on numba)
+give the numpy judgement's verdict bit for bit: every metric of every layer, and the per-pixel
+errors the heat-map is drawn from; and the report PNGs' bytes are the PNG writer's own.
 
 Each case judges the same bands twice, once with the compiled judgement and once with it
 turned off (``compare.compiled`` returning None: the numpy code, the definition), on renders
@@ -117,3 +117,38 @@ def test_a_nan_best_error_falls_back_to_numpys_rules():
     for key in ref:
         if key != "arrays":
             assert repr(got[key]) == repr(ref[key]), key
+
+
+@pytest.mark.parametrize("encode", [True, False])
+def test_display_thresholds_give_every_byte_numpy_gives(encode):
+    """A value's byte is the count of thresholds at or below it, for every float64 within
+    4096 steps of each threshold (where a rounding could go either way, were the sRGB curve
+    not monotone in float64) and for values spread over and beyond [0, 1]."""
+    from blender_phong.srgb import display_bytes, display_thresholds
+
+    t = display_thresholds(encode)
+    assert t.shape == (255,) and np.all(np.diff(t) > 0) and 0 < t[0] and t[-1] <= 1
+    bits = t.view(np.int64)[:, None] + np.arange(-4096, 4097)[None, :]
+    near = bits.reshape(-1).view(np.float64)
+    rng = np.random.default_rng(11)
+    spread = np.concatenate([near, rng.uniform(-0.2, 1.2, 200_000), [0.0, -0.0, 1.0]])
+    want = display_bytes(spread, encode)
+    assert np.array_equal(np.searchsorted(t, spread, side="right"), want)
+
+
+def test_compiled_display_bytes_are_the_png_writers():
+    """The report's render and reference PNGs: the compiled bytes of float32 strided views and
+    float64 images (NaN, ±inf, negatives, above 1) are ``srgb.display_bytes``'."""
+    from blender_phong import _verdict_kernels
+    from blender_phong.srgb import display_bytes, display_thresholds
+
+    rng = np.random.default_rng(2)
+    linear = rng.uniform(-0.1, 1.1, (64, 50, 3)) ** 2
+    linear[0, 0] = (np.nan, np.inf, -np.inf)
+    linear[1, 1] = (0.0031308, np.nextafter(0.0031308, 1), 1e-300)
+    wide = np.zeros((64, 50, 4), np.float32)
+    wide[..., :3] = linear
+    for image in (linear, wide[..., :3]):
+        out = np.empty(image.shape, np.uint8)
+        _verdict_kernels.display_bytes(image, display_thresholds(), out)
+        assert np.array_equal(out, display_bytes(image))
