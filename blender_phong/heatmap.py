@@ -254,19 +254,23 @@ class Heatmap:
         tol = self.tol
         finite = np.isfinite(j.best)
         # an error a decade below the bar's bottom is its bottom colour, colormap(0) exactly
-        # (error_scale clips it to 0): most pixels (the background's zeros) need no logarithm
+        # (error_scale clips it to 0): most pixels (the background's zeros) need no logarithm;
+        # the colours are made display bytes where they are computed (each pixel's own, as
+        # the whole canvas's _display gives them)
         floor = 10.0 ** (math.log10(tol) - DECADES - 1)
         lit = finite & (j.best > floor)
-        rgb = np.empty(j.best.shape + (3,))
-        rgb[...] = colormap(0.0)
-        rgb[lit] = colormap(error_scale(j.best[lit], tol))
-        rgb[j.second(tol)] = SECOND_COLOUR
-        rgb[finite & (j.best > tol)] = FAILED_COLOUR
-        rgb[~finite] = NONFINITE_COLOUR
+        rgb = np.empty(j.best.shape + (3,), np.uint8)
+        rgb[...] = _display(colormap(0.0))
+        if lit.any():
+            rgb[lit] = _display(colormap(error_scale(j.best[lit], tol)))
+        for mask, colour in ((j.second(tol), SECOND_COLOUR),
+                             (finite & (j.best > tol), FAILED_COLOUR),
+                             (~finite, NONFINITE_COLOUR)):
+            if mask.any():
+                rgb[mask] = _display(np.asarray(colour))
         k = self.k
         if k > 1:
             rgb = np.repeat(np.repeat(rgb, k, axis=0), k, axis=1)
-        rgb = _display(rgb)
         y0, self._y = self._y, self._y + len(rgb)
         return np.concatenate([rgb, self.legend[y0:self._y]], axis=1)
 

@@ -80,10 +80,15 @@ def test_the_rows_are_every_pixel_through_the_colour_map(tol):
     render = reference.copy()
     render[..., 1] += errors.reshape(h, w)
     render[3, 4, 0], render[5, 6, 2] = np.nan, np.inf
-    j = judge(render, reference)
+    # a few pixels beyond the tolerance match a second candidate (their own colour)
+    pixel = np.flatnonzero(errors > 2 * tol)[:5]
+    colour = render.reshape(-1, 3)[pixel]
+    j = judge(render, reference, pixel, colour, colour)
     best = j.best
     finite = np.isfinite(best)
     want = heatmap.colormap(heatmap.error_scale(np.where(finite, best, 0.0), tol))
+    want[j.second(tol)] = heatmap.SECOND_COLOUR
+    assert j.second(tol).sum() == 5
     want[finite & (best > tol)] = heatmap.FAILED_COLOUR
     want[~finite] = heatmap.NONFINITE_COLOUR
     maker = heatmap.Heatmap(w, h, tol)
