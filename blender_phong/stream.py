@@ -54,8 +54,9 @@ def judge_render(render_path, scene, tol, report_dir=None, pictures=True, progre
     rows is then read, evaluated and judged (``compare.compare_bands``) and, with
     ``report_dir``, written into the report's pictures (``compare.ReportWriter``; with
     ``pictures`` the render and reference PNGs besides the heat-map, with ``reference_exr``
-    the reference's float EXR too). The next bands are evaluated and read on a thread of their
-    own (at most :data:`AHEAD` ahead) while one is judged. The caller
+    the reference's float EXR too). The next bands are evaluated on a thread of their own and
+    their render rows read on another (each at most :data:`AHEAD` ahead) while one is
+    judged. The caller
     finishes the writer with the report (:meth:`compare.ReportWriter.finish`), or aborts it.
     The summary has the evaluation's ``timings`` and ``evaluations`` (for the report), summed
     over the bands, and its ``evaluator`` (which backend, and why).
@@ -77,10 +78,17 @@ def judge_render(render_path, scene, tol, report_dir=None, pictures=True, progre
                                        ("evaluations", summary.evaluations)):
                         for k, v in getattr(band, key).items():
                             table[k] = table.get(k, 0) + v
+                    yield band
+
+            def read(evaluated):
+                for band in evaluated:
                     rgb, aovs = render.band(band.row0, band.row0 + len(band.image))
                     yield rgb, aovs, band
 
-            with _Ahead(bands(), AHEAD) as ahead:
+            # the evaluation and the render's reading on threads of their own, so a band's
+            # rows are read while the next band is evaluated
+            with _Ahead(bands(), AHEAD) as evaluated, \
+                    _Ahead(read(evaluated), AHEAD) as ahead:
                 metrics = compare.compare_bands(ahead, tol,
                                                 on_band=None if writer is None else writer.add)
         except BaseException:
@@ -114,7 +122,8 @@ def load_backend(scene):
     return thread
 
 
-#: Bands evaluated and read ahead of the one being judged, at most (memory: a few bands).
+#: Bands evaluated, and bands read, ahead of the one being judged, at most each (memory: a few
+#: bands).
 AHEAD = 1
 
 
