@@ -576,14 +576,21 @@ class ExrWriter(BandWriter):
 
 class PngWriter(BandWriter):
     """An 8-bit sRGB PNG of ``channels`` (3 or 4) written band by band: :meth:`write`.
-    ``compression``: zlib's level, 1 (fast) … 9 (small); default OpenImageIO's (6)."""
+    ``compression``: zlib's level, 1 (fast) … 9 (small); default OpenImageIO's (6).
+    ``filters``: libpng's row filters to try (``PNG_FILTER_NONE`` alone: no filter, a third of
+    the time of trying them all); default libpng's choice."""
 
-    def __init__(self, path, width, height, channels=3, compression=None):
+    #: libpng's flag for "no row filter" (png.h's PNG_FILTER_NONE)
+    PNG_FILTER_NONE = 0x08
+
+    def __init__(self, path, width, height, channels=3, compression=None, filters=None):
         oiio = _oiio()
         spec = oiio.ImageSpec(int(width), int(height), int(channels), oiio.UINT8)
         spec.attribute("oiio:ColorSpace", "sRGB")
         if compression is not None:
             spec.attribute("png:compressionLevel", int(compression))
+        if filters is not None:
+            spec.attribute("png:filter", int(filters))
         super().__init__(path, spec)
 
     def write(self, image, *, encode=True):

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .heatmap import Heatmap
-from .imageio import AOV_NAMES
+from .imageio import AOV_NAMES, PngWriter
 from .judgement import _candidate_values, _with_float32_ranges, compiled, judge
 from .srgb import display_thresholds
 
@@ -101,6 +101,10 @@ class ReportWriter:
     #: files about 1.5 times as large; the pixels are the same)
     PNG_COMPRESSION = 1
 
+    #: and no row filter: libpng's trying every filter on every row took two thirds of the
+    #: writing time (1080p: 20 ms for the render's PNG instead of 55, 444 kB instead of 406)
+    PNG_FILTERS = PngWriter.PNG_FILTER_NONE
+
     def __init__(self, folder, width, height, tol, aov_names=(), pictures=True,
                  reference_exr=False):
         from . import imageio
@@ -110,7 +114,8 @@ class ReportWriter:
         self.writers = {}
         self._thread = None
         try:
-            png = functools.partial(imageio.PngWriter, compression=self.PNG_COMPRESSION)
+            png = functools.partial(imageio.PngWriter, compression=self.PNG_COMPRESSION,
+                                    filters=self.PNG_FILTERS)
             self.writers["diff.png"] = png(self.folder / "diff.png", self.heat.shape[1],
                                            self.heat.shape[0])
             if pictures:
