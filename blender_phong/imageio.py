@@ -577,11 +577,7 @@ class ExrWriter(BandWriter):
 class PngWriter(BandWriter):
     """An 8-bit sRGB PNG of ``channels`` (3 or 4) written band by band: :meth:`write`.
     ``compression``: zlib's level, 1 (fast) … 9 (small); default OpenImageIO's (6).
-    ``filters``: libpng's row filters to try (``PNG_FILTER_NONE`` alone: no filter, a third of
-    the time of trying them all); default libpng's choice."""
-
-    #: libpng's flag for "no row filter" (png.h's PNG_FILTER_NONE)
-    PNG_FILTER_NONE = 0x08
+    ``filters``: libpng's row filters to try (png.h's flags); default libpng's choice."""
 
     def __init__(self, path, width, height, channels=3, compression=None, filters=None):
         oiio = _oiio()

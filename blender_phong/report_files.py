@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .heatmap import Heatmap
-from .imageio import AOV_NAMES, PngWriter
+from .imageio import AOV_NAMES
 from .judgement import _candidate_values, _with_float32_ranges, compiled, judge
 from .srgb import display_thresholds
 
@@ -103,7 +103,7 @@ class ReportWriter:
 
     #: and no row filter: libpng's trying every filter on every row took two thirds of the
     #: writing time (1080p: 20 ms for the render's PNG instead of 55, 444 kB instead of 406)
-    PNG_FILTERS = PngWriter.PNG_FILTER_NONE
+    PNG_FILTERS = 0x08  # png.h's PNG_FILTER_NONE
 
     def __init__(self, folder, width, height, tol, aov_names=(), pictures=True,
                  reference_exr=False):
