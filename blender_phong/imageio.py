@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from . import limits
-from .srgb import srgb_decode, srgb_encode  # noqa: F401 -- importable from here
+from .srgb import display_bytes, srgb_decode, srgb_encode  # noqa: F401 -- importable from here
 
 #: The study's colour AOVs, as the add-on's shaders write them (docs/architecture.md).
 AOV_NAMES = ("ambient", "diffuse", "specular")
@@ -576,14 +576,17 @@ class ExrWriter(BandWriter):
 
 class PngWriter(BandWriter):
     """An 8-bit sRGB PNG of ``channels`` (3 or 4) written band by band: :meth:`write`.
-    ``compression``: zlib's level, 1 (fast) … 9 (small); default OpenImageIO's (6)."""
+    ``compression``: zlib's level, 1 (fast) … 9 (small); default OpenImageIO's (6).
+    ``filters``: libpng's row filters to try (png.h's flags); default libpng's choice."""
 
-    def __init__(self, path, width, height, channels=3, compression=None):
+    def __init__(self, path, width, height, channels=3, compression=None, filters=None):
         oiio = _oiio()
         spec = oiio.ImageSpec(int(width), int(height), int(channels), oiio.UINT8)
         spec.attribute("oiio:ColorSpace", "sRGB")
         if compression is not None:
             spec.attribute("png:compressionLevel", int(compression))
+        if filters is not None:
+            spec.attribute("png:filter", int(filters))
         super().__init__(path, spec)
 
     def write(self, image, *, encode=True):
@@ -591,7 +594,5 @@ class PngWriter(BandWriter):
         (clipped to [0, 1]), or uint8 display values written as they are."""
         arr = _as_png_band(image, self.path)
         if arr.dtype != np.uint8:
-            if encode:
-                arr = srgb_encode(arr)
-            arr = np.round(np.clip(np.nan_to_num(arr, nan=0.0), 0.0, 1.0) * 255).astype(np.uint8)
+            arr = display_bytes(arr, encode)
         self._write(arr)

@@ -18,7 +18,8 @@ import numpy as np
 
 from .heatmap import Heatmap
 from .imageio import AOV_NAMES
-from .judgement import _candidate_values, _with_float32_ranges, judge
+from .judgement import _candidate_values, _with_float32_ranges, compiled, judge
+from .srgb import display_thresholds
 
 
 def report(metrics, *, render_path=None, scene_path=None, evaluation=None, engine=None,
@@ -100,6 +101,10 @@ class ReportWriter:
     #: files about 1.5 times as large; the pixels are the same)
     PNG_COMPRESSION = 1
 
+    #: and no row filter: libpng's trying every filter on every row took two thirds of the
+    #: writing time (1080p: 20 ms for the render's PNG instead of 55, 444 kB instead of 406)
+    PNG_FILTERS = 0x08  # png.h's PNG_FILTER_NONE
+
     def __init__(self, folder, width, height, tol, aov_names=(), pictures=True,
                  reference_exr=False):
         from . import imageio
@@ -109,7 +114,8 @@ class ReportWriter:
         self.writers = {}
         self._thread = None
         try:
-            png = functools.partial(imageio.PngWriter, compression=self.PNG_COMPRESSION)
+            png = functools.partial(imageio.PngWriter, compression=self.PNG_COMPRESSION,
+                                    filters=self.PNG_FILTERS)
             self.writers["diff.png"] = png(self.folder / "diff.png", self.heat.shape[1],
                                            self.heat.shape[0])
             if pictures:
@@ -133,8 +139,14 @@ class ReportWriter:
         w = self.writers
         w["diff.png"].write(self.heat.rows(judgement))
         if "render.png" in w:
-            w["render.png"].write(render)
-            w["reference.png"].write(evaluation.image)
+            kernels = compiled(evaluation)
+            for name, image in (("render.png", render), ("reference.png", evaluation.image)):
+                if kernels is not None:   # the same bytes as PngWriter's own, in one pass
+                    image = np.asarray(image)
+                    out = np.empty(image.shape, np.uint8)
+                    kernels.display_bytes(image, display_thresholds(), out)
+                    image = out
+                w[name].write(image)
         if "reference.exr" in w:
             w["reference.exr"].write(evaluation.image, evaluation_aovs(evaluation))
 
