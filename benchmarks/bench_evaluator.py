@@ -5,6 +5,7 @@ case's own. Prints one line per case and a summary; figures are recorded in docs
 
     python benchmarks/bench_evaluator.py --cycles   # the full table (about 10 minutes on 2 cores)
     python benchmarks/bench_evaluator.py --quick    # the headline case only
+    python benchmarks/bench_evaluator.py --cycles --modes   # 100k, every mode (about 2 minutes)
 
 Cases: 1920×1080 with ~20k and ~100k triangles, 4 lights, each shading mode, on both paths of
 the evaluator (numba's kernels when installed, and numpy alone; with ``--cycles`` also Cycles'
@@ -136,6 +137,8 @@ def line(r):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="only 1920x1080, 100k, phong, 4 lights")
+    ap.add_argument("--modes", action="store_true",
+                    help="only 1920x1080, 100k, 4 lights, every mode (the speed goals' cases)")
     ap.add_argument("--cycles", action="store_true",
                     help="also time Cycles (study settings, bpy) on the same scenes, per mode")
     ap.add_argument("--plot", metavar="PNG",
@@ -153,7 +156,8 @@ def main(argv=None):
     cases = [headline]
     if not args.quick:
         cases = [dict(width=1920, height=1080, triangles=t, lights=4, mode=m)
-                 for t in (20_000, 100_000) for m in ("flat", "gouraud", "phong")]
+                 for t in ((100_000,) if args.modes else (20_000, 100_000))
+                 for m in ("flat", "gouraud", "phong")]
     print("-- 1920x1080, 4 lights, each mode" + (", against Cycles on the same scene"
                                                  if args.cycles else ""))
     ratios, headline_runs, pix, tri = [], [], [], []
@@ -171,7 +175,7 @@ def main(argv=None):
                 text += (f"  Cycles {cycles:.3f} s ({cy['blender']}): "
                          f"ratio {r['seconds'] / cycles:.2f}")
             print(text, flush=True)
-    if not args.quick:
+    if not (args.quick or args.modes):
         print("-- growth with pixels (100k triangles, phong, 4 lights)")
         fast = paths[0]
         pix = [spawn(dict(headline, width=w, height=h, accel=fast, repeat=2)) for w, h in
@@ -203,11 +207,13 @@ def main(argv=None):
         print(f"figure: {args.plot}")
     for path in paths:
         rs = [q for c, p, q in ratios if p == path and c["triangles"] == 100_000]
-        if rs:
-            worst = max(rs)
-            print(f"speed goal, {path} path (evaluator / Cycles <= 0.5 at 1920x1080, 100k, "
-                  f"4 lights, every mode): {'meets' if worst <= 0.5 else 'misses'} (worst "
-                  f"ratio {worst:.2f}); load {load()}")
+        # issue 21's goals: numpy (Blender's own Python) 0.5, the compiled path 0.25
+        for goal in (0.5, 0.25) if path == "numba" else (0.5,):
+            if rs:
+                worst = max(rs)
+                print(f"speed goal, {path} path (evaluator / Cycles <= {goal} at 1920x1080, "
+                      f"100k, 4 lights, every mode): {'meets' if worst <= goal else 'misses'} "
+                      f"(worst ratio {worst:.2f}); load {load()}")
     return 0
 
 

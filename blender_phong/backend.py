@@ -228,7 +228,7 @@ class NumbaBackend(Backend):
 
     def phong_pixels(self, camera, geom, tri, bary, points, material, lights, ties):
         k = len(tri)
-        out = [np.zeros((k, 3)) for _ in range(5)]
+        out = [np.empty((k, 3)) for _ in range(5)]     # the kernel writes every row
         tied = np.zeros((k, len(lights)), dtype=bool)
         cam, eps = hit_vectors.tie_scale(camera) if ties else (1.0, 0.0)
         persp = camera.type != "ORTHO"

@@ -28,7 +28,7 @@ import numpy as np
 from . import backend as backends
 from . import lighting, limits, shading, transform
 from .camera_windows import expanded_camera, window_camera
-from .passes import pass_strips
+from .passes import frame, pass_strips
 from .raster import threads
 from .results import (
     BAND,
@@ -96,17 +96,22 @@ def evaluate(scene, progress=None, backend=None):
     check_memory(scene, whole=True)
     t_start = time.perf_counter()
     w, h = scene.camera.size  # the border's pixels when cropped
+    out = None
+    if scene.camera.border is None and scene.render.aa_samples == 1:
+        out = frame(w, h)     # the strips write their rows into it: nothing to copy here
     parts = []
     one = None
-    for band in bands(scene, progress, checked=True, backend=backend):
-        if band.row0 == 0 and len(band.image) == h:   # one band: the image itself
+    for band in _bands(scene, progress, True, backend, out):
+        if out is None and band.row0 == 0 and len(band.image) == h:   # one band: the image
             one = band
             continue
         if one is None:
-            one = _empty_evaluation(scene, h, w, band)
+            one = _empty_evaluation(scene, h, w, band, out)
         r0, r1 = band.row0, band.row0 + len(band.image)
-        for name in ("image", "ambient", "diffuse", "specular", "coverage", "edge",
-                     "triangle", "object", "ambiguous"):
+        copied = ("coverage", "edge") if out is not None else (
+            "image", "ambient", "diffuse", "specular", "coverage", "edge", "triangle",
+            "object", "ambiguous")
+        for name in copied:
             getattr(one, name)[r0:r1] = getattr(band, name)
         c = band.candidates
         c.pixel = c.pixel + r0 * w
@@ -122,16 +127,21 @@ def evaluate(scene, progress=None, backend=None):
     return one
 
 
-def _empty_evaluation(scene, h, w, band):
+def _empty_evaluation(scene, h, w, band, out=None):
     """An :class:`Evaluation` of ``h`` × ``w`` pixels for :func:`evaluate` to fill band by
-    band (its names, offsets and context from ``band``)."""
-    return Evaluation(image=np.zeros((h, w, 3)), ambient=np.zeros((h, w, 3)),
-                      diffuse=np.zeros((h, w, 3)), specular=np.zeros((h, w, 3)),
+    band (its names, offsets and context from ``band``); with ``out`` (a ``passes.Frame``
+    the bands were written into) its images and ids are that frame's."""
+    if out is None:
+        out = frame(w, h)
+    image = (h, w, 3)
+    return Evaluation(image=out.total.reshape(image), ambient=out.terms.ambient.reshape(image),
+                      diffuse=out.terms.diffuse.reshape(image),
+                      specular=out.terms.specular.reshape(image),
                       coverage=np.zeros((h, w), bool), edge=np.zeros((h, w), bool),
-                      triangle=np.full((h, w), -1, np.int64),
-                      object=np.full((h, w), -1, np.int64), ambiguous=np.zeros((h, w), bool),
-                      object_names=band.object_names, offsets=band.offsets,
-                      timings={}, evaluations={}, context=band.context, backend=band.backend)
+                      triangle=out.triangle, object=out.object,
+                      ambiguous=out.ties.reshape(h, w), object_names=band.object_names,
+                      offsets=band.offsets, timings={}, evaluations={}, context=band.context,
+                      backend=band.backend)
 
 
 def bands(scene, progress=None, checked=False, backend=None):
@@ -147,6 +157,12 @@ def bands(scene, progress=None, checked=False, backend=None):
     progress : optional callable(done, total); checked : the memory check is done already;
     backend : as for :func:`evaluate`, chosen once here for every band
     """
+    return _bands(scene, progress, checked, backend)
+
+
+def _bands(scene, progress, checked, backend, out=None):
+    """:func:`bands`; with ``out`` (a ``passes.Frame`` of the whole image, one sample per
+    pixel, no border) every band's images and ids are views of its rows."""
     if scene.camera.border is not None:
         yield from _bordered(scene, progress, checked, backend)
         return
@@ -168,7 +184,8 @@ def bands(scene, progress=None, checked=False, backend=None):
         if progress is not None and total:
             progress(int(100 * done / total), 100)
 
-    stream = pass_strips(scene, geom, lights, (0.5, 0.5), strip_progress, backend=backend)
+    stream = pass_strips(scene, geom, lights, (0.5, 0.5), strip_progress, backend=backend,
+                         out=out)
     timings["raster"] += next(stream)
     names = tuple(ob.name for ob in scene.objects)
     for s in stream:

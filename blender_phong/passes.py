@@ -38,6 +38,27 @@ class _Pass:
 
 
 @dataclass
+class Frame:
+    """Whole-image arrays the strips of a pass write their rows into, so the image is not
+    put together again afterwards: flat (H·W, 3) terms (zero) and total, (H, W) ids, (H·W,)
+    ties (see :func:`frame`)."""
+
+    terms: lighting.Terms
+    total: np.ndarray
+    triangle: np.ndarray
+    object: np.ndarray
+    ties: np.ndarray
+
+
+def frame(width, height):
+    """An empty :class:`Frame` of ``width`` × ``height`` pixels (terms zero, ids −1)."""
+    n = width * height
+    return Frame(lighting.Terms(*(np.zeros((n, 3)) for _ in range(3))), np.zeros((n, 3)),
+                 np.full((height, width), -1, dtype=np.int64),
+                 np.full((height, width), -1, dtype=np.int64), np.zeros(n, dtype=bool))
+
+
+@dataclass
 class _Strip:
     """One strip of one sample pass: image rows r0 … r1 − 1, flat (n, ...) arrays of its own
     pixels; its candidates' ``pixel`` are flat indices of the whole image."""
@@ -73,12 +94,16 @@ def in_order(work, items, workers):
             yield result
 
 
-def pass_strips(scene, geom, lights, offset, progress=None, workers=None, backend=None):
+def pass_strips(scene, geom, lights, offset, progress=None, workers=None, backend=None,
+                out=None):
     """Rasterise and shade one sample offset strip by strip (:class:`_Strip`, top to bottom),
     with every candidate a correct renderer may show there (the nearest hit's tie variants,
     the band triangles, what lies behind open edges, depth ties): memory stays bounded by a
     few strips, and strips run in parallel on ``workers`` threads (default :func:`threads`).
-    Yields the set-up's seconds first, then the strips."""
+    Yields the set-up's seconds first, then the strips.
+
+    out : optional :class:`Frame` of the whole image: each strip writes its rows into it (on
+        its own thread) and its arrays are views of those rows"""
     workers = threads() if workers is None else workers
     t0 = time.perf_counter()
     v = raster.view(scene.camera, geom.soup, offset, workers, backend)
@@ -93,57 +118,58 @@ def pass_strips(scene, geom, lights, offset, progress=None, workers=None, backen
         rast = raster.rasterize_rows(v, r0, r1)
         t1 = time.perf_counter()
         terms, total, ties, parts, counts = _shade_strip(scene, geom, lights, rast, r0 * w,
-                                                         v.backend)
+                                                         v.backend, out)
+        triangle, obj = rast.triangle, rast.object
+        if out is not None:
+            out.triangle[r0:r1], out.object[r0:r1] = triangle, obj
+            triangle, obj = out.triangle[r0:r1], out.object[r0:r1]
         if progress is not None:
             with lock:
                 done[0] += 1
                 progress(done[0], len(rows))
-        return _Strip(r0, r1, terms, total, rast.triangle, rast.object, ties,
+        return _Strip(r0, r1, terms, total, triangle, obj, ties,
                       Candidates.concat(parts), counts, t1 - t0, time.perf_counter() - t1)
 
     yield from in_order(strip, rows, workers)
 
 
 def sample_pass(scene, geom, lights, offset, progress=None, workers=None, backend=None):
-    """One sample pass as whole-image arrays (:class:`_Pass`): :func:`pass_strips` put
-    together (the anti-aliased evaluation's windows need the whole pass)."""
+    """One sample pass as whole-image arrays (:class:`_Pass`): :func:`pass_strips` into one
+    :class:`Frame` (the anti-aliased evaluation's windows need the whole pass)."""
     w, h = transform.image_size(scene.camera)
-    terms = lighting.Terms(*(np.zeros((h * w, 3)) for _ in range(3)))
-    total = np.zeros((h * w, 3))
-    triangle = np.full((h, w), -1, dtype=np.int64)
-    obj = np.full((h, w), -1, dtype=np.int64)
-    ties = np.zeros(h * w, dtype=bool)
+    out = frame(w, h)
     counts = {"triangles": 0, "corners": 0, "pixels": 0}
     parts, t_raster, t_shading = [], 0.0, 0.0
-    stream = pass_strips(scene, geom, lights, offset, progress, workers, backend)
+    stream = pass_strips(scene, geom, lights, offset, progress, workers, backend, out)
     t_raster = next(stream)
     for s in stream:
-        a, b = s.r0 * w, s.r1 * w
-        for name in ("ambient", "diffuse", "specular"):
-            getattr(terms, name)[a:b] = getattr(s.terms, name)
-        total[a:b], ties[a:b] = s.total, s.ties
-        triangle[s.r0:s.r1], obj[s.r0:s.r1] = s.triangle, s.object
         parts.append(s.candidates)
         for k in counts:
             counts[k] += s.counts[k]
         t_raster += s.raster_seconds
         t_shading += s.shading_seconds
-    return _Pass(terms, total, triangle, obj, ties, Candidates.concat(parts), counts,
-                 t_raster, t_shading)
+    return _Pass(out.terms, out.total, out.triangle, out.object, out.ties,
+                 Candidates.concat(parts), counts, t_raster, t_shading)
 
 
-def _shade_strip(scene, geom, lights, rast, base, backend):
+def _shade_strip(scene, geom, lights, rast, base, backend, out=None):
     """Shade one strip's raster (its pixels start at flat image index ``base``): (terms,
-    total, ties) of its own pixels, (candidate parts, counts)."""
+    total, ties) of its own pixels (views of ``out``'s rows, a :class:`Frame`, when given),
+    (candidate parts, counts)."""
     tri_img = rast.triangle.reshape(-1)
     covered = rast.hit_pixel
     tri = tri_img[covered]
     got = shading.shade_hits(scene, geom, tri, rast.hit_barycentric, rast.hit_position, lights,
                              backend=backend)
     n = len(tri_img)
-    terms = lighting.Terms(*(np.zeros((n, 3)) for _ in range(3)))
-    total = np.empty((n, 3))
-    ties = np.zeros(n, dtype=bool)
+    if out is None:
+        terms = lighting.Terms(*(np.zeros((n, 3)) for _ in range(3)))
+        total, ties = np.empty((n, 3)), np.zeros(n, dtype=bool)
+    else:
+        rows = slice(base, base + n)
+        t = out.terms
+        terms = lighting.Terms(t.ambient[rows], t.diffuse[rows], t.specular[rows])
+        total, ties = out.total[rows], out.ties[rows]
     total[:] = scene.render.background
     backend.scatter(covered, got.terms, terms, total)
     ties[covered] = got.ties

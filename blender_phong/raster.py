@@ -135,7 +135,9 @@ class Raster:
 
     triangle : (H, W) int64, global triangle id (index into the :class:`Soup`), −1 for none
     object : (H, W) int64, object index, −1 for none
-    depth : (H, W) float64, camera-space depth of the hit (inf where none)
+    key : (H, W) float64, the hit's depth key (``edge_functions``; inf where none): its
+        camera-space depth is :attr:`depth`, computed when asked (the shading needs none)
+    persp : the camera is perspective (how a key becomes a depth)
     edge : (H, W) bool, the sample has other candidates besides its nearest hit (``extra``):
         it lies within the edge band of a triangle that is not hidden there
     extra : :class:`Extra`, those other candidates
@@ -146,7 +148,8 @@ class Raster:
 
     triangle: np.ndarray
     object: np.ndarray
-    depth: np.ndarray
+    key: np.ndarray
+    persp: bool
     edge: np.ndarray
     hit_pixel: np.ndarray
     hit_barycentric: np.ndarray
@@ -156,6 +159,11 @@ class Raster:
     @property
     def coverage(self):
         return self.triangle >= 0
+
+    @property
+    def depth(self):
+        """(H, W) float64, camera-space depth of the hit (inf where none)."""
+        return key_to_depth(self.key, self.persp)
 
     def _image(self, values):
         out = np.zeros((self.triangle.size, 3))
@@ -345,15 +353,13 @@ def _finish(state, view, r0, r1):
 
     covered = np.flatnonzero(winner >= 0)
     tri = winner[covered]
-    depth_img = np.full(npix, np.inf)
     bary, position = view.backend.hits(view.weights, tris.world, tri, covered + r0 * width,
                                        width, view.height, view.ox, view.oy)
-    depth_img[covered] = key_to_depth(zkey[covered], persp)
     obj = np.full(npix, -1, dtype=np.int64)
     obj[covered] = tris.object[tri]
     shape = (r1 - r0, width)
     return Raster(triangle=winner.reshape(shape), object=obj.reshape(shape),
-                  depth=depth_img.reshape(shape), edge=edge.reshape(shape),
+                  key=zkey.reshape(shape), persp=persp, edge=edge.reshape(shape),
                   hit_pixel=covered, hit_barycentric=bary, hit_position=position,
                   extra=extra)
 
