@@ -35,19 +35,25 @@ def _tie(key, zk, persp, depth_tie):
     return _depth(key, persp) <= _depth(zk, persp) + depth_tie
 
 
+#: What one sweep of :func:`_sweep` does.
+_ZBUFFER_AND_BAND, _BAND, _TIES = 0, 1, 2
+
+
 @jit
 def _sweep(stage, coef, ids, i0, j0, bw, bh, width, height, row0, ox, oy, key_lo, key_hi,
            uncertainty, widest, persp, open_edges, depth_tie, zkey, winner,
-           filled, n_pix, n_tri, n_key, n_hit, n_open, t_pix, t_tri, t_depth):
+           n_pix, n_tri, n_key, n_hit, n_open, t_pix, t_tri, t_depth):
     """One sweep over every cell (triangle, pixel of its box) of a strip, in the given order.
 
-    stage 0: the z-buffer of robust hits (zkey, winner, in place); returns the band pairs' count
-    stage 1: fills the band pairs (filled[0] counts them); returns the count of depth ties
-        with the final z-buffer
-    stage 2: fills the depth ties
-    (Counting first keeps the output arrays fixed: growing them inside the loop costs 8x.)
+    stage _ZBUFFER_AND_BAND: the z-buffer of robust hits (zkey, winner, in place) and the band
+        pairs into n_* (sweep order); stage _BAND: the band pairs alone; stage _TIES: the robust
+        hits within depth_tie of the final z-buffer into t_* (sweep order)
+    returns : how many rows the stage found; only as many as the arrays hold are written
+        (:func:`raster_strip` sweeps again with room for all: growing arrays inside the loop
+        costs 8x)
     """
     count = 0
+    room = len(t_pix) if stage == _TIES else len(n_pix)
     for s in range(len(ids)):
         t = ids[s]
         c = coef[t]
@@ -70,7 +76,7 @@ def _sweep(stage, coef, ids, i0, j0, bw, bh, width, height, row0, ox, oy, key_lo
                 if not (key >= key_lo and key <= key_hi):
                     continue
                 pix = base + ix
-                if stage == 2 and not _tie(key, zkey[pix], persp, depth_tie):
+                if stage == _TIES and not _tie(key, zkey[pix], persp, depth_tie):
                     continue
                 d0 = c[0] * x + e0
                 d1 = c[3] * x + e1
@@ -80,36 +86,34 @@ def _sweep(stage, coef, ids, i0, j0, bw, bh, width, height, row0, ox, oy, key_lo
                 if wide:
                     band = max(EDGE_PIXELS, -unc * key if persp else unc)
                 if dmin > band:
-                    if stage == 0:
+                    if stage == _ZBUFFER_AND_BAND:
                         if key <= zkey[pix]:
                             zkey[pix] = key
                             winner[pix] = t
-                    elif stage == 1:
-                        count += _tie(key, zkey[pix], persp, depth_tie)
-                    else:
-                        t_pix[count] = pix
-                        t_tri[count] = t
-                        t_depth[count] = _depth(key, persp)
+                    elif stage == _TIES:
+                        if count < room:
+                            t_pix[count] = pix
+                            t_tri[count] = t
+                            t_depth[count] = _depth(key, persp)
                         count += 1
-                elif dmin >= -band:
-                    if stage == 0:
-                        count += 1
-                    elif stage == 1:
-                        k = filled[0]
-                        n_pix[k] = pix
-                        n_tri[k] = t
-                        n_key[k] = key
-                        n_hit[k] = dmin >= -RASTER_EPS
-                        n_open[k] = ((d0 <= band) and o0) or ((d1 <= band) and o1) \
+                elif dmin >= -band and stage != _TIES:
+                    if count < room:
+                        n_pix[count] = pix
+                        n_tri[count] = t
+                        n_key[count] = key
+                        n_hit[count] = dmin >= -RASTER_EPS
+                        n_open[count] = ((d0 <= band) and o0) or ((d1 <= band) and o1) \
                             or ((d2 <= band) and o2)
-                        filled[0] = k + 1
+                    count += 1
     return count
 
 
 @jit
 def raster_strip(coef, ids, i0, j0, bw, bh, width, height, row0, ox, oy, key_lo, key_hi,
                  uncertainty, widest, persp, open_edges, depth_tie, zkey, winner):
-    """tiles.Tiler.tile over every triangle of one strip, in the given order.
+    """tiles.Tiler.tile over every triangle of one strip, in the given order: a sweep for the
+    z-buffer and the band pairs, then one for the depth ties against the final z-buffer (each
+    again with room for all where its first guess of their number was short).
 
     zkey, winner : (npix,) the strip's z-buffer of robust hits, updated in place
     returns : the band pairs (pixel, triangle, key, hit, open) and the robust hits within
@@ -117,16 +121,26 @@ def raster_strip(coef, ids, i0, j0, bw, bh, width, height, row0, ox, oy, key_lo,
     """
     args = (coef, ids, i0, j0, bw, bh, width, height, row0, ox, oy, key_lo, key_hi,
             uncertainty, widest, persp, open_edges, depth_tie, zkey, winner)
-    none_i, none_f, none_b = np.zeros(1, np.int64), np.zeros(1), np.zeros(1, np.bool_)
-    filled = np.zeros(1, np.int64)
-    nn = _sweep(0, *args, filled, none_i, none_i, none_f, none_b, none_b, none_i, none_i,
+    # first guesses: band pairs are a few per cent of a strip's pixels; the ties hold every
+    # covered pixel's own nearest hit (raster._depth_ties drops those) and a few more
+    guess = max(1024, len(zkey) // 4)
+    none_i, none_f, none_b = np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.bool_)
+    n_pix, n_tri, n_key = np.empty(guess, np.int64), np.empty(guess, np.int64), np.empty(guess)
+    n_hit, n_open = np.empty(guess, np.bool_), np.empty(guess, np.bool_)
+    nn = _sweep(_ZBUFFER_AND_BAND, *args, n_pix, n_tri, n_key, n_hit, n_open, none_i, none_i,
                 none_f)
-    n_pix, n_tri, n_key = np.zeros(nn, np.int64), np.zeros(nn, np.int64), np.zeros(nn)
-    n_hit, n_open = np.zeros(nn, np.bool_), np.zeros(nn, np.bool_)
-    nt = _sweep(1, *args, filled, n_pix, n_tri, n_key, n_hit, n_open, none_i, none_i, none_f)
-    t_pix, t_tri, t_depth = np.zeros(nt, np.int64), np.zeros(nt, np.int64), np.zeros(nt)
-    _sweep(2, *args, filled, n_pix, n_tri, n_key, n_hit, n_open, t_pix, t_tri, t_depth)
-    return n_pix, n_tri, n_key, n_hit, n_open, t_pix, t_tri, t_depth
+    if nn > guess:
+        n_pix, n_tri, n_key = np.empty(nn, np.int64), np.empty(nn, np.int64), np.empty(nn)
+        n_hit, n_open = np.empty(nn, np.bool_), np.empty(nn, np.bool_)
+        _sweep(_BAND, *args, n_pix, n_tri, n_key, n_hit, n_open, none_i, none_i, none_f)
+    guess = len(zkey) + 1024
+    t_pix, t_tri, t_depth = np.empty(guess, np.int64), np.empty(guess, np.int64), np.empty(guess)
+    nt = _sweep(_TIES, *args, none_i, none_i, none_f, none_b, none_b, t_pix, t_tri, t_depth)
+    if nt > guess:
+        t_pix, t_tri, t_depth = np.empty(nt, np.int64), np.empty(nt, np.int64), np.empty(nt)
+        _sweep(_TIES, *args, none_i, none_i, none_f, none_b, none_b, t_pix, t_tri, t_depth)
+    return (n_pix[:nn], n_tri[:nn], n_key[:nn], n_hit[:nn], n_open[:nn], t_pix[:nt],
+            t_tri[:nt], t_depth[:nt])
 
 
 @jit
