@@ -28,7 +28,7 @@ import numpy as np
 from . import backend as backends
 from . import lighting, limits, shading, transform
 from .camera_windows import expanded_camera, window_camera
-from .passes import frame, pass_strips
+from .passes import frame, pass_strips, set_up
 from .raster import threads
 from .results import (
     BAND,
@@ -173,19 +173,22 @@ def _bands(scene, progress, checked, backend, out=None):
                               sum(len(ob.triangles) for ob in scene.objects))
     t_start = time.perf_counter()
     timings = {"prepare": 0.0, "raster": 0.0, "shading": 0.0}
-    geom = shading.prepare(scene)
     lights = lighting.pack_lights(scene.lights)
-    timings["prepare"] = time.perf_counter() - t_start
     if scene.render.aa_samples > 1:
+        geom = shading.prepare(scene)
+        timings["prepare"] = time.perf_counter() - t_start
         yield supersampled(scene, geom, lights, timings, t_start, progress, backend)
         return
+    # the set-up (normals beside the view's edge functions): "prepare"
+    geom, view = set_up(scene, (0.5, 0.5), backend=backend)
+    timings["prepare"] = time.perf_counter() - t_start
 
     def strip_progress(done, total):
         if progress is not None and total:
             progress(int(100 * done / total), 100)
 
     stream = pass_strips(scene, geom, lights, (0.5, 0.5), strip_progress, backend=backend,
-                         out=out)
+                         out=out, view=view)
     timings["raster"] += next(stream)
     names = tuple(ob.name for ob in scene.objects)
     for s in stream:

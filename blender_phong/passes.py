@@ -95,7 +95,7 @@ def in_order(work, items, workers):
 
 
 def pass_strips(scene, geom, lights, offset, progress=None, workers=None, backend=None,
-                out=None):
+                out=None, view=None):
     """Rasterise and shade one sample offset strip by strip (:class:`_Strip`, top to bottom),
     with every candidate a correct renderer may show there (the nearest hit's tie variants,
     the band triangles, what lies behind open edges, depth ties): memory stays bounded by a
@@ -103,10 +103,12 @@ def pass_strips(scene, geom, lights, offset, progress=None, workers=None, backen
     Yields the set-up's seconds first, then the strips.
 
     out : optional :class:`Frame` of the whole image: each strip writes its rows into it (on
-        its own thread) and its arrays are views of those rows"""
+        its own thread) and its arrays are views of those rows
+    view : the ``raster.view`` of ``geom.soup`` at ``offset`` on ``backend``, when made
+        already (:func:`set_up`; its seconds are then not counted here)"""
     workers = threads() if workers is None else workers
     t0 = time.perf_counter()
-    v = raster.view(scene.camera, geom.soup, offset, workers, backend)
+    v = raster.view(scene.camera, geom.soup, offset, workers, backend) if view is None else view
     yield time.perf_counter() - t0
     w = v.width
     rows = raster.strips(v)
@@ -131,6 +133,21 @@ def pass_strips(scene, geom, lights, offset, progress=None, workers=None, backen
                       Candidates.concat(parts), counts, t1 - t0, time.perf_counter() - t1)
 
     yield from in_order(strip, rows, workers)
+
+
+def set_up(scene, offset, workers=None, backend=None):
+    """The per-scene and per-triangle set-up of a pass, (``shading.prepare``'s Geometry, the
+    ``raster.view`` at ``offset``): the shading's normals on a thread of their own while the
+    view's set-up runs on ``workers`` threads (each needs only the soup)."""
+    workers = threads() if workers is None else workers
+    soup = raster.soup(scene.objects)
+    if workers <= 1:
+        return shading.prepare(scene, soup=soup), raster.view(scene.camera, soup, offset, 1,
+                                                              backend)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        normals = pool.submit(shading.prepare, scene, soup=soup)
+        view = raster.view(scene.camera, soup, offset, workers, backend)
+        return normals.result(), view
 
 
 def sample_pass(scene, geom, lights, offset, progress=None, workers=None, backend=None):

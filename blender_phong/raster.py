@@ -218,8 +218,9 @@ _PARALLEL_SETUP = 20_000
 
 def _triangles_setup(camera, world, ox, oy, backend):
     """The per-triangle part of :func:`view` for world corners (k, 3, 3): a tuple of (k, ...)
-    arrays (coef, grad, ok, i0, i1, j0, j1, live, uncertainty, widest). Each triangle's rows
-    depend on that triangle alone, so chunks of triangles may run on threads."""
+    arrays (coef, grad, weights, ok, i0, i1, j0, j1, live, uncertainty, widest). Each
+    triangle's rows depend on that triangle alone, so chunks of triangles may run on
+    threads."""
     width, height = transform.image_size(camera)
     persp = camera.type == "PERSP"
     k = len(world)
@@ -243,7 +244,7 @@ def _triangles_setup(camera, world, ox, oy, backend):
     i0, j0 = np.maximum(i0, 0), np.maximum(j0, 0)
     i1, j1 = np.minimum(i1, width - 1), np.minimum(j1, height - 1)
     live = ok & inside_slab & (i1 >= i0) & (j1 >= j0)
-    return coef, grad, ok, i0, i1, j0, j1, live, uncertainty, widest
+    return coef, grad, weights(coef, grad), ok, i0, i1, j0, j1, live, uncertainty, widest
 
 
 def view(camera, tris, offset=(0.5, 0.5), workers=1, backend=None):
@@ -271,7 +272,7 @@ def view(camera, tris, offset=(0.5, 0.5), workers=1, backend=None):
         got = [np.concatenate(arrays) for arrays in zip(*chunks)]
     else:
         got = _triangles_setup(camera, tris.world, ox, oy, backend)
-    coef, grad, ok, i0, i1, j0, j1, live, uncertainty, widest = got
+    coef, grad, weight, ok, i0, i1, j0, j1, live, uncertainty, widest = got
     ids = np.flatnonzero(live)
     if persp:      # key = −1/depth grows with depth, so the slab is a key interval
         key_lo, key_hi = -1.0 / camera.clip_start, -1.0 / camera.clip_end
@@ -281,7 +282,7 @@ def view(camera, tris, offset=(0.5, 0.5), workers=1, backend=None):
     magnitude = max(float(np.abs(tris.world).max()) if m else 0.0,
                     float(np.abs(camera.matrix_world[:3, 3]).max()))
     depth_tie = 2 * FLOAT32_POSITION_ULPS * float(np.finfo(np.float32).eps) * magnitude
-    return View(camera, tris, width, height, ox, oy, persp, coef, grad, weights(coef, grad),
+    return View(camera, tris, width, height, ox, oy, persp, coef, grad, weight,
                 ok, ids, i0[ids], i1[ids], j0[ids], j1[ids], uncertainty, widest,
                 open_edges(tris, coef, ok), depth_tie, key_lo, key_hi, backend)
 

@@ -45,10 +45,11 @@ class Geometry:
     material: np.ndarray
 
 
-def prepare(scene, slips=None):
+def prepare(scene, slips=None, soup=None):
     """Build :class:`Geometry` from a :class:`blender_phong.scene.Scene` (``slips``: a
-    mistakes.Slips whose ``normals_by_model`` takes corner normals to world space by M)."""
-    soup = raster.soup(scene.objects)
+    mistakes.Slips whose ``normals_by_model`` takes corner normals to world space by M;
+    ``soup``: the scene's ``raster.soup``, when made already)."""
+    soup = raster.soup(scene.objects) if soup is None else soup
     fns, cns, mats = [], [], []
     for ob in scene.objects:
         fn = normalize(transform.face_normals(ob.matrix_world, ob.positions, ob.triangles))
