@@ -47,7 +47,8 @@ def _sweep(stage, coef, ids, i0, j0, bw, bh, width, height, row0, ox, oy, key_lo
 
     stage _ZBUFFER_AND_BAND: the z-buffer of robust hits (zkey, winner, in place) and the band
         pairs into n_* (sweep order); stage _BAND: the band pairs alone; stage _TIES: the robust
-        hits within depth_tie of the final z-buffer into t_* (sweep order)
+        hits within depth_tie of the final z-buffer into t_* (sweep order), each pixel's
+        robust winner left out (raster._depth_ties adds it back where a band hit took its place)
     returns : how many rows the stage found; only as many as the arrays hold are written
         (:func:`raster_strip` sweeps again with room for all: growing arrays inside the loop
         costs 8x)
@@ -76,7 +77,8 @@ def _sweep(stage, coef, ids, i0, j0, bw, bh, width, height, row0, ox, oy, key_lo
                 if not (key >= key_lo and key <= key_hi):
                     continue
                 pix = base + ix
-                if stage == _TIES and not _tie(key, zkey[pix], persp, depth_tie):
+                if stage == _TIES and (t == winner[pix]
+                                       or not _tie(key, zkey[pix], persp, depth_tie)):
                     continue
                 d0 = c[0] * x + e0
                 d1 = c[3] * x + e1
@@ -117,12 +119,12 @@ def raster_strip(coef, ids, i0, j0, bw, bh, width, height, row0, ox, oy, key_lo,
 
     zkey, winner : (npix,) the strip's z-buffer of robust hits, updated in place
     returns : the band pairs (pixel, triangle, key, hit, open) and the robust hits within
-        depth_tie of the final nearest robust hit (pixel, triangle, depth)
+        depth_tie of the final nearest robust hit other than that hit itself (pixel,
+        triangle, depth)
     """
     args = (coef, ids, i0, j0, bw, bh, width, height, row0, ox, oy, key_lo, key_hi,
             uncertainty, widest, persp, open_edges, depth_tie, zkey, winner)
-    # first guesses: band pairs are a few per cent of a strip's pixels; the ties hold every
-    # covered pixel's own nearest hit (raster._depth_ties drops those) and a few more
+    # first guesses: band pairs and depth ties are a few per cent of a strip's pixels
     guess = max(1024, len(zkey) // 4)
     none_i, none_f, none_b = np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.bool_)
     n_pix, n_tri, n_key = np.empty(guess, np.int64), np.empty(guess, np.int64), np.empty(guess)
@@ -133,7 +135,6 @@ def raster_strip(coef, ids, i0, j0, bw, bh, width, height, row0, ox, oy, key_lo,
         n_pix, n_tri, n_key = np.empty(nn, np.int64), np.empty(nn, np.int64), np.empty(nn)
         n_hit, n_open = np.empty(nn, np.bool_), np.empty(nn, np.bool_)
         _sweep(_BAND, *args, n_pix, n_tri, n_key, n_hit, n_open, none_i, none_i, none_f)
-    guess = len(zkey) + 1024
     t_pix, t_tri, t_depth = np.empty(guess, np.int64), np.empty(guess, np.int64), np.empty(guess)
     nt = _sweep(_TIES, *args, none_i, none_i, none_f, none_b, none_b, t_pix, t_tri, t_depth)
     if nt > guess:

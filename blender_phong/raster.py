@@ -408,10 +408,18 @@ def _band_candidates(state, view, npix, zkey, winner):
 
 def _depth_ties(state, view, zkey, winner):
     """The DEPTH candidates of a strip: robust hits within float32 depth noise of the final
-    nearest hit, as one (pixel, triangle, kind) part."""
-    tpx, ttri = np.concatenate(state.tie_pix), np.concatenate(state.tie_tri)
-    td = np.concatenate(state.tie_depth)
-    tie = (ttri != winner[tpx]) & (td <= key_to_depth(zkey[tpx], view.persp) + view.depth_tie)
+    nearest hit, as one (pixel, triangle, kind) part.
+
+    The robust winner of a pixel (``state.winner``) is one of them where a band hit took its
+    place: added here from the z-buffer, since the compiled sweep leaves each pixel's robust
+    winner out of ``state.tie_*`` (the numpy sweep's rows hold it already: the same pair
+    twice, which ``_extra`` keeps once)."""
+    persp, depth_tie = view.persp, view.depth_tie
+    replaced = np.flatnonzero((state.winner >= 0) & (state.winner != winner))
+    tpx = np.concatenate(state.tie_pix + [replaced])
+    ttri = np.concatenate(state.tie_tri + [state.winner[replaced]])
+    td = np.concatenate(state.tie_depth + [key_to_depth(state.zkey[replaced], persp)])
+    tie = (ttri != winner[tpx]) & (td <= key_to_depth(zkey[tpx], persp) + depth_tie)
     return tpx[tie], ttri[tie], np.full(int(tie.sum()), DEPTH, np.int8)
 
 

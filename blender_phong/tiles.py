@@ -52,7 +52,9 @@ class State:
     near_key: list = field(default_factory=list)
     near_hit: list = field(default_factory=list)
     near_open: list = field(default_factory=list)
-    tie_pix: list = field(default_factory=list)      # robust hits near the running nearest
+    # robust hits near the running nearest (the compiled sweep: near the final one, each
+    # pixel's robust winner left out; raster._depth_ties adds it where it is needed)
+    tie_pix: list = field(default_factory=list)
     tie_tri: list = field(default_factory=list)
     tie_depth: list = field(default_factory=list)
 
