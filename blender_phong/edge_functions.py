@@ -41,6 +41,14 @@ def pixel_rays(camera):
     return persp, ux, u0, uy, v0
 
 
+def _cross(a, b):
+    """np.cross of (m, 3) rows as its three (m,) columns, the same operations (a1 b2 − a2 b1,
+    …) without np.cross's general-axis set-up, which cost more than the products here."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
 def setup(camera, cam):
     """Per-triangle coefficients from camera-space corners cam (m, 3, 3).
 
@@ -56,15 +64,15 @@ def setup(camera, cam):
     for i in range(3):
         vj, vk = v[(i + 1) % 3], v[(i + 2) % 3]
         if persp:
-            E = np.cross(vj, vk)
-            A[i], B[i] = E[:, 0] * ux, E[:, 1] * uy
-            C[i] = E[:, 0] * u0 + E[:, 1] * v0 - E[:, 2]
+            E0, E1, E2 = _cross(vj, vk)
+            A[i], B[i] = E0 * ux, E1 * uy
+            C[i] = E0 * u0 + E1 * v0 - E2
         else:
             e = vk - vj
             A[i], B[i] = -ux * e[:, 1], uy * e[:, 0]
             C[i] = vj[:, 0] * vk[:, 1] - vj[:, 1] * vk[:, 0] - u0 * e[:, 1] + v0 * e[:, 0]
     if persp:
-        N = np.cross(v[1] - v[0], v[2] - v[0])
+        N = np.stack(_cross(v[1] - v[0], v[2] - v[0]), axis=1)   # (m, 3) as np.cross's
         nd0 = np.sum(N * v[0], axis=1)       # N·v0: which side of the plane the camera is on
         sign = np.sign(nd0)
         with np.errstate(divide="ignore", invalid="ignore"):
