@@ -198,3 +198,21 @@ def test_a_numba_that_does_not_load_falls_back_to_numpy_and_says_why(tmp_path, r
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == f"False True {reason}"
+
+
+def test_more_depth_ties_than_the_compiled_sweeps_first_guess():
+    # two copies of one sphere in one place: every covered pixel's robust hit ties in depth
+    # with the other copy's, far more DEPTH rows in the one strip than the first guess of
+    # _kernels.raster_strip (1024 here), so it sweeps the ties again with room for all
+    from blender_phong import meshgen
+    from blender_phong.demo import trs
+    from blender_phong.evaluate import DEPTH
+
+    mesh = meshgen.uv_sphere(24, 12, radius=1.2)
+    scene = verdict_scenes._scene(
+        (64, 48), (0.3, -5.0, 1.0), (0.0, 0.0, 0.0),
+        [verdict_scenes._material("Twin", (0.3, 0.6, 0.8))],
+        [verdict_scenes._object(name, mesh, trs((0.0, 0.0, 0.0))) for name in ("A", "B")])
+    ref, got = _both(scene)
+    assert int(np.sum(ref.candidates.kind == DEPTH)) > 1024
+    assert_same_evaluation(ref, got)
