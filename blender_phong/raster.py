@@ -135,7 +135,9 @@ class Raster:
 
     triangle : (H, W) int64, global triangle id (index into the :class:`Soup`), −1 for none
     object : (H, W) int64, object index, −1 for none
-    depth : (H, W) float64, camera-space depth of the hit (inf where none)
+    key : (H, W) float64, the hit's depth key (``edge_functions``; inf where none): its
+        camera-space depth is :attr:`depth`, computed when asked (the shading needs none)
+    persp : the camera is perspective (how a key becomes a depth)
     edge : (H, W) bool, the sample has other candidates besides its nearest hit (``extra``):
         it lies within the edge band of a triangle that is not hidden there
     extra : :class:`Extra`, those other candidates
@@ -146,7 +148,8 @@ class Raster:
 
     triangle: np.ndarray
     object: np.ndarray
-    depth: np.ndarray
+    key: np.ndarray
+    persp: bool
     edge: np.ndarray
     hit_pixel: np.ndarray
     hit_barycentric: np.ndarray
@@ -156,6 +159,11 @@ class Raster:
     @property
     def coverage(self):
         return self.triangle >= 0
+
+    @property
+    def depth(self):
+        """(H, W) float64, camera-space depth of the hit (inf where none)."""
+        return key_to_depth(self.key, self.persp)
 
     def _image(self, values):
         out = np.zeros((self.triangle.size, 3))
@@ -210,8 +218,9 @@ _PARALLEL_SETUP = 20_000
 
 def _triangles_setup(camera, world, ox, oy, backend):
     """The per-triangle part of :func:`view` for world corners (k, 3, 3): a tuple of (k, ...)
-    arrays (coef, grad, ok, i0, i1, j0, j1, live, uncertainty, widest). Each triangle's rows
-    depend on that triangle alone, so chunks of triangles may run on threads."""
+    arrays (coef, grad, weights, ok, i0, i1, j0, j1, live, uncertainty, widest). Each
+    triangle's rows depend on that triangle alone, so chunks of triangles may run on
+    threads."""
     width, height = transform.image_size(camera)
     persp = camera.type == "PERSP"
     k = len(world)
@@ -235,7 +244,7 @@ def _triangles_setup(camera, world, ox, oy, backend):
     i0, j0 = np.maximum(i0, 0), np.maximum(j0, 0)
     i1, j1 = np.minimum(i1, width - 1), np.minimum(j1, height - 1)
     live = ok & inside_slab & (i1 >= i0) & (j1 >= j0)
-    return coef, grad, ok, i0, i1, j0, j1, live, uncertainty, widest
+    return coef, grad, weights(coef, grad), ok, i0, i1, j0, j1, live, uncertainty, widest
 
 
 def view(camera, tris, offset=(0.5, 0.5), workers=1, backend=None):
@@ -263,7 +272,7 @@ def view(camera, tris, offset=(0.5, 0.5), workers=1, backend=None):
         got = [np.concatenate(arrays) for arrays in zip(*chunks)]
     else:
         got = _triangles_setup(camera, tris.world, ox, oy, backend)
-    coef, grad, ok, i0, i1, j0, j1, live, uncertainty, widest = got
+    coef, grad, weight, ok, i0, i1, j0, j1, live, uncertainty, widest = got
     ids = np.flatnonzero(live)
     if persp:      # key = −1/depth grows with depth, so the slab is a key interval
         key_lo, key_hi = -1.0 / camera.clip_start, -1.0 / camera.clip_end
@@ -273,7 +282,7 @@ def view(camera, tris, offset=(0.5, 0.5), workers=1, backend=None):
     magnitude = max(float(np.abs(tris.world).max()) if m else 0.0,
                     float(np.abs(camera.matrix_world[:3, 3]).max()))
     depth_tie = 2 * FLOAT32_POSITION_ULPS * float(np.finfo(np.float32).eps) * magnitude
-    return View(camera, tris, width, height, ox, oy, persp, coef, grad, weights(coef, grad),
+    return View(camera, tris, width, height, ox, oy, persp, coef, grad, weight,
                 ok, ids, i0[ids], i1[ids], j0[ids], j1[ids], uncertainty, widest,
                 open_edges(tris, coef, ok), depth_tie, key_lo, key_hi, backend)
 
@@ -345,15 +354,13 @@ def _finish(state, view, r0, r1):
 
     covered = np.flatnonzero(winner >= 0)
     tri = winner[covered]
-    depth_img = np.full(npix, np.inf)
     bary, position = view.backend.hits(view.weights, tris.world, tri, covered + r0 * width,
                                        width, view.height, view.ox, view.oy)
-    depth_img[covered] = key_to_depth(zkey[covered], persp)
     obj = np.full(npix, -1, dtype=np.int64)
     obj[covered] = tris.object[tri]
     shape = (r1 - r0, width)
     return Raster(triangle=winner.reshape(shape), object=obj.reshape(shape),
-                  depth=depth_img.reshape(shape), edge=edge.reshape(shape),
+                  key=zkey.reshape(shape), persp=persp, edge=edge.reshape(shape),
                   hit_pixel=covered, hit_barycentric=bary, hit_position=position,
                   extra=extra)
 
@@ -401,10 +408,18 @@ def _band_candidates(state, view, npix, zkey, winner):
 
 def _depth_ties(state, view, zkey, winner):
     """The DEPTH candidates of a strip: robust hits within float32 depth noise of the final
-    nearest hit, as one (pixel, triangle, kind) part."""
-    tpx, ttri = np.concatenate(state.tie_pix), np.concatenate(state.tie_tri)
-    td = np.concatenate(state.tie_depth)
-    tie = (ttri != winner[tpx]) & (td <= key_to_depth(zkey[tpx], view.persp) + view.depth_tie)
+    nearest hit, as one (pixel, triangle, kind) part.
+
+    The robust winner of a pixel (``state.winner``) is one of them where a band hit took its
+    place: added here from the z-buffer, since the compiled sweep leaves each pixel's robust
+    winner out of ``state.tie_*`` (the numpy sweep's rows hold it already: the same pair
+    twice, which ``_extra`` keeps once)."""
+    persp, depth_tie = view.persp, view.depth_tie
+    replaced = np.flatnonzero((state.winner >= 0) & (state.winner != winner))
+    tpx = np.concatenate(state.tie_pix + [replaced])
+    ttri = np.concatenate(state.tie_tri + [state.winner[replaced]])
+    td = np.concatenate(state.tie_depth + [key_to_depth(state.zkey[replaced], persp)])
+    tie = (ttri != winner[tpx]) & (td <= key_to_depth(zkey[tpx], persp) + depth_tie)
     return tpx[tie], ttri[tie], np.full(int(tie.sum()), DEPTH, np.int8)
 
 
