@@ -464,23 +464,36 @@ class PHONG_OT_verify(_SteppedOperator, Operator):
         scene = context.scene
         settings = scene.phong_study
         yield 0, 2, f"Rendering {_modes_label(materials)}"
+        render = scene.render
+        samples = (render.resolution_x * render.resolution_y
+                   * (render.resolution_percentage / 100) ** 2 * settings.aa_samples)
         try:
-            seconds, _ = _timed_render(self, render_study, scene, out_dir)
-        except Exception as exc:
-            self.report({"ERROR"}, f"The study render of scene '{scene.name}' failed: {exc}")
-            return {"CANCELLED"}
-        yield 1, 2, "Evaluating the formula and comparing"
-        try:
-            # The render is complete: it moves into place (an Esc before this point leaves the
-            # folder as it was), and the evaluator checks it there, as `blender-phong verify`
-            # checks a finished `blender-phong render`, so its report names the final files.
-            stage.commit()
-            result = verify.run_verify(stage.final(out_dir),
-                                       properties.effective_tolerance(settings),
-                                       reference_exr=settings.reference_exr)
-        except (verify.VerifyError, OSError) as exc:
+            # The evaluator's child imports while Blender renders; whatever ends this step
+            # (a failed render, Esc: the generator is closed) ends the child too.
+            child = verify.WarmChild(int(samples))
+        except verify.VerifyError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
+        with child:
+            try:
+                seconds, _ = _timed_render(self, render_study, scene, out_dir)
+            except Exception as exc:
+                self.report({"ERROR"},
+                            f"The study render of scene '{scene.name}' failed: {exc}")
+                return {"CANCELLED"}
+            yield 1, 2, "Evaluating the formula and comparing"
+            try:
+                # The render is complete: it moves into place (an Esc before this point leaves
+                # the folder as it was), and the evaluator checks it there, as `blender-phong
+                # verify` checks a finished `blender-phong render`, so its report names the
+                # final files.
+                stage.commit()
+                result = verify.run_verify(stage.final(out_dir),
+                                           properties.effective_tolerance(settings),
+                                           reference_exr=settings.reference_exr, child=child)
+            except (verify.VerifyError, OSError) as exc:
+                self.report({"ERROR"}, str(exc))
+                return {"CANCELLED"}
         from . import last_result
         last_result.record(scene, last_result.VERIFY, self._key, passed=result.passed,
                            max_error=result.max_error, within_share=result.within_share,

@@ -48,6 +48,24 @@ sys.exit(main(["verify"] + sys.argv[1:]))
 """
 
 
+#: The child the Verify button starts before its render (:class:`WarmChild`): CHILD's checks
+#: and verb, but it imports the evaluator while Blender renders (numba too, where a study of
+#: ``argv[1]`` samples needs it: ``backend.choose``), then reads the verb's arguments, one JSON
+#: list, from stdin. An empty stdin (the render failed or was cancelled) ends it quietly.
+WARM_CHILD = CHILD.replace('''if sys.argv[1:] == ["--check"]:
+    sys.exit(0)
+''', '''from blender_phong import backend
+try:
+    backend.choose(None, int(sys.argv[1]))  # numba's import, where the verb will choose it
+except Exception:
+    pass  # the verb makes the same choice and says why
+line = sys.stdin.readline()
+if not line.strip():
+    sys.exit(0)
+sys.argv[1:] = __import__("json").loads(line)
+''')
+
+
 class VerifyError(Exception):
     """The evaluator could not judge the render; the message says why and what to do."""
 
@@ -119,6 +137,11 @@ def _summary(data):
 _CHECKED = set()
 
 
+def _cannot_run(python, exc):
+    return VerifyError(f"Could not run the evaluator with '{python}' ({exc}): set "
+                       "PHONG_STUDY_EVAL_PYTHON to a Python with numpy and OpenImageIO")
+
+
 def _run_child(args, timeout):
     """Run CHILD with ``args``; raises VerifyError when it cannot start or lacks a module."""
     python = eval_python()
@@ -126,9 +149,12 @@ def _run_child(args, timeout):
         proc = subprocess.run([python, "-c", CHILD, *args], capture_output=True, text=True,
                               env=child_env(), timeout=timeout)
     except (OSError, subprocess.TimeoutExpired) as exc:
-        raise VerifyError(f"Could not run the evaluator with '{python}' ({exc}): set "
-                          "PHONG_STUDY_EVAL_PYTHON to a Python with numpy and OpenImageIO"
-                          ) from exc
+        raise _cannot_run(python, exc) from exc
+    return proc, _stderr_lines(proc, python)
+
+
+def _stderr_lines(proc, python):
+    """The child's stderr lines; raises VerifyError when it lacked one of its modules."""
     lines = [s for s in proc.stderr.strip().splitlines() if s.strip()]
     if proc.returncode == MISSING_MODULES and lines and "PHONG_STUDY_MISSING" in lines[-1]:
         missing = [m.split(" (")[0] for m in lines[-1].split(" ", 1)[1].split("; ")]
@@ -137,7 +163,52 @@ def _run_child(args, timeout):
                               "reinstall the Phong Study extension")
         raise VerifyError("Verify needs the evaluator's modules: " + environment.install_hint(
             [m for m in missing if m != "blender_phong"], python))
-    return proc, lines
+    return lines
+
+
+class WarmChild:
+    """Verify's child, started before the study render so that its imports (the interpreter,
+    numpy, OpenImageIO, the evaluator and, for a large study, numba: 0.5-1 s) run while Blender
+    renders instead of after it. ``run(args)`` hands it the verb's arguments once the render is
+    in place; ``close()`` (also on leaving a ``with``) ends a child that was never handed any,
+    so a failed or cancelled render leaves no process behind.
+
+    samples : the study's pixels × anti-aliasing samples (numba is imported where the verb
+    will choose it for that much work).
+    """
+
+    def __init__(self, samples: int):
+        self.python = eval_python()
+        try:
+            self.proc = subprocess.Popen(
+                [self.python, "-c", WARM_CHILD, str(int(samples))], stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=child_env())
+        except OSError as exc:
+            raise _cannot_run(self.python, exc) from exc
+
+    def run(self, args, timeout):
+        """The verb's result as ``subprocess.run`` gives it, and its stderr lines."""
+        try:
+            stdout, stderr = self.proc.communicate(json.dumps(list(args)) + "\n", timeout)
+        except (OSError, subprocess.TimeoutExpired, ValueError) as exc:
+            self.close()
+            raise _cannot_run(self.python, exc) from exc
+        proc = subprocess.CompletedProcess(self.proc.args, self.proc.returncode, stdout, stderr)
+        return proc, _stderr_lines(proc, self.python)
+
+    def close(self):
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.wait()
+        for stream in (self.proc.stdin, self.proc.stdout, self.proc.stderr):
+            if stream is not None and not stream.closed:
+                stream.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
 
 def check_evaluator():
@@ -154,11 +225,13 @@ def check_evaluator():
     _CHECKED.add(python)
 
 
-def run_verify(out_dir, tolerance, reference_exr=False):
+def run_verify(out_dir, tolerance, reference_exr=False, child=None):
     """Compare ``out_dir``'s render with the evaluator. tolerance: max abs error per channel;
-    reference_exr: the report also gets the evaluator's float image (``--reference-exr``)."""
+    reference_exr: the report also gets the evaluator's float image (``--reference-exr``);
+    child: a :class:`WarmChild` started earlier (else a child is started now)."""
     args = [out_dir, "--json", "--tol", repr(float(tolerance))]
-    proc, lines = _run_child(args + ["--reference-exr"] * bool(reference_exr), TIMEOUT_S)
+    args += ["--reference-exr"] * bool(reference_exr)
+    proc, lines = child.run(args, TIMEOUT_S) if child else _run_child(args, TIMEOUT_S)
     if proc.returncode not in (0, 1):
         last = lines[-1] if lines else f"exit code {proc.returncode}"
         raise VerifyError(f"The evaluator refused '{out_dir}': {last}")

@@ -53,6 +53,20 @@ def tree(top):
     return found
 
 
+def children():
+    """This Blender's live child processes (Verify's evaluator child among them)."""
+    me, found = os.getpid(), []
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{pid}/stat") as fh:
+                state, ppid = fh.read().rsplit(")", 1)[1].split()[:2]
+        except OSError:
+            continue
+        if int(ppid) == me and state != "Z":
+            found.append(int(pid))
+    return found
+
+
 def attempt(op, output_dir, call_that_fails):
     st.output_dir = output_dir
     before = tree(tmp)
@@ -60,7 +74,7 @@ def attempt(op, output_dir, call_that_fails):
     res, err = call(op)
     fail_on["call"] = None
     after = tree(tmp)
-    return {"res": res, "err": err, "calls": calls["n"],
+    return {"res": res, "err": err, "calls": calls["n"], "children": children(),
             "new": sorted(set(after) - set(before)),
             "gone": sorted(set(before) - set(after)),
             "changed": sorted(k for k in before if k in after and before[k] != after[k])}
@@ -76,9 +90,11 @@ def cancel(op_class, output_dir, steps_before_esc):
         "_steps_of": op_class._steps_of, "report": lambda self, *args: None})()
     steps = esc._start(bpy.context)
     done = [next(steps) for _ in range(steps_before_esc)]
+    during = children()
     steps.close()
     after = tree(tmp)
-    return {"steps": [list(d) for d in done], "new": sorted(set(after) - set(before)),
+    return {"steps": [list(d) for d in done], "children_before_esc": during,
+            "children": children(), "new": sorted(set(after) - set(before)),
             "gone": sorted(set(before) - set(after)),
             "changed": sorted(k for k in before if k in after and before[k] != after[k])}
 
@@ -111,12 +127,17 @@ def test_a_failed_or_cancelled_render_leaves_the_folder_as_it_was(tmp_path):
         assert r["res"] is None and "No space left on device" in r["err"], (name, r)
         assert r["calls"] >= 1, (name, r)  # the render ran and wrote its files
         assert r["new"] == [] and r["gone"] == [] and r["changed"] == [], (name, r)
+        assert r["children"] == [], (name, r)  # Verify's evaluator child ended with it
     assert result["comparison_fresh"]["calls"] == 2
     for name, steps in (("esc_comparison_fresh", 2), ("esc_verify_fresh", 2),
                         ("esc_comparison_over", 3)):
         r = result[name]
         assert len(r["steps"]) == steps, (name, r)  # the renders before the Esc did run
         assert r["new"] == [] and r["gone"] == [] and r["changed"] == [], (name, r)
+        assert r["children"] == [], (name, r)
+    # Verify's evaluator child was started before its render (it imports while Blender
+    # renders) and waited for its folder when Esc came; Esc ended it.
+    assert len(result["esc_verify_fresh"]["children_before_esc"]) == 1, result["esc_verify_fresh"]
     # The successful runs write where they always did, and nothing else.
     for name in ("render_ok", "comparison_ok"):
         assert result[name]["res"] == ["FINISHED"] and result[name]["err"] is None, result[name]
