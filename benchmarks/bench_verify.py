@@ -11,8 +11,10 @@ verifies the folder that click rendered (``python -m blender_phong.cli verify DI
 process: Python's start and the imports included). Per round:
 
 - *render*: the study render as the button reports it (the scene files' export, Blender's
-  render, the settings put back: ``render_time`` of Last Result), and Blender's render alone
-  (``render_seconds`` of render.json);
+  render, the settings put back: ``render_time`` of Last Result), Blender's render alone
+  (``render_seconds`` of render.json), and *Render Study alone*: the same study render just
+  before, by the Render Study button, with no evaluator child importing beside it (Verify
+  starts its child before its render); the goal counts against the larger of the two;
 - *button*: the operator's whole time minus its render: the evaluator's start check (the first
   click only), moving the render into place, Verify's child (start, imports, read, evaluate,
   compare, the report's files), reading its verdict and storing it in Last Result;
@@ -103,6 +105,10 @@ for name, build in (("demo sphere", demo), ("sphere 100k, 4 lights", sphere_100k
     row = {"scene": name, "triangles": triangles, "lights": sum(
         ob.type == "LIGHT" for ob in scene.objects), "rounds": []}
     for k in range(rounds):
+        # the same study render with no evaluator child importing beside it (Render Study)
+        if bpy.ops.phong.render_study() != {"FINISHED"}:
+            raise SystemExit(f"Render Study on {name} failed")
+        alone = s.render_time
         t = time.perf_counter()
         result = bpy.ops.phong.verify()
         total = time.perf_counter() - t
@@ -112,7 +118,7 @@ for name, build in (("demo sphere", demo), ("sphere 100k, 4 lights", sphere_100k
         with open(os.path.join(folder, "render.json"), encoding="utf-8") as f:
             info = json.load(f)
         cli, line = cli_verify(folder, os.path.join(out, f"cli-report-{k}"))
-        entry = {"button_total": total, "render_time": s.render_time,
+        entry = {"button_total": total, "render_time": s.render_time, "render_alone": alone,
                  "render_seconds": info["render_seconds"], "button": total - s.render_time,
                  "cli": cli, "summary": s.summary, "cli_summary": line}
         if before:
@@ -195,21 +201,27 @@ def main(argv=None):
               f"{first['cli']:.2f} s")
         for k, r in enumerate(rest, 2):
             print(f"   round {k}: render {r['render_time']:.2f} s (Blender's "
-                  f"{r['render_seconds']:.2f} s), button {r['button']:.2f} s = "
+                  f"{r['render_seconds']:.2f} s; Render Study alone {r['render_alone']:.2f} "
+                  f"s), button {r['button']:.2f} s = "
                   f"{r['button'] / r['render_time']:.2f} x, CLI {r['cli']:.2f} s = "
                   f"{r['cli'] / r['render_time']:.2f} x" + (
                       f", before: CLI {r['before']:.2f} s = {r['before'] / r['render_time']:.2f} x"
                       if "before" in r else ""))
+        beside = statistics.median(ratios(rest, "render_time", "render_alone"))
+        print(f"   the render with Verify's child importing beside it / Render Study alone: "
+              f"{beside:.2f} (median of the rounds' own)")
         keys = (("button", "button"), ("cli", "CLI")) + ((("before", "CLI before"),)
                                                           if "before" in rest[0] else ())
         for key, label in keys:
             paired = statistics.median(ratios(rest, key, "render_time"))
             best = min(r[key] for r in rest) / min(r["render_time"] for r in rest)
             alone = statistics.median(ratios(rest, key, "render_seconds"))
+            study = statistics.median(ratios(rest, key, "render_alone"))
             row[f"{key}_ratio"] = paired
             print(f"   {label}: Verify / render = {paired:.2f} (median of the rounds' own), "
                   f"{best:.2f} (best against best), {alone:.2f} against Blender's render "
-                  f"alone; goal <= 1: {'meets' if paired <= 1 else 'misses'}")
+                  f"alone, {study:.2f} against Render Study alone; goal <= 1: "
+                  f"{'meets' if max(paired, study) <= 1 else 'misses'}")
     if args.plot:
         plot(args.plot, rows, f"{w}x{h}, {machine()}, load {load}")
     return 0
