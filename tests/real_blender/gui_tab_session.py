@@ -256,7 +256,10 @@ def steps():
     panel_state("restored")
     R["reports"] = info_reports()
 
-    # The Material tab of the Properties editor, with a study material: applied again.
+    # The Material tab of the Properties editor, with a study material: applied again (up
+    # to the top of the tab first, where Apply Study is, as a person scrolls back to it:
+    # searching a scrolled-down tab for it cost 73 s of failed searches).
+    yield from scroll(-20)
     yield from click("bpy.ops.phong.apply_study()")
     yield 1.5
     yield from G.material_tab()
