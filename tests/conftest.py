@@ -19,7 +19,7 @@ import resource
 from pathlib import Path
 
 import pytest
-from memory_limit import limited
+from memory_limit import limited, peak_resident
 
 from phong_cli.blender_runner import BlenderNotFound, bpy_python
 
@@ -142,17 +142,18 @@ def pytest_runtest_call(item):
             yield
     else:
         yield
-    kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    kb = peak_resident() // 1024
     if kb > _PEAK["kb"]:
         _PEAK.update(test=item.nodeid, kb=kb)
 
 
 def peak_memory() -> dict:
-    """Peak resident memory (MB) of this process, the test during which it was reached, and
-    the peak of its waited-for children so far (``ru_maxrss``: the largest single child, not a
-    sum; a forked child's count starts from its parent's size at the fork)."""
+    """Peak resident memory (MB) of this process (``memory_limit.peak_resident``: its own,
+    not its parent's), the test during which it was reached, and the peak of its waited-for
+    children so far (``ru_maxrss``: the largest single child, not a sum; a forked child's
+    count starts from its parent's size at the fork)."""
     mb = 1024.0  # ru_maxrss is in kB on Linux
-    return {"peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / mb),
+    return {"peak_rss_mb": round(peak_resident() / 2**20),
             "peak_rss_test": _PEAK["test"],
             "peak_rss_children_mb":
                 round(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / mb)}

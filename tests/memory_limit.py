@@ -24,16 +24,32 @@ import resource
 PROPERTY_TEST_MEMORY = 3 * 2**30
 
 
-def address_space():
-    """This process's address space now (VmSize, bytes), or None where /proc has no status."""
+def _status(key):
+    """A size of /proc/self/status (bytes), or None where /proc has no status."""
     try:
         with open("/proc/self/status", encoding="ascii") as f:
             for line in f:
-                if line.startswith("VmSize:"):
+                if line.startswith(key + ":"):
                     return int(line.split()[1]) * 1024
     except OSError:
         return None
     return None
+
+
+def address_space():
+    """This process's address space now (VmSize, bytes), or None where /proc has no status."""
+    return _status("VmSize")
+
+
+def peak_resident():
+    """This process's own peak resident memory (bytes): Linux's VmHWM, which starts afresh
+    when a program is executed, where ``ru_maxrss`` keeps the peak of the process it was
+    forked from (a pytest started by a 3 GB pytest reports 3 GB before allocating a byte).
+    ``ru_maxrss`` where /proc has no status."""
+    peak = _status("VmHWM")
+    if peak is None:
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # kB on Linux
+    return peak
 
 
 @contextlib.contextmanager

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import json
 import resource
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -89,3 +91,23 @@ def test_a_runaway_property_test_fails_alone_and_the_run_goes_on(pytester):
     doc = json.loads(summary.read_text())
     assert doc["failed"] == 1 and doc["passed"] == 1
     assert 0 < doc["peak_rss_mb"] < 2048     # the 6 GiB were never allocated
+
+
+def test_a_child_reports_its_own_peak_not_its_parents():
+    # A process that has touched 1 GiB starts a Python: the child's ru_maxrss starts from its
+    # parent's size at the fork, its own peak (what the summary reports) does not.
+    parent = f"""
+import subprocess, sys
+import numpy as np
+block = np.ones(2**30, dtype=np.uint8)   # touched: 1 GiB resident
+child = "import resource, sys; sys.path.insert(0, {str(HERE)!r}); " \\
+        "from memory_limit import peak_resident; " \\
+        "print(peak_resident() // 2**20, " \\
+        "resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // 1024)"
+print(subprocess.run([sys.executable, "-c", child], capture_output=True, text=True).stdout)
+"""
+    out = subprocess.run([sys.executable, "-c", parent], capture_output=True, text=True,
+                         timeout=120)
+    own, inherited = (int(x) for x in out.stdout.split())
+    assert inherited >= 1024, out.stdout   # the measure this replaces would say 1 GiB
+    assert own < 200, out.stdout
