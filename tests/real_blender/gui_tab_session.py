@@ -60,6 +60,10 @@ def scroll(notches):
     yield 0.5
 
 
+#: The step text a click leaves until an operator's progress replaces it.
+CLICKED = "(clicked)"
+
+
 def click(key, **where):
     """Find ``key`` in the sidebar and click it, as a person does (a generator): looked for
     in what the tab shows, then further down (the wheel scrolls it), then from the top."""
@@ -74,6 +78,9 @@ def click(key, **where):
     if at is None:
         D.problem(f"{key} is not in the Phong tab")
         return False
+    # What a stepped operator's start replaces ("Starting"), so wait_for_run can tell a run
+    # that began and ended between two of its looks from one that has not begun.
+    bpy.context.window_manager.phong_study.step = CLICKED
     yield from D.click(ui.x + at[0], ui.y + at[1])
     D.note(f"clicked {key}")
     return True
@@ -118,8 +125,8 @@ def wait_for_run(running_shot=None, press_esc=False):
                 R["esc_during"] = wm.phong_study.step
                 D.key("Escape")
                 press_esc = False
-        elif started:
-            break
+        elif started or wm.phong_study.step != CLICKED:
+            break  # ended, or began and ended between two looks (its start set the step)
     yield 1.0
 
 
