@@ -365,8 +365,6 @@ def cmd_verify(args):
         raise CLIError(f"{out_dir}: no such study folder (make one with `{PROG} render`)")
     scene_path, render_path = out_dir / "scene.json", out_dir / "render.exr"
     scene = _load_scene(scene_path)
-    from .stream import load_backend
-    load_backend(scene)  # numba's import beside the checks below
     with imageio.RenderFile(render_path) as render:  # its headers: read band by band later
         pass
     _check_size(render, scene, render_path, scene_path)

@@ -99,29 +99,6 @@ def judge_render(render_path, scene, tol, report_dir=None, pictures=True, progre
     return metrics, summary, writer
 
 
-def load_backend(scene):
-    """Start loading the backend ``evaluate.bands`` will choose for ``scene`` on a thread of
-    its own: numba's import (about 0.4 s, where the work repays it: ``backend.choose``) then
-    overlaps the caller's reading of the render's headers and opening of the report's files.
-    Which backend evaluates is still ``evaluate.bands``' choice; this only loads it sooner.
-    Returns the thread (a daemon: nothing waits for it)."""
-    from . import backend as backends
-    from . import transform
-
-    w, h = transform.image_size(scene.camera)
-    work = (w * h * scene.render.aa_samples, sum(len(ob.triangles) for ob in scene.objects))
-
-    def load():
-        try:
-            backends.choose(None, *work)
-        except Exception:  # noqa: S110 -- evaluate.bands makes the same choice and says why
-            pass
-
-    thread = threading.Thread(target=load, name="phong-backend", daemon=True)
-    thread.start()
-    return thread
-
-
 #: Bands evaluated, and bands read, ahead of the one being judged, at most each (memory: a few
 #: bands).
 AHEAD = 1

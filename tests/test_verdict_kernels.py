@@ -13,9 +13,6 @@ judgement).
 from __future__ import annotations
 
 import dataclasses
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -155,19 +152,3 @@ def test_compiled_display_bytes_are_the_png_writers():
         out = np.empty(image.shape, np.uint8)
         _verdict_kernels.display_bytes(image, display_thresholds(), out)
         assert np.array_equal(out, display_bytes(image))
-
-
-@pytest.mark.parametrize("size, loads", [((1920, 1080), True), ((160, 120), False)])
-def test_verify_loads_numba_early_only_where_the_evaluation_will_use_it(size, loads):
-    """stream.load_backend (verify's, before the render's headers are read) imports numba
-    exactly where evaluate.bands then chooses it: a 1080p study, not a small one."""
-    code = ("import sys; sys.path.insert(0, 'tests'); from study_scenes import study_scene; "
-            "from blender_phong import stream, evaluate; "
-            f"scene = study_scene(*{size!r}); stream.load_backend(scene).join(); "
-            "early = 'numba' in sys.modules; "
-            "band = next(evaluate.bands(scene)); "
-            "print(early, band.backend.name)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, env={**os.environ, "PHONG_STUDY_ACCEL": "auto"}
-                         ).stdout.split()
-    assert out == [str(loads), "numba" if loads else "numpy"]
