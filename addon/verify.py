@@ -28,9 +28,9 @@ TIMEOUT_S = 600.0
 #: Exit status of the child when a module the evaluator needs cannot be imported.
 MISSING_MODULES = 3
 
-#: The child: check the evaluator's imports first (one line naming what is missing, exit 3),
-#: then run ``blender_phong.cli verify`` with the arguments after ``-c``.
-CHILD = r"""
+#: The children's start: check the evaluator's imports (one line naming what is missing,
+#: exit 3).
+_CHECK = r"""
 import sys
 missing = []
 for name in ("numpy", "OpenImageIO", "blender_phong.cli"):
@@ -41,20 +41,27 @@ for name in ("numpy", "OpenImageIO", "blender_phong.cli"):
 if missing:
     print("PHONG_STUDY_MISSING " + "; ".join(missing), file=sys.stderr)
     sys.exit(3)
-if sys.argv[1:] == ["--check"]:
-    sys.exit(0)
+"""
+
+#: The children's end: ``blender_phong.cli verify`` with the arguments in ``sys.argv[1:]``.
+_VERB = r"""
 from blender_phong.cli import main
 sys.exit(main(["verify"] + sys.argv[1:]))
 """
 
-
-#: The child the Verify button starts before its render (:class:`WarmChild`): CHILD's checks
-#: and verb, but it imports the evaluator while Blender renders (numba too, where a study of
-#: ``argv[1]`` samples needs it: ``backend.choose``), then reads the verb's arguments, one JSON
-#: list, from stdin. An empty stdin (the render failed or was cancelled) ends it quietly.
-WARM_CHILD = CHILD.replace('''if sys.argv[1:] == ["--check"]:
+#: The child: the checks, then the verb with the arguments after ``-c`` (``--check``: the
+#: checks alone).
+CHILD = _CHECK + r"""
+if sys.argv[1:] == ["--check"]:
     sys.exit(0)
-''', '''from blender_phong import backend
+""" + _VERB
+
+#: The child the Verify button starts before its render (:class:`WarmChild`): the checks,
+#: the evaluator imported while Blender renders (numba too, where a study of ``argv[1]``
+#: samples needs it: ``backend.choose``), then the verb with its arguments read from stdin,
+#: one JSON list. An empty stdin (the render failed or was cancelled) ends it quietly.
+WARM_CHILD = _CHECK + r"""
+from blender_phong import backend
 try:
     backend.choose(None, int(sys.argv[1]))  # numba's import, where the verb will choose it
 except Exception:
@@ -63,7 +70,7 @@ line = sys.stdin.readline()
 if not line.strip():
     sys.exit(0)
 sys.argv[1:] = __import__("json").loads(line)
-''')
+""" + _VERB
 
 
 class VerifyError(Exception):
